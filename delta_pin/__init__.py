@@ -1,0 +1,43 @@
+"""delta-pin: exact closed-chain Delta dynamics through Pinocchio, and checkable controllers.
+
+The public names (docs: conventions.md) are stable::
+
+    from delta_pin import DeltaParameters, FrictionParameters, DeltaModel
+"""
+
+from .codourey import CodoureyModel
+from .exceptions import (
+    AssemblyError,
+    DeltaPinError,
+    ModelError,
+    NonFiniteError,
+    ParameterError,
+    SimulationError,
+    SingularConfigurationError,
+    TrajectoryError,
+    UnreachableError,
+)
+from .kinematics import DeltaGeometry
+from .model import DeltaModel, DeltaState
+from .parameters import DeltaParameters, FrictionParameters
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "AssemblyError",
+    "CodoureyModel",
+    "DeltaGeometry",
+    "DeltaModel",
+    "DeltaParameters",
+    "DeltaPinError",
+    "DeltaState",
+    "FrictionParameters",
+    "ModelError",
+    "NonFiniteError",
+    "ParameterError",
+    "SimulationError",
+    "SingularConfigurationError",
+    "TrajectoryError",
+    "UnreachableError",
+    "__version__",
+]

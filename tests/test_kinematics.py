@@ -1,0 +1,88 @@
+import math
+
+import numpy as np
+import pytest
+
+from delta_pin import (
+    AssemblyError,
+    DeltaGeometry,
+    NonFiniteError,
+    SingularConfigurationError,
+    UnreachableError,
+)
+
+ROUND_TRIP_RAD = 1e-12
+FD_STEP = 1e-6
+FD_REL = 1e-7
+REFERENCE_Z_M = 5e-5  # conventions.md quotes the reference height to 4 digits
+
+
+@pytest.fixture(scope="module")
+def geom(params):
+    return DeltaGeometry.from_parameters(params)
+
+
+def test_reference_pose(geom):
+    p = geom.forward_kinematics(np.zeros(3))
+    np.testing.assert_allclose(p, [0.0, 0.0, -0.3723], atol=REFERENCE_Z_M)
+    # Independent: sqrt(Lb^2 - (f + La - e)^2).
+    assert p[2] == pytest.approx(-math.sqrt(0.435**2 - (0.1 + 0.18 - 0.055) ** 2), abs=1e-15)
+
+
+def test_elbows_follow_the_convention(geom):
+    theta = np.array([0.3, 0.0, 0.0])
+    e1 = geom.elbows(theta)[0]
+    np.testing.assert_allclose(e1, [0.1 + 0.18 * math.cos(0.3), 0.0, -0.18 * math.sin(0.3)])
+
+
+def test_ik_fk_round_trip(geom, sample_states):
+    for theta, _, _ in sample_states:
+        p = geom.forward_kinematics(theta)
+        np.testing.assert_allclose(geom.inverse_kinematics(p), theta, atol=ROUND_TRIP_RAD)
+        d = np.linalg.norm(geom.platform_joints(p) - geom.elbows(theta), axis=1)
+        np.testing.assert_allclose(d, 0.435, atol=1e-14)
+
+
+def test_jacobian_and_drift_against_finite_differences(geom, sample_states):
+    for theta, w, _ in sample_states[:10]:
+        jac = geom.jacobian(theta)
+        fd = np.column_stack([(geom.forward_kinematics(theta + FD_STEP * e)
+                               - geom.forward_kinematics(theta - FD_STEP * e)) / (2 * FD_STEP)
+                              for e in np.eye(3)])
+        np.testing.assert_allclose(jac, fd, rtol=0, atol=FD_REL * abs(jac).max())
+        drift = geom.jacobian_drift(theta, w)
+        fd_drift = (geom.jacobian(theta + FD_STEP * w) @ w
+                    - geom.jacobian(theta - FD_STEP * w) @ w) / (2 * FD_STEP)
+        np.testing.assert_allclose(drift, fd_drift, rtol=0, atol=FD_REL * abs(drift).max())
+
+
+def test_unreachable_point_names_point_and_arm(geom):
+    with pytest.raises(UnreachableError) as info:
+        geom.inverse_kinematics(np.array([0.5, 0.0, -0.3]))
+    assert info.value.arm in (1, 2, 3)
+    assert "0.5" in str(info.value) and f"arm {info.value.arm}" in str(info.value)
+    with pytest.raises(UnreachableError, match="arm"):
+        geom.inverse_kinematics(np.array([0.0, 0.0, -2.0]))
+
+
+def test_fk_refuses_angles_that_do_not_assemble():
+    # Elbow centres (shifted by e) on a circle of radius 0.225 m cannot meet with L_b = 0.2 m.
+    short = DeltaGeometry(0.1, 0.055, 0.18, 0.2)
+    with pytest.raises(AssemblyError, match="theta=.*cannot be assembled"):
+        short.forward_kinematics(np.zeros(3))
+
+
+def test_serial_singularity_is_refused(geom):
+    # Folded arm: lower arm collinear with the upper arm, cos t = (e - f) / (La - Lb).
+    t = -math.acos((0.055 - 0.1) / (0.18 - 0.435))
+    theta = np.full(3, t)
+    geom.forward_kinematics(theta)  # it assembles...
+    with pytest.raises(SingularConfigurationError, match="serial"):
+        geom.jacobian(theta)  # ... but J is not invertible there
+    with pytest.raises(SingularConfigurationError):
+        geom.jacobian(theta + 1e-10)
+
+
+def test_non_finite_angles_are_refused(geom):
+    with pytest.raises(NonFiniteError, match="theta"):
+        geom.forward_kinematics(np.array([0.0, np.nan, 0.0]))

@@ -1,0 +1,144 @@
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from delta_pin import CodoureyModel, NonFiniteError, SingularConfigurationError
+
+LUMPED_REL = 1e-12  # lumped URDF through Pinocchio against Section 2 in closed form
+CONSTRAINT_DYNAMICS_REL = 1e-10  # reduced forward dynamics against pin.constraintDynamics
+CLOSURE_M = 1e-12
+ROUND_TRIP_REL = 1e-12
+ENERGY_REL = 1e-12
+FD_STEP = 1e-6
+FD_REL = 1e-6
+
+
+def rel(a, b):
+    return np.max(np.abs(a - b)) / np.max(np.abs(b))
+
+
+def test_lumped_model_equals_the_papers_closed_form(lumped, params, sample_states):
+    closed = CodoureyModel(params)
+    for theta, w, _ in sample_states:
+        for a, b in zip(lumped.dynamics(theta, w), closed.dynamics(theta, w), strict=True):
+            assert rel(a, b) < LUMPED_REL
+
+
+def test_reduced_dynamics_equals_constraint_dynamics(distributed, sample_states):
+    for theta, w, tau in sample_states:
+        state = distributed.full_state(theta, w)
+        ddq = distributed.constraint_dynamics(state.q, state.v, tau)
+        assert rel(distributed.forward_dynamics(theta, w, tau), ddq[distributed.idx_act]) \
+            < CONSTRAINT_DYNAMICS_REL
+
+
+@pytest.mark.parametrize("which", ["distributed", "lumped"])
+def test_mass_matrix_symmetric_positive_definite(request, which, sample_states):
+    model = request.getfixturevalue(which)
+    for theta, w, _ in sample_states:
+        m, _, _ = model.dynamics(theta, w)
+        np.testing.assert_allclose(m, m.T, rtol=0, atol=1e-16)
+        assert np.linalg.eigvalsh(m)[0] > 0.5 * model.known_inertia[0, 0]
+
+
+@pytest.mark.parametrize("which", ["distributed", "lumped"])
+def test_inverse_of_forward_dynamics_is_identity(request, which, sample_states):
+    model = request.getfixturevalue(which)
+    for theta, w, tau in sample_states:
+        acc = model.forward_dynamics(theta, w, tau)
+        assert rel(model.inverse_dynamics(theta, w, acc), tau) < ROUND_TRIP_REL
+
+
+def test_kinetic_energy_and_coriolis_skew_identity(distributed, sample_states):
+    for theta, w, _ in sample_states[:8]:
+        m, c, _ = distributed.dynamics(theta, w)
+        ke = distributed.kinetic_energy(theta, w)
+        assert abs(0.5 * w @ m @ w - ke) / ke < ENERGY_REL
+        m_dot = (distributed.dynamics(theta + FD_STEP * w, w)[0]
+                 - distributed.dynamics(theta - FD_STEP * w, w)[0]) / (2 * FD_STEP)
+        # Skew symmetry of M_dot - 2C along theta_dot: w^T M_dot w = 2 w^T C w.
+        assert abs(w @ m_dot @ w - 2 * w @ c) < FD_REL * abs(w @ m_dot @ w)
+
+
+def test_gravity_is_gradient_of_potential(distributed, sample_states):
+    for theta, _, _ in sample_states[:8]:
+        _, _, g = distributed.dynamics(theta, np.zeros(3))
+        du = np.array([(distributed.potential_energy(theta + FD_STEP * e)
+                        - distributed.potential_energy(theta - FD_STEP * e)) / (2 * FD_STEP)
+                       for e in np.eye(3)])
+        assert rel(g, du) < FD_REL
+
+
+def test_gravity_at_reference_pose_independent_formula(lumped, params):
+    # At theta = 0 by symmetry J^T z is equal on all joints; arm term g La (ma/2+me+2/3 mb).
+    _, _, g = lumped.dynamics(np.zeros(3), np.zeros(3))
+    jac = lumped.geometry.jacobian(np.zeros(3))
+    m = params.platform_mass + params.lower_arm_mass
+    arm = params.gravity * 0.18 * (0.190 / 2 + 0.024 + 2 / 3 * 0.055)
+    np.testing.assert_allclose(g, m * params.gravity * jac.T @ [0, 0, 1] - arm, rtol=1e-13)
+
+
+def test_tree_kinematics_agrees_with_closed_form(distributed, sample_states):
+    for theta, w, _ in sample_states:
+        state = distributed.full_state(theta, w)
+        assert state.closure_residual < CLOSURE_M
+        np.testing.assert_allclose(state.platform_position,
+                                   distributed.geometry.forward_kinematics(theta), atol=1e-13)
+        np.testing.assert_allclose(state.platform_velocity,
+                                   distributed.geometry.jacobian(theta) @ w, atol=1e-12)
+        np.testing.assert_allclose(distributed.jacobian(theta),
+                                   distributed.geometry.jacobian(theta), atol=1e-12)
+
+
+def test_interface_shapes(distributed):
+    theta = np.array([0.1, 0.2, 0.3])
+    assert distributed.inverse_kinematics(distributed.forward_kinematics(theta)).shape == (3,)
+    m, c, g = distributed.dynamics(theta, np.ones(3))
+    assert m.shape == (3, 3) and c.shape == (3,) and g.shape == (3,)
+    assert distributed.known_inertia.shape == (3, 3)
+    assert distributed.full_state(theta).q.shape == (12,)
+
+
+def test_coriolis_vanishes_at_rest_and_is_quadratic(distributed):
+    theta = np.array([0.2, -0.1, 0.4])
+    w = np.array([0.5, -1.0, 2.0])
+    _, c0, _ = distributed.dynamics(theta, np.zeros(3))
+    _, c1, _ = distributed.dynamics(theta, w)
+    _, c2, _ = distributed.dynamics(theta, 3 * w)
+    np.testing.assert_allclose(c0, 0, atol=1e-15)
+    np.testing.assert_allclose(c2, 9 * c1, rtol=1e-12)
+
+
+def test_armature_is_the_rotor_inertia(distributed, params):
+    idx = distributed.idx_act
+    np.testing.assert_allclose(distributed.model.armature[idx], params.rotor_inertia)
+
+
+def test_lumped_constraint_dynamics_does_not_leak_nan(lumped):
+    state = lumped.full_state(np.zeros(3), np.zeros(3))
+    with pytest.raises(NonFiniteError, match="singular"):
+        lumped.constraint_dynamics(state.q, state.v, np.zeros(3))
+
+
+def test_singular_configuration_raises(distributed):
+    t = -math.acos((0.055 - 0.1) / (0.18 - 0.435))
+    with pytest.raises(SingularConfigurationError):
+        distributed.jacobian(np.full(3, t))
+
+
+def test_nan_input_raises(distributed):
+    with pytest.raises(NonFiniteError):
+        distributed.dynamics(np.array([0.0, math.nan, 0.0]), np.zeros(3))
+    with pytest.raises(NonFiniteError):
+        distributed.forward_dynamics(np.zeros(3), np.zeros(3), np.array([math.inf, 0, 0]))
+
+
+def test_warm_start_and_cold_start_agree(distributed):
+    theta = np.array([0.4, 0.1, -0.2])
+    q_cold = distributed.solve_configuration(theta)
+    distributed.solve_configuration(theta + 0.01)
+    q_warm = distributed.solve_configuration(theta)
+    np.testing.assert_allclose(q_warm, q_cold, atol=1e-12)
+    pin.framesForwardKinematics(distributed.model, distributed.data, q_warm)

@@ -1,0 +1,20 @@
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _readme_commands():
+    lines = (ROOT / "README.md").read_text().splitlines()
+    return [line for line in lines if line.startswith("python3 -m venv .venv")]
+
+
+def test_readme_opens_with_the_two_setup_commands():
+    commands = _readme_commands()
+    assert len(commands) >= 2
+    assert "delta-pin" in commands[0]
+    assert "pytest" in commands[1]
+
+
+def test_ci_runs_the_readme_test_command_verbatim():
+    ci = (ROOT / ".ci" / "run").read_text()
+    assert _readme_commands()[1] in ci.splitlines()

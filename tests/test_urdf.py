@@ -1,0 +1,106 @@
+import io
+from pathlib import Path
+
+import pinocchio as pin
+import pytest
+import yourdfpy
+
+from delta_pin import DeltaModel, ModelError
+from delta_pin.urdf_extensions import read_urdf_extensions
+from delta_pin.urdf_writer import URDF_FILE_NAMES, stale_urdfs, urdf_text
+
+URDF_DIR = Path(__file__).resolve().parents[1] / "urdf"
+
+
+def test_committed_urdfs_match_the_generator():
+    assert stale_urdfs(URDF_DIR) == [], "run `delta-pin urdf` and commit the result"
+
+
+def test_check_detects_a_stale_file(tmp_path):
+    for mass_model, name in URDF_FILE_NAMES.items():
+        (tmp_path / name).write_text(urdf_text(mass_model=mass_model))
+    assert stale_urdfs(tmp_path) == []
+    (tmp_path / "delta.urdf").write_text(urdf_text().replace("0.196", "0.197"))
+    assert stale_urdfs(tmp_path) == [tmp_path / "delta.urdf"]
+
+
+@pytest.mark.parametrize("name", sorted(URDF_FILE_NAMES.values()))
+def test_urdf_loads_in_pinocchio_and_yourdfpy(name):
+    path = URDF_DIR / name
+    model = pin.buildModelFromUrdf(str(path))
+    assert (model.nq, model.nv) == (12, 12)
+    robot = yourdfpy.URDF.load(str(path), load_meshes=False, build_scene_graph=True)
+    assert robot.validate()
+    ext = read_urdf_extensions(path.read_text())
+    assert [a.joint for a in ext.actuators] == ["motor_1", "motor_2", "motor_3"]
+    assert len(ext.closures) == 3
+
+
+def test_lumped_model_has_massless_rods_and_heavier_elbows():
+    dist = pin.buildModelFromXML(urdf_text(mass_model="distributed"))
+    lump = pin.buildModelFromXML(urdf_text(mass_model="lumped"))
+    rod = dist.getJointId("elbow_1_swing")
+    assert dist.inertias[rod].mass == pytest.approx(0.055)
+    assert lump.inertias[lump.getJointId("elbow_1_swing")].mass == 0.0
+    assert sum(i.mass for i in dist.inertias) == pytest.approx(sum(i.mass for i in lump.inertias))
+
+
+def test_from_urdf_on_committed_file_equals_from_parameters(distributed, sample_states):
+    loaded = DeltaModel.from_urdf(URDF_DIR / "delta.urdf")
+    assert loaded.known_inertia == pytest.approx(distributed.known_inertia, rel=1e-14)
+    theta, w, _ = sample_states[0]
+    for a, b in zip(loaded.dynamics(theta, w), distributed.dynamics(theta, w), strict=True):
+        assert abs(a - b).max() == pytest.approx(0.0, abs=1e-14)
+
+
+def _bad(text, tmp_path):
+    path = tmp_path / "bad.urdf"
+    path.write_text(text)
+    return path
+
+
+def test_loop_joint_with_missing_link(tmp_path):
+    text = urdf_text().replace('<link1 link="lower_arm_2"', '<link1 link="forearm_2"')
+    with pytest.raises(ModelError, match='platform_ball_2.*forearm_2'):
+        DeltaModel.from_urdf(_bad(text, tmp_path))
+
+
+def test_urdf_without_closures(tmp_path):
+    import re
+
+    text = re.sub(r"<loop_joint.*?</loop_joint>\n", "", urdf_text(), flags=re.S)
+    with pytest.raises(ModelError, match="loop_joint"):
+        DeltaModel.from_urdf(_bad(text, tmp_path))
+
+
+def test_urdf_without_transmissions(tmp_path):
+    import re
+
+    text = re.sub(r"<transmission.*?</transmission>\n", "", urdf_text(), flags=re.S)
+    with pytest.raises(ModelError, match="transmission"):
+        DeltaModel.from_urdf(_bad(text, tmp_path))
+
+
+@pytest.mark.parametrize("mass", ["0", "-0.19"])
+def test_urdf_with_non_positive_mass(tmp_path, mass):
+    text = urdf_text().replace('<mass value="0.196"/>', f'<mass value="{mass}"/>')
+    with pytest.raises(ModelError, match='link name="platform".*mass'):
+        DeltaModel.from_urdf(_bad(text, tmp_path))
+
+
+def test_transmission_naming_missing_joint(tmp_path):
+    text = urdf_text().replace('<joint name="motor_3">\n      <hardware',
+                               '<joint name="motor_9">\n      <hardware')
+    with pytest.raises(ModelError, match="motor_9"):
+        DeltaModel.from_urdf(_bad(text, tmp_path))
+
+
+def test_missing_file():
+    with pytest.raises(ModelError, match="no such URDF"):
+        DeltaModel.from_urdf("does/not/exist.urdf")
+
+
+def test_yourdfpy_reads_generated_text():
+    robot = yourdfpy.URDF.load(io.StringIO(urdf_text(mass_model="lumped")),
+                               load_meshes=False, build_scene_graph=True)
+    assert "platform" in robot.link_map
