@@ -33,6 +33,26 @@ def _cmd_model_check(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    import time
+
+    from .reproduction import run_reproduction, write_reproduction
+
+    start = time.perf_counter()
+    rep = run_reproduction(duration=args.duration, seed=args.seed, noise_variance=args.noise,
+                           progress=not args.quiet)
+    paths = write_reproduction(rep, args.out)
+    print(f"wrote {len(paths)} files to {args.out} in {time.perf_counter() - start:.1f} s")
+    for name, rec in rep.runs.items():
+        met = rec.metrics
+        summary = "no samples" if met is None else (
+            f"platform error RMS {met.ee_error_rms_mm:7.2f} mm, last second "
+            f"{met.ee_error_rms_last_second_mm:7.2f} mm")
+        flag = f"  STOPPED: {rec.error}" if rec.error else ""
+        print(f"  {name:<36} {summary}{flag}")
+    return 0
+
+
 def _cmd_urdf(args: argparse.Namespace) -> int:
     from .urdf_writer import stale_urdfs, write_urdfs
 
@@ -64,6 +84,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="out/model-check", help="output folder")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
     p.set_defaults(func=_cmd_model_check)
+
+    p = sub.add_parser("reproduce", help="run the paper's scenario and write Figs. 4-9 and "
+                                         "the report",
+                       description="Run the paper's scenario on the exact plant: PD, the "
+                                   "virtual sensor (both z2 forms, with and without noise, "
+                                   "adaptive gain, k = 1, high kt) and computed torque; write "
+                                   "fig4..fig9 (PNG, PDF), metrics.json, report.md, "
+                                   "report.html and every run's data.")
+    p.add_argument("--out", default="out/reproduce", help="output folder")
+    p.add_argument("--duration", type=float, default=5.0, help="simulated time [s] (5)")
+    p.add_argument("--seed", type=int, default=0, help="noise seed (0)")
+    p.add_argument("--noise", type=float, default=1e-3,
+                   help="noise variance on the measured angles [rad^2] (1e-3)")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.set_defaults(func=_cmd_reproduce)
 
     p = sub.add_parser("urdf", help="write (or check) the URDFs generated from the parameters",
                        description="Write urdf/delta.urdf and urdf/delta_lumped.urdf from the "

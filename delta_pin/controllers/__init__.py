@@ -1,0 +1,9 @@
+"""Controllers sharing one interface: PD, the virtual sensor, computed torque."""
+
+from .base import Controller, DirtyDerivative, PDGains
+from .computed_torque import ComputedTorqueController
+from .pd import PDController
+from .virtual_sensor import VirtualSensorController
+
+__all__ = ["ComputedTorqueController", "Controller", "DirtyDerivative", "PDController",
+           "PDGains", "VirtualSensorController"]

@@ -1,0 +1,67 @@
+"""Computed-torque control (feedback linearisation with a model), exact or wrong.
+
+tau = M(theta) (theta_ddot_d + K_d (theta_dot_d - w) + K_p (theta_d - theta)) + C w + G
+      + tau_F(w),
+
+with theta measured and w its filtered derivative (the same N s / (s + N) as the PD: the
+controller sees only angles). The gains in acceleration units give the closed loop the
+PD's nominal poles: I s^2 + k_d s + k_p = 0 becomes s^2 + K_d s + K_p = 0 with K_p = k_p / I
+and K_d = k_d / I.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..model import DeltaModel
+from ..parameters import FrictionParameters
+from .base import Controller, DirtyDerivative, PDGains, gains_dict
+
+
+class ComputedTorqueController(Controller):
+    """Feedback linearisation with ``model`` and ``friction`` as the controller's model.
+
+    Args:
+        model: the controller's model of the robot (the plant's own for the best case, or
+            a wrong one: other masses, the lumped model, ...).
+        friction: the controller's friction model; None assumes no friction.
+        pd: PD gains whose poles the loop copies, with the derivative filter.
+        known_inertia: the I that converts the PD gains to acceleration units; the model's
+            own when None.
+    """
+
+    name = "computed_torque"
+
+    def __init__(self, model: DeltaModel, friction: FrictionParameters | None = None,
+                 pd: PDGains | None = None, known_inertia: np.ndarray | None = None) -> None:
+        super().__init__()
+        self.model = model
+        self.friction = friction
+        self.pd = pd or PDGains()
+        inertia = model.known_inertia if known_inertia is None else np.asarray(known_inertia)
+        diag = np.diag(inertia) if inertia.ndim == 2 else np.broadcast_to(inertia, (3,))
+        self.kp = self.pd.kp / diag
+        self.kd = self.pd.kd / diag
+        self._rate: DirtyDerivative | None = None
+
+    def reset(self, sample_period: float) -> None:
+        self._rate = DirtyDerivative(self.pd.n, sample_period, self.pd.discretisation)
+
+    def update(self, t: float, theta: np.ndarray, theta_d: np.ndarray,
+               theta_dot_d: np.ndarray, theta_ddot_d: np.ndarray) -> np.ndarray:
+        w = self._rate.update(theta)
+        mass, coriolis, grav = self.model.dynamics(theta, w)
+        a_cmd = theta_ddot_d + self.kd * (theta_dot_d - w) + self.kp * (theta_d - theta)
+        tau = mass @ a_cmd + coriolis + grav
+        if self.friction is not None:
+            tau = tau + self.friction.torque(w)
+        self.telemetry = {"theta_dot_hat": w.copy()}
+        return tau
+
+    def describe(self) -> dict[str, object]:
+        return {"name": self.name, "pd": gains_dict(self.pd),
+                "model": {"source": self.model.source, "mass_model": self.model.mass_model,
+                          "parameters": None if self.model.parameters is None
+                          else self.model.parameters.as_dict()},
+                "friction": None if self.friction is None else self.friction.as_dict(),
+                "kp_per_s2": self.kp.tolist(), "kd_per_s": self.kd.tolist()}

@@ -1,0 +1,101 @@
+"""The paper's virtual sensor: a super-twisting observer of Eqs. (5)-(6) and ζ̂ of Eq. (16).
+
+It knows only the diagonal inertia I and the measured angles. Two forms of the second
+injection are offered (reading-the-paper.md, errata "Eq. (6), z2"):
+
+``standard``
+    z2 = lambda2 sign(x1_tilde): Davila, Fridman and Levant (IEEE TAC 2005), and the form
+    for which the Lyapunov function of Eq. (10) (Moreno and Osorio, IEEE TAC 2012) holds.
+``as_printed``
+    z2 = lambda2 |x1_tilde|^(1/2) sign(x1_tilde), as Eq. (6) is printed.
+
+The estimate is zeta_hat = I z2 (Eq. (16) with its missing dot restored). The observer is
+sampled by explicit Euler at the control period.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..exceptions import ParameterError
+
+Z2_FORMS = ("standard", "as_printed")
+
+
+@dataclass(frozen=True)
+class ObserverGains:
+    """Gains and start of the super-twisting observer (Section 6 values).
+
+    Attributes:
+        lambda1: lambda_1i [rad^(1/2)/s].
+        lambda2: lambda_2i [rad/s^2 for ``standard``; rad^(1/2)/s^2 for ``as_printed``].
+        rho: the assumed bound of Eq. (8) on |zeta / I| [rad/s^2].
+        z2_form: ``standard`` or ``as_printed`` (see the module docstring).
+        x1_hat0: initial position estimate [rad] (0.5: reading-the-paper.md).
+        x2_hat0: initial rate estimate [rad/s].
+    """
+
+    lambda1: float = 50.0
+    lambda2: float = 5000.0
+    rho: float = 100.0
+    z2_form: str = "as_printed"
+    x1_hat0: float = 0.5
+    x2_hat0: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("lambda1", "lambda2", "rho"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ParameterError(name, value, "a positive finite gain")
+        if self.z2_form not in Z2_FORMS:
+            raise ParameterError("z2_form", self.z2_form, f"one of {Z2_FORMS}")
+
+    def paper_condition_holds(self, rho: float | None = None) -> bool:
+        """Eq. (15): lambda1 > 0 and lambda2 > (rho lambda1^2 + 2 rho^2) / lambda1^2."""
+        rho = self.rho if rho is None else rho
+        return self.lambda1 > 0 and self.lambda2 > (rho * self.lambda1**2 + 2 * rho**2) / (
+            self.lambda1**2)
+
+
+class SuperTwistingObserver:
+    """Eqs. (5)-(6) for three decoupled joints, explicit Euler at the sample period.
+
+    Args:
+        known_inertia: I, (3, 3) diagonal [kg m^2] (the only model knowledge).
+        gains: the observer's gains.
+    """
+
+    def __init__(self, known_inertia: np.ndarray, gains: ObserverGains | None = None) -> None:
+        inertia = np.asarray(known_inertia, dtype=float)
+        self.inertia = np.diag(inertia) if inertia.ndim == 2 else np.broadcast_to(inertia, (3,))
+        self.gains = gains or ObserverGains()
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to the initial estimates."""
+        g = self.gains
+        self.x1_hat = np.full(3, g.x1_hat0)
+        self.x2_hat = np.full(3, g.x2_hat0)
+        self.z1 = np.zeros(3)
+        self.z2 = np.zeros(3)
+
+    def estimate(self, theta: np.ndarray) -> np.ndarray:
+        """Injections from the measured ``theta``; return zeta_hat = I z2 [N m] (Eq. (16))."""
+        g = self.gains
+        err = theta - self.x1_hat  # x1_tilde = x1 - x1_hat
+        root = np.sqrt(np.abs(err)) * np.sign(err)
+        self.z1 = g.lambda1 * root  # Eq. (6), z1
+        if g.z2_form == "standard":
+            self.z2 = g.lambda2 * np.sign(err)  # Eq. (6) corrected (reading-the-paper.md)
+        else:
+            self.z2 = g.lambda2 * root  # Eq. (6) as printed
+        return self.inertia * self.z2  # Eq. (16) with the dot restored (reading-the-paper.md)
+
+    def propagate(self, tau: np.ndarray, sample_period: float) -> None:
+        """Advance Eq. (5) one sample with the applied torque ``tau`` [N m]."""
+        x2 = self.x2_hat
+        self.x2_hat = x2 + sample_period * (tau / self.inertia + self.z2)  # Eq. (5)
+        self.x1_hat = self.x1_hat + sample_period * (x2 + self.z1)  # Eq. (5)

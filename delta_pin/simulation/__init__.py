@@ -1,0 +1,1 @@
+"""Closed-loop simulation: the exact plant, references, the sampled loop and its results."""

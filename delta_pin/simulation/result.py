@@ -1,0 +1,116 @@
+"""The record of one closed-loop run: arrays per sample plus every setting that made it."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+
+import numpy as np
+
+#: Per-sample arrays, their shapes after the sample axis, and units.
+ARRAYS = {
+    "t": ((), "s"),
+    "theta": ((3,), "rad"),
+    "theta_dot": ((3,), "rad/s"),
+    "theta_ddot": ((3,), "rad/s^2"),
+    "theta_measured": ((3,), "rad"),
+    "theta_ref": ((3,), "rad"),
+    "theta_dot_ref": ((3,), "rad/s"),
+    "tau": ((3,), "N m"),
+    "friction": ((3,), "N m"),
+    "zeta": ((3,), "N m"),
+    "zeta_hat": ((3,), "N m"),
+    "x1_hat": ((3,), "rad"),
+    "x2_hat": ((3,), "rad/s"),
+    "gain": ((3,), "-"),
+    "platform": ((3,), "m"),
+    "platform_ref": ((3,), "m"),
+    "closure_residual": ((), "m"),
+}
+
+
+@dataclass
+class SimulationResult:
+    """One run, sample by sample (arrays of length n along axis 0) and its configuration.
+
+    Quantities a controller does not have (zeta_hat for PD, say) are NaN. ``zeta`` is the
+    true lumped disturbance I theta_ddot - tau with the plant's theta_ddot at the sample
+    (reading-the-paper.md, errata "Eq. (4)"); ``closure_residual`` is measured before each
+    projection, so it shows the integrator's drift.
+    """
+
+    t: np.ndarray
+    theta: np.ndarray
+    theta_dot: np.ndarray
+    theta_ddot: np.ndarray
+    theta_measured: np.ndarray
+    theta_ref: np.ndarray
+    theta_dot_ref: np.ndarray
+    tau: np.ndarray
+    friction: np.ndarray
+    zeta: np.ndarray
+    zeta_hat: np.ndarray
+    x1_hat: np.ndarray
+    x2_hat: np.ndarray
+    gain: np.ndarray
+    platform: np.ndarray
+    platform_ref: np.ndarray
+    closure_residual: np.ndarray
+    config: dict = field(default_factory=dict)
+    error: str | None = None
+
+    @classmethod
+    def empty(cls, n: int, config: dict) -> SimulationResult:
+        """Preallocated arrays for ``n`` samples (NaN until written)."""
+        arrays = {name: np.full((n, *shape), np.nan) for name, (shape, _) in ARRAYS.items()}
+        return cls(**arrays, config=config)
+
+    def truncated(self, n: int, error: str | None = None) -> SimulationResult:
+        """The first ``n`` samples (what a run that stopped early had logged)."""
+        arrays = {name: getattr(self, name)[:n].copy() for name in ARRAYS}
+        return SimulationResult(**arrays, config=self.config, error=error)
+
+    @property
+    def n(self) -> int:
+        """Number of samples."""
+        return len(self.t)
+
+    @property
+    def has_estimate(self) -> bool:
+        """True when the controller produced a disturbance estimate."""
+        return bool(np.any(np.isfinite(self.zeta_hat)))
+
+    def save(self, path: str | Path) -> tuple[Path, Path]:
+        """Write ``path``.npz (arrays) and ``path``.json (configuration, units, error)."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        npz, meta = path.with_suffix(".npz"), path.with_suffix(".json")
+        np.savez_compressed(npz, **{name: getattr(self, name) for name in ARRAYS})
+        meta.write_text(json.dumps({"config": self.config, "error": self.error,
+                                    "units": {k: u for k, (_, u) in ARRAYS.items()}},
+                                   indent=2, default=_json_default) + "\n")
+        return npz, meta
+
+    @classmethod
+    def load(cls, path: str | Path) -> SimulationResult:
+        """Read a result written by :meth:`save` (either file's path, or the stem)."""
+        path = Path(path)
+        npz, meta = path.with_suffix(".npz"), path.with_suffix(".json")
+        with np.load(npz) as data:
+            arrays = {name: data[name] for name in ARRAYS}
+        info = json.loads(meta.read_text())
+        return cls(**arrays, config=info["config"], error=info.get("error"))
+
+    def equals(self, other: SimulationResult) -> bool:
+        """Bit-for-bit equality of every array (NaN equal to NaN)."""
+        return all(np.array_equal(getattr(self, f.name), getattr(other, f.name), equal_nan=True)
+                   for f in fields(self) if f.name in ARRAYS)
+
+
+def _json_default(obj: object) -> object:
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, np.generic):
+        return obj.item()
+    raise TypeError(f"cannot write {type(obj).__name__} to JSON")

@@ -1,0 +1,230 @@
+"""The sampled closed loop: exact plant, zero-order hold, noisy angle measurements.
+
+At each sample t_k = k T: the controller is given t_k, theta(t_k) plus seeded Gaussian
+noise, and the reference at t_k; its torque is held over [t_k, t_k+1) while the plant is
+integrated by RK4 in ``substeps`` steps of T / substeps and then projected onto the
+closures. The true zeta at the sample is I theta_ddot(t_k) - tau_k, with theta_ddot the
+plant's own acceleration under tau_k (the first RK4 stage).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from importlib import metadata
+
+import numpy as np
+
+from ..controllers.base import Controller
+from ..exceptions import DeltaPinError, ParameterError, SimulationError
+from ..model import DeltaModel
+from ..parameters import FrictionParameters
+from ..trajectories import CartesianTrajectory, Circle, JointReference, joint_reference
+from .plant import ClosedChainPlant
+from .result import SimulationResult
+
+
+@dataclass(frozen=True)
+class SimulationSettings:
+    """How a run is sampled, measured and guarded (Section 6 defaults).
+
+    Attributes:
+        duration: simulated time [s] (reading-the-paper.md: 5 s).
+        sample_period: T, the controller's period [s] (Section 6: 1 ms).
+        substeps: RK4 steps of the plant per sample; 2 (0.5 ms) is justified by the
+            step-halving test in tests/test_simulation.py and the README.
+        noise_variance: variance of the Gaussian noise on each measured angle [rad^2]
+            (Section 6: 0.001; 0 for none).
+        seed: seed of the noise generator.
+        initial_theta: the robot's angles at t = 0, at rest [rad].
+        closure_bound: stop when the residual before projection exceeds this [m].
+        max_joint_angle: stop when any |theta_i| exceeds this (left the workspace) [rad].
+        check_every: check the closed-form conditioning every this many samples.
+    """
+
+    duration: float = 5.0
+    sample_period: float = 1e-3
+    substeps: int = 2
+    noise_variance: float = 1e-3
+    seed: int = 0
+    initial_theta: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    closure_bound: float = 1e-8
+    max_joint_angle: float = 1.5
+    check_every: int = 20
+
+    def __post_init__(self) -> None:
+        for name in ("duration", "sample_period", "closure_bound", "max_joint_angle"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ParameterError(name, value, "a positive finite number")
+        if not (isinstance(self.substeps, int) and self.substeps >= 1):
+            raise ParameterError("substeps", self.substeps, "an integer >= 1")
+        if not (math.isfinite(self.noise_variance) and self.noise_variance >= 0):
+            raise ParameterError("noise_variance", self.noise_variance,
+                                 "a non-negative variance in rad^2")
+        if len(self.initial_theta) != 3:
+            raise ParameterError("initial_theta", self.initial_theta, "three angles in rad")
+
+    @property
+    def samples(self) -> int:
+        """Number of control samples in the run."""
+        return int(round(self.duration / self.sample_period))
+
+    def times(self) -> np.ndarray:
+        """Sample times t_k = k T [s]."""
+        return np.arange(self.samples) * self.sample_period
+
+
+def versions() -> dict[str, str]:
+    """Versions of Python and the packages that determine a result."""
+    out = {"python": sys.version.split()[0]}
+    for package in ("delta-pin", "pin", "numpy"):
+        try:
+            out[package] = metadata.version(package)
+        except metadata.PackageNotFoundError:
+            out[package] = "not installed"
+    return out
+
+
+@dataclass
+class Progress:
+    """A text progress bar on stderr for long runs (off when ``enabled`` is False)."""
+
+    label: str
+    total: int
+    enabled: bool = True
+    _start: float = field(default_factory=time.perf_counter)
+    _shown: int = -1
+
+    def update(self, done: int) -> None:
+        """Show ``done`` of ``total``, at most every 5 %."""
+        if not self.enabled:
+            return
+        pct = int(100 * done / max(self.total, 1))
+        if pct // 5 == self._shown // 5 and done < self.total:
+            return
+        self._shown = pct
+        elapsed = time.perf_counter() - self._start
+        left = elapsed * (self.total - done) / max(done, 1)
+        bar = "#" * (pct // 5) + "." * (20 - pct // 5)
+        end = "\n" if done >= self.total else ""
+        sys.stderr.write(f"\r{self.label:<34} [{bar}] {pct:3d}%  {elapsed:5.1f}s, "
+                         f"~{left:4.1f}s left{end}")
+        sys.stderr.flush()
+
+
+def simulate(plant_model: DeltaModel, controller: Controller,
+             trajectory: CartesianTrajectory | JointReference | None = None,
+             settings: SimulationSettings | None = None,
+             friction: FrictionParameters | None = None, known_inertia: np.ndarray | None = None,
+             progress: bool = False, label: str | None = None) -> SimulationResult:
+    """Run ``controller`` on the exact ``plant_model`` with friction and noisy angles.
+
+    Args:
+        plant_model: the plant (the distributed model is the ground truth).
+        controller: any :class:`Controller`; it only ever sees measured angles.
+        trajectory: Cartesian path (default the paper's circle) or a precomputed
+            :class:`JointReference` on this run's sample times.
+        settings: sampling, noise, seed and guards.
+        friction: the plant's friction (Table I when None; ``FrictionParameters.none()``
+            for none).
+        known_inertia: the I used for the logged true zeta = I theta_ddot - tau (the plant
+            model's own when None).
+        progress: show a progress bar on stderr.
+        label: name of the run in records and the progress bar.
+
+    Raises:
+        TrajectoryError: before the run, when the reference leaves the workspace.
+        SimulationError: when the run leaves the workspace, becomes non-finite or breaks
+            the closure bound; its ``partial`` holds every sample logged until then.
+    """
+    settings = settings or SimulationSettings()
+    friction = FrictionParameters() if friction is None else friction
+    t = settings.times()
+    if isinstance(trajectory, JointReference):
+        ref = trajectory
+        if len(ref.t) != len(t) or not np.allclose(ref.t, t, rtol=0, atol=1e-12):
+            raise ParameterError("trajectory", "JointReference",
+                                 f"a reference on this run's {len(t)} sample times")
+    else:
+        ref = joint_reference(trajectory or Circle(), plant_model.geometry, t)
+    plant = ClosedChainPlant(plant_model, friction)
+    inertia = np.diag(plant_model.known_inertia if known_inertia is None
+                      else np.asarray(known_inertia, dtype=float))
+    traj_info = (trajectory.describe() if isinstance(trajectory, CartesianTrajectory)
+                 else Circle().describe() if trajectory is None else {"name": "joint_reference"})
+    config = {
+        "label": label or controller.name,
+        "controller": controller.describe(),
+        "settings": asdict(settings),
+        "plant": {"source": plant_model.source, "mass_model": plant_model.mass_model,
+                  "parameters": None if plant_model.parameters is None
+                  else plant_model.parameters.as_dict()},
+        "friction": friction.as_dict(),
+        "trajectory": traj_info,
+        "known_inertia_kg_m2": inertia.tolist(),
+        "versions": versions(),
+    }
+    out = SimulationResult.empty(len(t), config)
+    noise = np.random.default_rng(settings.seed).normal(
+        0.0, math.sqrt(settings.noise_variance), size=(len(t), 3))
+    period, h = settings.sample_period, settings.sample_period / settings.substeps
+    bar = Progress(label or controller.name, len(t), progress)
+
+    state = plant_model.full_state(np.asarray(settings.initial_theta, dtype=float))
+    q, v = state.q, state.v
+    act = plant_model.idx_act
+    residual = state.closure_residual
+    platform = state.platform_position
+    controller.reset(period)
+    k = logged = 0
+    try:
+        for k in range(len(t)):
+            theta, theta_dot = q[act], v[act]
+            measured = theta + noise[k]
+            tau = np.asarray(controller.update(t[k], measured, ref.theta[k], ref.theta_dot[k],
+                                               ref.theta_ddot[k]), dtype=float)
+            if tau.shape != (3,) or not np.all(np.isfinite(tau)):
+                raise SimulationError(t[k], f"controller {controller.name!r} returned "
+                                            f"torque {tau!r}; expected 3 finite values")
+            a1 = plant.acceleration(q, v, tau)
+            out.t[k] = t[k]
+            out.theta[k], out.theta_dot[k], out.theta_ddot[k] = theta, theta_dot, a1[act]
+            out.theta_measured[k] = measured
+            out.theta_ref[k], out.theta_dot_ref[k] = ref.theta[k], ref.theta_dot[k]
+            out.tau[k] = tau
+            out.friction[k] = plant.friction_torque(theta_dot)
+            out.zeta[k] = inertia * a1[act] - tau  # errata Eq. (4): zeta = I theta_ddot - tau
+            tel = controller.telemetry
+            for name in ("zeta_hat", "x1_hat", "x2_hat", "gain"):
+                if name in tel:
+                    getattr(out, name)[k] = tel[name]
+            out.platform[k], out.platform_ref[k] = platform, ref.p[k]
+            out.closure_residual[k] = residual
+            logged = k + 1
+
+            q, v = plant.step(q, v, tau, h, a1)
+            for _ in range(settings.substeps - 1):
+                q, v = plant.step(q, v, tau, h)
+            q, v, residual = plant.project(q, v)
+            platform = plant.platform_position()
+            theta_next = q[act]
+            if residual > settings.closure_bound:
+                raise SimulationError(t[k] + period, f"closure residual {residual:.3g} m "
+                                                     f"exceeds {settings.closure_bound:.3g} m")
+            if np.max(np.abs(theta_next)) > settings.max_joint_angle:
+                raise SimulationError(t[k] + period, f"theta = {theta_next} rad left the "
+                                                     f"workspace |theta_i| <= "
+                                                     f"{settings.max_joint_angle} rad")
+            if k % settings.check_every == 0:
+                plant_model.geometry.jacobian(theta_next, platform)
+            bar.update(k + 1)
+    except SimulationError as exc:
+        exc.partial = out.truncated(logged, str(exc))
+        raise
+    except DeltaPinError as exc:
+        raise SimulationError(t[k], f"{type(exc).__name__}: {exc}",
+                              out.truncated(logged, str(exc))) from exc
+    return out

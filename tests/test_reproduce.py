@@ -1,0 +1,25 @@
+import json
+
+from delta_pin.cli import main
+
+REQUIRED_RUNS = ("pd_only", "virtual_sensor", "computed_torque_exact")
+REQUIRED_KEYS = ("joint_error_rms", "joint_error_rms_last_second", "ee_error_rms_mm",
+                 "torque_rms", "zeta_error_rms", "config")
+
+
+def test_reproduce_writes_figures_metrics_and_reports(tmp_path):
+    assert main(["reproduce", "--duration", "0.4", "--out", str(tmp_path), "--quiet"]) == 0
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    for run in REQUIRED_RUNS:
+        for key in REQUIRED_KEYS:
+            assert key in metrics[run], (run, key)
+        assert len(metrics[run]["joint_error_rms"]) == 3
+    assert metrics["pd_only"]["zeta_error_rms"] is None
+    assert metrics["virtual_sensor"]["config"]["controller"]["observer"]["z2_form"] == "as_printed"
+    for k in range(4, 10):
+        assert (tmp_path / f"fig{k}.png").stat().st_size > 5000
+        assert (tmp_path / f"fig{k}.pdf").exists()
+    report = (tmp_path / "report.md").read_text()
+    assert "## Claims" in report and "holds" in report
+    page = (tmp_path / "report.html").read_text()
+    assert page.count("data:image/png;base64,") == 6

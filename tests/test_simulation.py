@@ -1,0 +1,160 @@
+import dataclasses
+
+import numpy as np
+import pytest
+
+from delta_pin import DeltaModel, FrictionParameters, SimulationError, TrajectoryError
+from delta_pin.controllers import ComputedTorqueController, DirtyDerivative, PDController
+from delta_pin.controllers import VirtualSensorController
+from delta_pin.metrics import compute_metrics
+from delta_pin.observers import AdaptiveGain, ObserverGains
+from delta_pin.simulation.plant import ClosedChainPlant
+from delta_pin.simulation.result import SimulationResult
+from delta_pin.simulation.simulator import SimulationSettings, simulate
+from delta_pin.trajectories import Circle, joint_reference
+
+STEP_HALVING_RAD = 1e-6  # noiseless PD run: theta at the end, substeps 2 against 4
+ENERGY_REL = 1e-6  # frictionless unforced swing over 1 s
+CLOSURE_M = 1e-10  # closure residual before each projection, noiseless run
+SHORT = SimulationSettings(duration=0.3)
+
+
+def test_step_halving_converges_without_noise(distributed):
+    base = SimulationSettings(duration=5.0, noise_variance=0.0)
+    ref = joint_reference(Circle(), distributed.geometry, base.times())
+    a = simulate(distributed, PDController(), ref, base)
+    b = simulate(distributed, PDController(), ref, dataclasses.replace(base, substeps=4))
+    assert np.max(np.abs(a.theta[-1] - b.theta[-1])) < STEP_HALVING_RAD
+    assert np.max(a.closure_residual) < CLOSURE_M
+
+
+def test_frictionless_swing_under_gravity_keeps_its_energy(distributed):
+    """Swing about the pose held by a constant torque: E = T + U - tau0 . theta is conserved.
+
+    Fully unforced, the arms fall out of the workspace within the second; a constant
+    torque is a potential of its own, so the test stays a conservation law.
+    """
+    import pinocchio as pin
+
+    plant = ClosedChainPlant(distributed, FrictionParameters.none())
+    tau0 = distributed.inverse_dynamics(np.zeros(3), np.zeros(3), np.zeros(3))
+    state = distributed.full_state(np.array([0.3, -0.2, 0.1]))
+    q, v = state.q, state.v
+    act = distributed.idx_act
+
+    def energy(q, v):
+        return (pin.computeKineticEnergy(distributed.model, distributed.data, q, v)
+                + pin.computePotentialEnergy(distributed.model, distributed.data, q)
+                - tau0 @ q[act])
+
+    e0 = energy(q, v)
+    swing = 0.0
+    for _ in range(1000):  # 1 s at 1 ms, two RK4 steps per sample
+        for _ in range(2):
+            q, v = plant.step(q, v, tau0, 5e-4)
+        q, v, _ = plant.project(q, v)
+        swing = max(swing, pin.computeKineticEnergy(distributed.model, distributed.data, q, v))
+    assert swing > 1e-3  # it really swung
+    assert abs(energy(q, v) - e0) / abs(e0) < ENERGY_REL
+
+
+def test_true_zeta_is_inertia_times_acceleration_minus_torque(distributed):
+    r = simulate(distributed, PDController(), settings=SHORT)
+    inertia = np.diag(distributed.known_inertia)
+    np.testing.assert_allclose(r.zeta, inertia * r.theta_ddot - r.tau, rtol=0, atol=1e-15)
+    # Independent: Eq. (4) with errata, zeta = -(M~ theta_ddot + C theta_dot + G + tau_F).
+    k = 137
+    m, c, g = distributed.dynamics(r.theta[k], r.theta_dot[k])
+    m_tilde = m - distributed.known_inertia
+    expected = -(m_tilde @ r.theta_ddot[k] + c + g + r.friction[k])
+    np.testing.assert_allclose(r.zeta[k], expected, rtol=1e-9, atol=1e-12)
+
+
+def test_same_seed_same_result_bit_for_bit(distributed):
+    vs = lambda: VirtualSensorController(distributed.known_inertia)  # noqa: E731
+    a = simulate(distributed, vs(), settings=SHORT)
+    b = simulate(distributed, vs(), settings=SHORT)
+    assert a.equals(b)
+    c = simulate(distributed, vs(), settings=dataclasses.replace(SHORT, seed=1))
+    assert not a.equals(c)
+
+
+def test_result_round_trips_through_files(distributed, tmp_path):
+    r = simulate(distributed, VirtualSensorController(distributed.known_inertia), settings=SHORT)
+    r.save(tmp_path / "run")
+    back = SimulationResult.load(tmp_path / "run")
+    assert back.equals(r)
+    assert back.config["settings"]["seed"] == 0
+    assert "pin" in back.config["versions"]
+
+
+def test_controller_sees_only_measured_angles(distributed):
+    seen = []
+
+    class Spy(PDController):
+        def update(self, t, theta, *ref):
+            seen.append(theta.copy())
+            return super().update(t, theta, *ref)
+
+    r = simulate(distributed, Spy(), settings=SHORT)
+    np.testing.assert_array_equal(np.array(seen), r.theta_measured)
+    assert np.std(r.theta_measured - r.theta) == pytest.approx(np.sqrt(1e-3), rel=0.1)
+
+
+def test_computed_torque_with_exact_model_beats_pd_without_noise(distributed):
+    quiet = SimulationSettings(duration=1.5, noise_variance=0.0)
+    ref = joint_reference(Circle(), distributed.geometry, quiet.times())
+    pd = compute_metrics(simulate(distributed, PDController(), ref, quiet))
+    ct = compute_metrics(simulate(distributed, ComputedTorqueController(
+        distributed, FrictionParameters()), ref, quiet))
+    assert ct.ee_error_rms_last_second_mm < 0.2 * pd.ee_error_rms_last_second_mm
+
+
+def test_unstable_run_stops_with_partial_result(distributed):
+    class Shove(PDController):  # drives arm 1 up until it leaves the workspace
+        def update(self, t, theta, *ref):
+            return np.array([-3.0, 0.0, 0.0])
+
+    with pytest.raises(SimulationError, match="left the workspace") as info:
+        simulate(distributed, Shove(), settings=SimulationSettings(duration=3.0))
+    partial = info.value.partial
+    assert partial is not None and 0 < partial.n < 3000
+    assert np.all(np.isfinite(partial.theta))
+    assert partial.error == str(info.value)
+
+
+def test_reference_leaving_workspace_is_refused_with_time(distributed):
+    with pytest.raises(TrajectoryError, match=r"t=0\.[1-9]\d* s"):
+        simulate(distributed, PDController(), Circle(radius=0.3, centre=(-0.3, 0.0, -0.37)),
+                 SimulationSettings(duration=1.0))
+
+
+def test_observer_standard_form_switches(distributed):
+    obs = VirtualSensorController(distributed.known_inertia,
+                                  observer=ObserverGains(z2_form="standard"))
+    r = simulate(distributed, obs, settings=dataclasses.replace(SHORT, noise_variance=0.0))
+    inertia = distributed.known_inertia[0, 0]
+    np.testing.assert_allclose(np.abs(r.zeta_hat), 5000 * inertia, rtol=1e-12)
+
+
+def test_adaptive_gain_eq18():
+    k = AdaptiveGain(kt=0.1, e_max=1.0)
+    np.testing.assert_allclose(k(np.array([0.0, 0.5, 2.0])), [1.0, 0.55, 0.1])
+    np.testing.assert_array_equal(AdaptiveGain(enabled=False)(np.ones(3)), np.ones(3))
+
+
+@pytest.mark.parametrize("method", ["backward_euler", "forward_euler", "tustin"])
+def test_dirty_derivative_of_a_ramp(method):
+    d = DirtyDerivative(100.0, 1e-3, method)
+    for k in range(2000):
+        out = d.update(np.full(3, 0.7 * k * 1e-3))
+    np.testing.assert_allclose(out, 0.7, rtol=1e-9)
+
+
+def test_settings_refuse_bad_values():
+    from delta_pin import ParameterError
+
+    with pytest.raises(ParameterError, match="noise_variance"):
+        SimulationSettings(noise_variance=-1)
+    with pytest.raises(ParameterError, match="substeps"):
+        SimulationSettings(substeps=0)
