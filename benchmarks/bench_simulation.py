@@ -1,12 +1,14 @@
 """Real-time factor of the 5 s paper scenario, beside the plant's raw constraintDynamics.
 
 Run: python benchmarks/bench_simulation.py. Prints, measured in one process: the wall time
-of the PD-only and virtual-sensor runs, their real-time factors, and the cost of one plant
-RK4 step against raw pin.constraintDynamics calls.
+of the PD-only and virtual-sensor runs (default plant: 0.5 ms RK4 refined to 62.5 us in the
+friction band), of PD with the refinement off, their real-time factors, and the cost of
+one Python-plant RK4 step against raw pin.constraintDynamics calls.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import statistics
 import time
 
@@ -28,14 +30,20 @@ def main(rounds: int = 3) -> None:
     state = model.full_state(np.array([0.1, 0.2, -0.1]), np.array([0.5, -0.3, 0.2]))
     tau = np.array([0.1, 0.2, 0.3])
     tau_tree = np.zeros(model.model.nv)
-    rows: dict[str, list[float]] = {"pd_only": [], "virtual_sensor": [], "rk4_step": [],
-                                    "constraintDynamics": []}
+    coarse = dataclasses.replace(settings, friction_refine=1)
+    rows: dict[str, list[float]] = {"pd_only": [], "virtual_sensor": [], "pd_only_unrefined": [],
+                                    "rk4_step": [], "constraintDynamics": []}
     for _ in range(rounds):
-        for name, make in (("pd_only", PDController),
-                           ("virtual_sensor", lambda: VirtualSensorController(model.known_inertia))):
+        def sensor():
+            return VirtualSensorController(model.known_inertia)
+
+        for name, make in (("pd_only", PDController), ("virtual_sensor", sensor)):
             start = time.perf_counter()
             simulate(model, make(), ref, settings)
             rows[name].append(time.perf_counter() - start)
+        start = time.perf_counter()
+        simulate(model, PDController(), ref, coarse)
+        rows["pd_only_unrefined"].append(time.perf_counter() - start)
         start = time.perf_counter()
         for _ in range(2000):
             plant.step(state.q, state.v, tau, 5e-4)
@@ -47,7 +55,8 @@ def main(rounds: int = 3) -> None:
                                    model.proximal_settings)
         rows["constraintDynamics"].append((time.perf_counter() - start) / 8000)
     med = {k: statistics.median(v) for k, v in rows.items()}
-    for name in ("pd_only", "virtual_sensor"):
+    print(f"plant backend: {simulate(model, PDController(), ref, settings).config['plant_backend']}")
+    for name in ("pd_only", "virtual_sensor", "pd_only_unrefined"):
         print(f"{name:<16} {med[name]:6.2f} s for {settings.duration:g} s simulated: "
               f"real-time factor {settings.duration / med[name]:5.1f}")
     print(f"RK4 step {med['rk4_step'] * 1e6:6.1f} us = "

@@ -32,7 +32,7 @@ class CodoureyModel:
 
     @property
     def arm_gravity_moment(self) -> float:
-        """gamma m = L_a (m_a/2 + m_e + 2/3 m_b) [kg m] (reading-the-paper.md, errata)."""
+        """Gamma m = L_a (m_a/2 + m_e + 2/3 m_b) [kg m] (reading-the-paper.md, errata)."""
         p = self.params
         return p.upper_arm_length * (p.upper_arm_mass / 2 + p.elbow_mass
                                      + 2.0 / 3.0 * p.lower_arm_mass)

@@ -19,6 +19,7 @@ class ParameterError(DeltaPinError, ValueError):
     Attributes:
         name: the parameter's name.
         value: the value that was given.
+
     """
 
     def __init__(self, name: str, value: object, expected: str) -> None:
@@ -32,6 +33,7 @@ class ModelError(DeltaPinError):
 
     Attributes:
         element: the URDF element (or model part) at fault.
+
     """
 
     def __init__(self, element: str, problem: str) -> None:
@@ -45,6 +47,7 @@ class UnreachableError(DeltaPinError):
     Attributes:
         point: the platform position that was asked for [m].
         arm: index (1, 2 or 3) of the first arm that cannot reach it.
+
     """
 
     def __init__(self, point: Sequence[float], arm: int, detail: str = "") -> None:
@@ -60,6 +63,7 @@ class AssemblyError(DeltaPinError):
 
     Attributes:
         theta: the actuated angles [rad].
+
     """
 
     def __init__(self, theta: Sequence[float], detail: str) -> None:
@@ -75,6 +79,7 @@ class SingularConfigurationError(DeltaPinError):
         theta: the actuated angles [rad].
         condition_number: the condition number that exceeded the bound.
         bound: the bound it was compared with.
+
     """
 
     def __init__(self, theta: Sequence[float], condition_number: float, bound: float,
@@ -104,6 +109,7 @@ class SimulationError(DeltaPinError):
     Attributes:
         time: simulated time at which the run stopped [s].
         partial: the partial result logged until then (a ``SimulationResult``), or None.
+
     """
 
     def __init__(self, time: float, reason: str, partial: object | None = None) -> None:
@@ -118,6 +124,7 @@ class TrajectoryError(DeltaPinError):
 
     Attributes:
         time: the first bad time [s].
+
     """
 
     def __init__(self, time: float, reason: str) -> None:

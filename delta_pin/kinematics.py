@@ -40,6 +40,7 @@ class DeltaGeometry:
         upper_arm_length: L_a [m].
         lower_arm_length: L_b [m].
         arm_angles: alpha_i [rad].
+
     """
 
     base_radius: float
@@ -93,6 +94,7 @@ class DeltaGeometry:
 
         Raises:
             UnreachableError: naming the point and the first arm that cannot reach it.
+
         """
         p = np.asarray(p, dtype=float)
         if p.shape != (3,) or not np.all(np.isfinite(p)):
@@ -118,6 +120,7 @@ class DeltaGeometry:
 
         Raises:
             AssemblyError: when the spheres do not meet.
+
         """
         theta = _check_theta(theta)
         c = self.elbows(theta) - self.rotations[:, :, 0] * self.platform_radius
@@ -162,6 +165,7 @@ class DeltaGeometry:
         Raises:
             SingularConfigurationError: when A (parallel) or B (serial) has a condition
                 number past ``SINGULARITY_CONDITION_BOUND``.
+
         """
         theta = _check_theta(theta)
         p = self.forward_kinematics(theta) if p is None else np.asarray(p, dtype=float)

@@ -9,8 +9,10 @@ import numpy as np
 from .simulation.result import SimulationResult
 
 #: The observer has converged once |theta - x1_hat| stays below
-#: max(CONVERGENCE_FLOOR_RAD, 3 noise standard deviations) on every joint.
+#: max(CONVERGENCE_FLOOR_RAD, 3 noise standard deviations) on every joint, for at least the
+#: last CONVERGED_FRACTION_OF_RUN of the run (a last-sample "convergence" does not count).
 CONVERGENCE_FLOOR_RAD = 1e-3
+CONVERGED_FRACTION_OF_RUN = 0.2
 
 
 @dataclass(frozen=True)
@@ -28,10 +30,12 @@ class RunMetrics:
             without an estimate.
         zeta_error_rms_whole_run: the same over the whole run [N m]; None without one.
         observer_convergence_time: first time after which |theta - x1_hat| stays in the
-            band [s]; None without an observer or when it never settles.
+            band [s]; None without an observer or when it does not settle for at least the
+            last CONVERGED_FRACTION_OF_RUN of the run.
         rho_measured: sup |zeta / I| over the run, the rho of Eq. (8) [rad/s^2].
         closure_residual_max: largest closure residual before projection [m].
         duration: simulated time [s].
+
     """
 
     joint_error_rms: list[float]
@@ -77,7 +81,7 @@ def compute_metrics(result: SimulationResult, noise_std: float | None = None) ->
         outside = np.any(np.abs(result.theta - result.x1_hat) > band, axis=1)
         idx = np.flatnonzero(outside)
         start = 0 if len(idx) == 0 else idx[-1] + 1
-        if start < len(t):
+        if start <= (1.0 - CONVERGED_FRACTION_OF_RUN) * len(t):
             conv = float(t[start])
             zeta_err = _rms(result.zeta_hat[start:] - result.zeta[start:]).tolist()
         zeta_err_all = _rms(result.zeta_hat - result.zeta).tolist()

@@ -49,6 +49,7 @@ class DeltaState:
         platform_position: p, platform centre [m].
         platform_velocity: p_dot [m/s].
         closure_residual: norm of the loop-closure residual at q [m].
+
     """
 
     theta: np.ndarray
@@ -206,7 +207,8 @@ class DeltaModel:
             lb.append(float(np.linalg.norm(tip - elbow)))
             e.append(float(np.linalg.norm(plat)))
             radial = shoulder / max(np.linalg.norm(shoulder), 1e-300)
-            if abs(shoulder[2]) > 1e-12 or np.linalg.norm(elbow - shoulder - la[-1] * radial) > 1e-9:
+            off_radial = np.linalg.norm(elbow - shoulder - la[-1] * radial)
+            if abs(shoulder[2]) > 1e-12 or off_radial > 1e-9:
                 raise ModelError(f'<joint name="{name}">',
                                  "at zero the upper arm must be horizontal and radial "
                                  "(conventions.md)")
@@ -228,8 +230,8 @@ class DeltaModel:
             jid = model.getJointId(name)
             inertia = model.inertias[jid]
             axis = model.joints[jid].shortname()
-            axis_vec = {"JointModelRX": np.array([1.0, 0, 0]), "JointModelRY": np.array([0, 1.0, 0]),
-                        "JointModelRZ": np.array([0, 0, 1.0])}.get(axis)
+            axis_vec = {"JointModelRX": np.eye(3)[0], "JointModelRY": np.eye(3)[1],
+                        "JointModelRZ": np.eye(3)[2]}.get(axis)
             if axis_vec is None:
                 raise ModelError(f'<joint name="{name}">', f"actuated joint type {axis} is not "
                                                            "a revolute about a frame axis")
@@ -254,7 +256,7 @@ class DeltaModel:
                                for c in self.closures])
 
     def _closure_jacobian(self, q: np.ndarray) -> np.ndarray:
-        """d phi / dv, shape (9, nv), in the world frame; also refreshes placements."""
+        """D phi / dv, shape (9, nv), in the world frame; also refreshes placements."""
         model, data = self.model, self.data
         pin.computeJointJacobians(model, data, q)
         pin.updateFramePlacements(model, data)
@@ -263,7 +265,7 @@ class DeltaModel:
             - pin.getFrameJacobian(model, data, c.frame2, _LWA)[:3] for c in self.closures])
 
     def _closure_drift(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """gamma = J_dot v, the closure acceleration at zero joint acceleration."""
+        """Gamma = J_dot v, the closure acceleration at zero joint acceleration."""
         model, data = self.model, self.data
         pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
         return np.concatenate([
@@ -390,6 +392,7 @@ class DeltaModel:
 
         Raises:
             UnreachableError: naming the point and the arm that cannot reach it.
+
         """
         return self.geometry.inverse_kinematics(p)
 
@@ -400,6 +403,7 @@ class DeltaModel:
             SingularConfigurationError: near a parallel singularity (condition number of
                 the passive block) or a serial one (L_a / smallest singular value of J),
                 past ``SINGULARITY_CONDITION_BOUND``.
+
         """
         theta = _check_theta(theta)
         s = self.velocity_map(theta)
@@ -450,7 +454,7 @@ class DeltaModel:
 
     def inverse_dynamics(self, theta: np.ndarray, theta_dot: np.ndarray,
                          theta_ddot: np.ndarray) -> np.ndarray:
-        """tau from Eq. (1) with no friction: M theta_ddot + C theta_dot + G."""
+        """Tau from Eq. (1) with no friction: M theta_ddot + C theta_dot + G."""
         theta_ddot = _check_theta(theta_ddot)
         mass, coriolis, grav = self.dynamics(theta, theta_dot)
         return mass @ theta_ddot + coriolis + grav
@@ -472,6 +476,7 @@ class DeltaModel:
 
         Raises:
             NonFiniteError: when the tree's mass matrix is singular (the lumped model).
+
         """
         tau_tree = np.zeros(self.model.nv)
         tau_tree[self.idx_act] = tau

@@ -31,7 +31,8 @@ SYMMETRY_REL = 1e-14  # |M - M^T| / |M|
 ROUND_TRIP_DYNAMICS_REL = 1e-12  # |ID(FD(tau)) - tau| / |tau|
 JACOBIAN_CLOSED_FORM_REL = 1e-10  # Pinocchio J against the closed-form J
 KINETIC_ENERGY_REL = 1e-12
-MASS_MATRIX_CONDITION = 1e8  # M positive definite and well conditioned: lambda_max/lambda_min  # 1/2 theta_dot^T M theta_dot against the tree's kinetic energy
+#: M positive definite and well conditioned: bound on lambda_max / lambda_min.
+MASS_MATRIX_CONDITION = 1e8
 #: Finite-difference checks with central differences of step FD_STEP: truncation error
 #: O(h^2) ~ 1e-10 and round-off eps/h ~ 1e-10 relative, bounded with margin by FD_REL.
 FD_STEP = 1e-6

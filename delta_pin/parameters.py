@@ -41,6 +41,7 @@ class DeltaParameters:
         gravity: g, magnitude of gravity, acting along -z of the base frame [m/s^2].
             Table II prints -9.8 but the text says 9.81 (reading-the-paper.md, errata).
         payload_mass: extra mass carried rigidly by the platform [kg].
+
     """
 
     upper_arm_length: float = 0.18
@@ -142,6 +143,7 @@ class FrictionParameters:
         gamma4: Coulomb level [N m].
         gamma5: Coulomb smoothing rate [s/rad].
         gamma6: viscous coefficient [N m s/rad].
+
     """
 
     gamma1: tuple[float, float, float] = (0.7, 0.6, 5.0)

@@ -48,6 +48,7 @@ class Circle(CartesianTrajectory):
         radius: r [m].
         period: [s].
         centre: c [m]; None puts it on the z axis at the theta = 0 platform height.
+
     """
 
     radius: float = 0.05
@@ -93,6 +94,7 @@ class JointReference:
         t: times (n,) [s].
         p, p_dot, p_ddot: platform reference (n, 3) [m, m/s, m/s^2].
         theta, theta_dot, theta_ddot: joint reference (n, 3) [rad, rad/s, rad/s^2].
+
     """
 
     t: np.ndarray
@@ -111,6 +113,7 @@ def joint_reference(trajectory: CartesianTrajectory, geometry: DeltaGeometry,
     Raises:
         TrajectoryError: naming the first time at which the path is unreachable or
             singular; nothing is run before every sample has been checked.
+
     """
     pos, vel, acc = trajectory.bind(geometry).evaluate(t)
     n = len(t)

@@ -26,6 +26,7 @@ class LoopClosure:
         xyz1, xyz2: the point in each link's frame [m].
         rpy1, rpy2: orientation of the closure frame in each link [rad] (unused by a
             spherical closure beyond its placement).
+
     """
 
     name: str
@@ -45,6 +46,7 @@ class ActuatorSpec:
         joint: the actuated joint's name.
         rotor_inertia: Drake's ``rotor_inertia`` [kg m^2] (0 when absent).
         gear_ratio: Drake's ``gear_ratio`` [-] (1 when absent).
+
     """
 
     joint: str
@@ -97,6 +99,7 @@ def read_urdf_extensions(text: str) -> UrdfExtensions:
         ModelError: naming the element when a loop_joint is not spherical or names a
             missing link, when there are no closures or no transmissions, when a
             transmission names a missing joint, or when a link's mass is not positive.
+
     """
     try:
         root = ET.fromstring(text)

@@ -110,6 +110,7 @@ def urdf_text(params: DeltaParameters | None = None, mass_model: str = "distribu
     Args:
         params: robot parameters; Table II when None.
         mass_model: ``"distributed"`` or ``"lumped"`` (see the module docstring).
+
     """
     params = params or DeltaParameters()
     if mass_model not in MASS_MODELS:
@@ -194,7 +195,8 @@ def urdf_text(params: DeltaParameters | None = None, mass_model: str = "distribu
             f'  <transmission name="transmission_{i}">\n',
             "    <type>transmission_interface/SimpleTransmission</type>\n",
             f'    <joint name="motor_{i}">\n',
-            "      <hardwareInterface>hardware_interface/EffortJointInterface</hardwareInterface>\n",
+            "      <hardwareInterface>hardware_interface/EffortJointInterface"
+            "</hardwareInterface>\n",
             "    </joint>\n",
             f'    <actuator name="actuator_{i}">\n',
             "      <mechanicalReduction>1</mechanicalReduction>\n",

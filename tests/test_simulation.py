@@ -3,9 +3,13 @@ import dataclasses
 import numpy as np
 import pytest
 
-from delta_pin import DeltaModel, FrictionParameters, SimulationError, TrajectoryError
-from delta_pin.controllers import ComputedTorqueController, DirtyDerivative, PDController
-from delta_pin.controllers import VirtualSensorController
+from delta_pin import FrictionParameters, SimulationError, TrajectoryError
+from delta_pin.controllers import (
+    ComputedTorqueController,
+    DirtyDerivative,
+    PDController,
+    VirtualSensorController,
+)
 from delta_pin.metrics import compute_metrics
 from delta_pin.observers import AdaptiveGain, ObserverGains
 from delta_pin.simulation.plant import ClosedChainPlant
@@ -13,19 +17,31 @@ from delta_pin.simulation.result import SimulationResult
 from delta_pin.simulation.simulator import SimulationSettings, simulate
 from delta_pin.trajectories import Circle, joint_reference
 
-STEP_HALVING_RAD = 1e-6  # noiseless PD run: theta at the end, substeps 2 against 4
-ENERGY_REL = 1e-6  # frictionless unforced swing over 1 s
-CLOSURE_M = 1e-10  # closure residual before each projection, noiseless run
+STEP_HALVING_RAD = 1e-6  # PD run: theta at the end, plant step halved
+ENERGY_REL = 1e-6  # frictionless swing over 1 s
+CLOSURE_M = 1e-10  # closure residual before each projection
+BACKENDS_AGREE_RAD = 1e-12  # compiled kernel against the Python plant over a run
 SHORT = SimulationSettings(duration=0.3)
 
 
-def test_step_halving_converges_without_noise(distributed):
-    base = SimulationSettings(duration=5.0, noise_variance=0.0)
+@pytest.mark.parametrize("noise", [1e-3, 0.0])
+def test_step_halving_converges(distributed, noise):
+    """The 5 s default run with PD only: halving the plant step moves theta(5 s) < 1e-6 rad."""
+    base = SimulationSettings(duration=5.0, noise_variance=noise)
     ref = joint_reference(Circle(), distributed.geometry, base.times())
     a = simulate(distributed, PDController(), ref, base)
     b = simulate(distributed, PDController(), ref, dataclasses.replace(base, substeps=4))
     assert np.max(np.abs(a.theta[-1] - b.theta[-1])) < STEP_HALVING_RAD
     assert np.max(a.closure_residual) < CLOSURE_M
+
+
+def test_coarse_step_without_refinement_does_not_converge_with_noise(distributed):
+    """Why the refinement exists: without it the noisy run is off by more than 1e-6 rad."""
+    base = SimulationSettings(duration=2.0, friction_refine=1)
+    ref = joint_reference(Circle(), distributed.geometry, base.times())
+    a = simulate(distributed, PDController(), ref, base)
+    b = simulate(distributed, PDController(), ref, dataclasses.replace(base, substeps=4))
+    assert np.max(np.abs(a.theta[-1] - b.theta[-1])) > 10 * STEP_HALVING_RAD
 
 
 def test_frictionless_swing_under_gravity_keeps_its_energy(distributed):
@@ -50,9 +66,8 @@ def test_frictionless_swing_under_gravity_keeps_its_energy(distributed):
     e0 = energy(q, v)
     swing = 0.0
     for _ in range(1000):  # 1 s at 1 ms, two RK4 steps per sample
-        for _ in range(2):
-            q, v = plant.step(q, v, tau0, 5e-4)
-        q, v, _ = plant.project(q, v)
+        out = plant.advance(q, v, tau0, 1e-3, 2)
+        q, v = out.q, out.v
         swing = max(swing, pin.computeKineticEnergy(distributed.model, distributed.data, q, v))
     assert swing > 1e-3  # it really swung
     assert abs(energy(q, v) - e0) / abs(e0) < ENERGY_REL
@@ -158,3 +173,52 @@ def test_settings_refuse_bad_values():
         SimulationSettings(noise_variance=-1)
     with pytest.raises(ParameterError, match="substeps"):
         SimulationSettings(substeps=0)
+
+
+def _require_kernel():
+    import os
+
+    from delta_pin.simulation.native import kernel_status
+
+    if os.environ.get("DELTA_PIN_NO_NATIVE"):
+        pytest.skip("compiled kernel disabled by DELTA_PIN_NO_NATIVE")
+    assert kernel_status() == "available", kernel_status()
+
+
+def test_native_kernel_matches_python_plant(distributed):
+    _require_kernel()
+    from delta_pin.simulation.native import NativePlant
+
+    plant_py, plant_c = ClosedChainPlant(distributed), NativePlant(distributed)
+    state = distributed.full_state(np.array([0.1, 0.2, -0.1]), np.array([0.5, -0.3, 0.2]))
+    tau = np.array([0.1, 0.2, 0.3])
+    np.testing.assert_allclose(plant_c.acceleration(state.q, state.v, tau),
+                               plant_py.acceleration(state.q, state.v, tau), rtol=0, atol=1e-13)
+    a = plant_py.advance(state.q, state.v, tau, 1e-3, 2, 8)
+    b = plant_c.advance(state.q, state.v, tau, 1e-3, 2, 8)
+    for x, y in ((a.q, b.q), (a.v, b.v), (a.a_start, b.a_start), (a.platform, b.platform)):
+        np.testing.assert_allclose(x, y, rtol=0, atol=1e-13)
+    assert 0 < b.rcond <= 1
+
+
+def test_backends_agree_over_a_run(distributed):
+    _require_kernel()
+    settings = SimulationSettings(duration=0.5)
+    a = simulate(distributed, VirtualSensorController(distributed.known_inertia), None,
+                 dataclasses.replace(settings, backend="native"))
+    b = simulate(distributed, VirtualSensorController(distributed.known_inertia), None,
+                 dataclasses.replace(settings, backend="python"))
+    assert (a.config["plant_backend"], b.config["plant_backend"]) == ("native", "python")
+    np.testing.assert_allclose(a.theta, b.theta, rtol=0, atol=BACKENDS_AGREE_RAD)
+    np.testing.assert_allclose(a.zeta, b.zeta, rtol=0, atol=1e-9)
+
+
+def test_convergence_time_needs_a_settled_tail(distributed):
+    r = simulate(distributed, VirtualSensorController(distributed.known_inertia),
+                 settings=dataclasses.replace(SHORT, noise_variance=0.0))
+    r.x1_hat[:] = r.theta
+    r.x1_hat[-2] += 1.0  # leaves the band just before the end
+    met = compute_metrics(r)
+    assert met.observer_convergence_time is None and met.zeta_error_rms is None
+    r.x1_hat[-2] = r.theta[-2]
+    assert compute_metrics(r).observer_convergence_time == 0.0

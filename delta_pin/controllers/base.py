@@ -29,6 +29,7 @@ class PDGains:
         n: derivative filter bandwidth N [rad/s].
         discretisation: how N s / (s + N) is sampled: ``backward_euler`` (default; stable
             for any N T), ``forward_euler`` (Simulink's default, needs N T < 2) or ``tustin``.
+
     """
 
     kp: float = 25.0
@@ -53,6 +54,7 @@ class DirtyDerivative:
         n: bandwidth N [rad/s].
         sample_period: T [s].
         discretisation: one of ``DISCRETISATIONS``.
+
     """
 
     def __init__(self, n: float, sample_period: float, discretisation: str) -> None:

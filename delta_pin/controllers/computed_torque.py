@@ -28,6 +28,7 @@ class ComputedTorqueController(Controller):
         pd: PD gains whose poles the loop copies, with the derivative filter.
         known_inertia: the I that converts the PD gains to acceleration units; the model's
             own when None.
+
     """
 
     name = "computed_torque"

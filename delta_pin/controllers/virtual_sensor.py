@@ -26,6 +26,7 @@ class VirtualSensorController(Controller):
         observer: super-twisting gains, z2 form and start.
         adaptive: the gain of Eq. (18); ``AdaptiveGain(enabled=False)`` gives k = 1.
         compensation_sign: ``corrected`` (default) or ``as_printed``.
+
     """
 
     name = "virtual_sensor"

@@ -20,6 +20,7 @@ class AdaptiveGain:
         kt: kt_i in (0, 1) [-] (Section 6: 0.1; Fig. 9 repeats with a high value).
         e_max: the largest allowed joint error e_max_i [rad] (Section 6: 1).
         enabled: False gives k = 1 (compensation without the adaptive gain).
+
     """
 
     kt: float = 0.1
@@ -33,7 +34,7 @@ class AdaptiveGain:
             raise ParameterError("e_max", self.e_max, "a positive error bound in rad")
 
     def __call__(self, error: np.ndarray) -> np.ndarray:
-        """k (3,) for the joint error e = theta - theta_d [rad]."""
+        """K (3,) for the joint error e = theta - theta_d [rad]."""
         if not self.enabled:
             return np.ones(3)
         k = 1.0 - (1.0 - self.kt) / self.e_max * np.abs(error)  # Eq. (18)

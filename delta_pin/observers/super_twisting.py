@@ -36,6 +36,7 @@ class ObserverGains:
         z2_form: ``standard`` or ``as_printed`` (see the module docstring).
         x1_hat0: initial position estimate [rad] (0.5: reading-the-paper.md).
         x2_hat0: initial rate estimate [rad/s].
+
     """
 
     lambda1: float = 50.0
@@ -66,6 +67,7 @@ class SuperTwistingObserver:
     Args:
         known_inertia: I, (3, 3) diagonal [kg m^2] (the only model knowledge).
         gains: the observer's gains.
+
     """
 
     def __init__(self, known_inertia: np.ndarray, gains: ObserverGains | None = None) -> None:

@@ -122,5 +122,5 @@ def write_paper_figures(rep, out: Path) -> list[Path]:
                        "kt = 0.1, noise on)")
     paths += _fig8(rep, out)
     paths += _tracking(rep, out, "virtual_sensor_high_kt", "fig9",
-                       f"Fig. 9: compensation with high kt = 0.9 (noise on)")
+                       "Fig. 9: compensation with high kt = 0.9 (noise on)")
     return paths

@@ -58,7 +58,8 @@ def draw_poses(model: DeltaModel, urdf: str, thetas: Sequence[np.ndarray], path:
         ax.set_ylim(-0.3, 0.3)
         ax.set_zlim(-0.55, 0.05)
         deg = ", ".join(f"{np.degrees(t):.0f}" for t in theta)
-        ax.set_title(f"theta = ({deg}) deg\np = ({', '.join(f'{x:.3f}' for x in state.platform_position)}) m",
+        where = ", ".join(f"{x:.3f}" for x in state.platform_position)
+        ax.set_title(f"theta = ({deg}) deg\np = ({where}) m",
                      fontsize=9)
         if k == 0:
             ax.legend(loc="upper left", fontsize=7)

@@ -1,15 +1,26 @@
 """The exact closed-chain plant: Pinocchio's constrained dynamics plus joint friction.
 
-The state is the whole tree's (q, v). Between control samples it is integrated by classical
-fourth-order Runge-Kutta on ``pin.constraintDynamics`` (closures at acceleration level, no
-Baumgarte terms); after every sample it is projected back onto the closures (one Newton
-step on the passive coordinates, then v_p = -J_p^-1 J_a theta_dot), so the closure
-residual stays at round-off. All joints are one-dof, so q_dot = v.
+The state is the whole tree's (q, v); all joints are one-dof, so q_dot = v. One control
+period with the torque held is integrated by classical RK4 on ``pin.constraintDynamics``
+(closures at acceleration level, no Baumgarte terms) and then projected back onto the
+closures: one Newton step on the passive coordinates and v_p = -J_p^-1 J_a theta_dot, with
+one factorisation of J_p.
+
+Friction refinement. The Coulomb term g4 tanh(g5 w) turns over within |w| < 1/g5 (0.01
+rad/s for Table I's joint 2), and with the paper's measurement noise the PD's torque jumps
+push the rates through that band in tens of microseconds, far below a useful fixed step.
+So a step whose RK4 stage rates come within ``band / g5`` of zero on any actuated joint, or
+change sign, is redone as ``refine`` steps of a fixed finer size. Halving both steps is
+the convergence test (README, tests/test_simulation.py).
+
+This module is the reference implementation; :mod:`delta_pin.simulation.native` runs the
+same scheme in C++ and the tests hold the two to round-off.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
@@ -17,6 +28,34 @@ import pinocchio as pin
 from ..exceptions import NonFiniteError
 from ..model import DeltaModel
 from ..parameters import FrictionParameters
+
+
+@dataclass(frozen=True)
+class PeriodOutcome:
+    """What one control period of the plant returns.
+
+    Attributes:
+        q, v: the projected state at the end of the period.
+        a_start: tree accelerations at the start (the sample's true theta_ddot).
+        residual_before: closure residual before the projection [m] (the integrator's drift).
+        rcond: reciprocal condition estimate of the passive block (NaN where not computed).
+        platform: platform point at the projected configuration [m].
+    """
+
+    q: np.ndarray
+    v: np.ndarray
+    a_start: np.ndarray
+    residual_before: float
+    rcond: float
+    platform: np.ndarray
+
+
+def sharp_rates(friction: FrictionParameters) -> np.ndarray:
+    """Per joint, the steepest rate constant of the friction law [s/rad] (0 if none)."""
+    g1, g2, g3, g4, g5, _ = (np.array(getattr(friction, f"gamma{k}")) for k in range(1, 7))
+    sharp = np.where(g4 > 0, g5, 0.0)
+    stribeck = g1 * np.abs(g2 - g3) > 0
+    return np.where(stribeck, np.maximum(sharp, np.maximum(g2, g3)), sharp)
 
 
 class ClosedChainPlant:
@@ -41,6 +80,8 @@ class ClosedChainPlant:
         g = [np.array(getattr(self.friction, f"gamma{k}")) for k in range(1, 7)]
         self._stribeck = bool(np.any(g[0] * np.abs(g[1] - g[2]) > 0))
         self._g = g
+        self._sharp = sharp_rates(self.friction)
+        self.refined_steps = 0
 
     def friction_torque(self, theta_dot: np.ndarray) -> np.ndarray:
         """tau_F at the actuated rates [N m] (Section 6 friction law)."""
@@ -57,8 +98,13 @@ class ClosedChainPlant:
                                       self._cds, self._prox)
 
     def step(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, h: float,
-             a1: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """One RK4 step of length ``h`` [s] with ``tau`` held; ``a1`` reuses a known stage."""
+             a1: np.ndarray | None = None, band: float = 0.0
+             ) -> tuple[np.ndarray, np.ndarray, bool]:
+        """One RK4 step of length ``h`` [s] with ``tau`` held; ``a1`` reuses a known stage.
+
+        Returns q, v and whether a stage rate touched the friction band (only when
+        ``band`` > 0).
+        """
         acc = self.acceleration
         k1 = acc(q, v, tau) if a1 is None else a1
         half = 0.5 * h
@@ -69,8 +115,14 @@ class ClosedChainPlant:
         v4 = v + h * k3
         k4 = acc(q + h * v3, v4, tau)
         sixth = h / 6.0
-        return (q + sixth * (v + 2.0 * (v2 + v3) + v4),
-                v + sixth * (k1 + 2.0 * (k2 + k3) + k4))
+        v5 = v + sixth * (k1 + 2.0 * (k2 + k3) + k4)
+        in_band = False
+        if band > 0:
+            w = np.array([v, v2, v3, v4, v5])[:, self._act]
+            crosses = (w.min(axis=0) < 0) & (w.max(axis=0) > 0)
+            near = np.min(np.abs(w), axis=0) * self._sharp < band
+            in_band = bool(np.any(crosses | near))
+        return q + sixth * (v + 2.0 * (v2 + v3) + v4), v5, in_band
 
     def closure_residual(self, q: np.ndarray) -> float:
         """Norm of the closure residual at ``q`` [m]."""
@@ -80,10 +132,9 @@ class ClosedChainPlant:
         """Put (q, v) back on the closures at the same actuated (theta, theta_dot).
 
         One Newton step on the passive coordinates and the velocity map share one
-        factorisation of J_p: after a step the drift is O(h^5), so the step is ~1e-13 m and
-        J_p's change from it is below round-off. Conditioning is not checked here (the
-        simulator checks it every few samples). Returns the projected q, v and the residual
-        found before projecting [m].
+        factorisation of J_p: after a period the drift is ~1e-12 m, so J_p's change from the
+        step is below round-off. Returns the projected q, v and the residual found before
+        projecting [m].
         """
         model = self.model
         jac = model._closure_jacobian(q)
@@ -99,9 +150,26 @@ class ClosedChainPlant:
             raise NonFiniteError("plant state", f"theta={q[self._act]}")
         return q, v, before
 
-    def platform_position(self) -> np.ndarray:
-        """Platform centre at the last projected configuration [m]."""
-        return self.model.data.oMf[self.model.platform_frame].translation.copy()
+    def advance(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, period: float,
+                substeps: int, refine: int = 1, band: float = 3.0) -> PeriodOutcome:
+        """One control period with ``tau`` held: RK4 steps of period/substeps (refined in the
+        friction band when ``refine`` > 1), then the projection onto the closures."""
+        a1 = self.acceleration(q, v, tau)
+        h = period / substeps
+        use_band = band if refine > 1 else 0.0
+        for s in range(substeps):
+            known = a1 if s == 0 else None
+            q1, v1, in_band = self.step(q, v, tau, h, known, use_band)
+            if in_band:
+                self.refined_steps += 1
+                q1, v1 = q, v
+                for r in range(refine):
+                    q1, v1, _ = self.step(q1, v1, tau, h / refine, known if r == 0 else None)
+            q, v = q1, v1
+        q, v, before = self.project(q, v)
+        pin.framesForwardKinematics(self.model.model, self.model.data, q)
+        platform = self.model.data.oMf[self.model.platform_frame].translation.copy()
+        return PeriodOutcome(q, v, a1, before, math.nan, platform)
 
     def stiffness_step_bound(self) -> float:
         """Largest stable RK4 step for the friction's stiffness alone [s].

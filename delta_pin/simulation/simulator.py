@@ -2,9 +2,11 @@
 
 At each sample t_k = k T: the controller is given t_k, theta(t_k) plus seeded Gaussian
 noise, and the reference at t_k; its torque is held over [t_k, t_k+1) while the plant is
-integrated by RK4 in ``substeps`` steps of T / substeps and then projected onto the
-closures. The true zeta at the sample is I theta_ddot(t_k) - tau_k, with theta_ddot the
-plant's own acceleration under tau_k (the first RK4 stage).
+integrated by RK4 in ``substeps`` steps of T / substeps (refined where the friction turns
+over, see :mod:`delta_pin.simulation.plant`) and then projected onto the closures. The true zeta at the sample is I theta_ddot(t_k) - tau_k, with theta_ddot the
+plant's own acceleration under tau_k (the first RK4 stage). The plant runs in the compiled
+kernel when it can be built (``delta_pin.simulation.native``), else in Python; the run's
+``config["plant_backend"]`` says which.
 """
 
 from __future__ import annotations
@@ -18,12 +20,39 @@ from importlib import metadata
 import numpy as np
 
 from ..controllers.base import Controller
-from ..exceptions import DeltaPinError, ParameterError, SimulationError
+from ..exceptions import (
+    DeltaPinError,
+    ParameterError,
+    SimulationError,
+    SingularConfigurationError,
+)
+from ..kinematics import SINGULARITY_CONDITION_BOUND
 from ..model import DeltaModel
 from ..parameters import FrictionParameters
 from ..trajectories import CartesianTrajectory, Circle, JointReference, joint_reference
 from .plant import ClosedChainPlant
 from .result import SimulationResult
+
+
+BACKENDS = ("auto", "native", "python")
+
+
+def make_plant(model: DeltaModel, friction: FrictionParameters, backend: str = "auto"
+               ) -> tuple[object, str]:
+    """The plant for ``backend`` and the name of the one used.
+
+    Raises:
+        KernelUnavailable: when ``native`` is asked for and cannot be had.
+    """
+    from .native import KernelUnavailable, NativePlant
+
+    if backend in ("auto", "native"):
+        try:
+            return NativePlant(model, friction), "native"
+        except KernelUnavailable:
+            if backend == "native":
+                raise
+    return ClosedChainPlant(model, friction), "python"
 
 
 @dataclass(frozen=True)
@@ -33,8 +62,13 @@ class SimulationSettings:
     Attributes:
         duration: simulated time [s] (reading-the-paper.md: 5 s).
         sample_period: T, the controller's period [s] (Section 6: 1 ms).
-        substeps: RK4 steps of the plant per sample; 2 (0.5 ms) is justified by the
-            step-halving test in tests/test_simulation.py and the README.
+        substeps: RK4 steps of the plant per sample (2: 0.5 ms).
+        friction_refine: a step whose rates touch the friction's sharp band is redone as
+            this many steps (8: 62.5 us); 1 turns the refinement off. Halving both steps
+            changes theta at the end of the noisy 5 s PD run by 6.7e-7 rad (README).
+        friction_band: the band is |w| < friction_band / g5 (3: where tanh is 0.995).
+        backend: ``auto`` (the compiled kernel when it can be built, else Python),
+            ``native`` or ``python``; both run the same scheme.
         noise_variance: variance of the Gaussian noise on each measured angle [rad^2]
             (Section 6: 0.001; 0 for none).
         seed: seed of the noise generator.
@@ -42,11 +76,15 @@ class SimulationSettings:
         closure_bound: stop when the residual before projection exceeds this [m].
         max_joint_angle: stop when any |theta_i| exceeds this (left the workspace) [rad].
         check_every: check the closed-form conditioning every this many samples.
+
     """
 
     duration: float = 5.0
     sample_period: float = 1e-3
     substeps: int = 2
+    friction_refine: int = 8
+    friction_band: float = 3.0
+    backend: str = "auto"
     noise_variance: float = 1e-3
     seed: int = 0
     initial_theta: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -59,8 +97,14 @@ class SimulationSettings:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ParameterError(name, value, "a positive finite number")
-        if not (isinstance(self.substeps, int) and self.substeps >= 1):
-            raise ParameterError("substeps", self.substeps, "an integer >= 1")
+        for name in ("substeps", "friction_refine", "check_every"):
+            value = getattr(self, name)
+            if not (isinstance(value, int) and value >= 1):
+                raise ParameterError(name, value, "an integer >= 1")
+        if not (math.isfinite(self.friction_band) and self.friction_band >= 0):
+            raise ParameterError("friction_band", self.friction_band, "a non-negative number")
+        if self.backend not in BACKENDS:
+            raise ParameterError("backend", self.backend, f"one of {BACKENDS}")
         if not (math.isfinite(self.noise_variance) and self.noise_variance >= 0):
             raise ParameterError("noise_variance", self.noise_variance,
                                  "a non-negative variance in rad^2")
@@ -139,6 +183,7 @@ def simulate(plant_model: DeltaModel, controller: Controller,
         TrajectoryError: before the run, when the reference leaves the workspace.
         SimulationError: when the run leaves the workspace, becomes non-finite or breaks
             the closure bound; its ``partial`` holds every sample logged until then.
+
     """
     settings = settings or SimulationSettings()
     friction = FrictionParameters() if friction is None else friction
@@ -150,7 +195,7 @@ def simulate(plant_model: DeltaModel, controller: Controller,
                                  f"a reference on this run's {len(t)} sample times")
     else:
         ref = joint_reference(trajectory or Circle(), plant_model.geometry, t)
-    plant = ClosedChainPlant(plant_model, friction)
+    plant, backend = make_plant(plant_model, friction, settings.backend)
     inertia = np.diag(plant_model.known_inertia if known_inertia is None
                       else np.asarray(known_inertia, dtype=float))
     traj_info = (trajectory.describe() if isinstance(trajectory, CartesianTrajectory)
@@ -166,11 +211,12 @@ def simulate(plant_model: DeltaModel, controller: Controller,
         "trajectory": traj_info,
         "known_inertia_kg_m2": inertia.tolist(),
         "versions": versions(),
+        "plant_backend": backend,
     }
     out = SimulationResult.empty(len(t), config)
     noise = np.random.default_rng(settings.seed).normal(
         0.0, math.sqrt(settings.noise_variance), size=(len(t), 3))
-    period, h = settings.sample_period, settings.sample_period / settings.substeps
+    period = settings.sample_period
     bar = Progress(label or controller.name, len(t), progress)
 
     state = plant_model.full_state(np.asarray(settings.initial_theta, dtype=float))
@@ -178,6 +224,8 @@ def simulate(plant_model: DeltaModel, controller: Controller,
     act = plant_model.idx_act
     residual = state.closure_residual
     platform = state.platform_position
+    friction_torque = FrictionParameters.torque.__get__(friction)
+    rcond_bound = 1.0 / SINGULARITY_CONDITION_BOUND
     controller.reset(period)
     k = logged = 0
     try:
@@ -189,14 +237,16 @@ def simulate(plant_model: DeltaModel, controller: Controller,
             if tau.shape != (3,) or not np.all(np.isfinite(tau)):
                 raise SimulationError(t[k], f"controller {controller.name!r} returned "
                                             f"torque {tau!r}; expected 3 finite values")
-            a1 = plant.acceleration(q, v, tau)
+            step = plant.advance(q, v, tau, period, settings.substeps,
+                                 settings.friction_refine, settings.friction_band)
+            acc = step.a_start[act]
             out.t[k] = t[k]
-            out.theta[k], out.theta_dot[k], out.theta_ddot[k] = theta, theta_dot, a1[act]
+            out.theta[k], out.theta_dot[k], out.theta_ddot[k] = theta, theta_dot, acc
             out.theta_measured[k] = measured
             out.theta_ref[k], out.theta_dot_ref[k] = ref.theta[k], ref.theta_dot[k]
             out.tau[k] = tau
-            out.friction[k] = plant.friction_torque(theta_dot)
-            out.zeta[k] = inertia * a1[act] - tau  # errata Eq. (4): zeta = I theta_ddot - tau
+            out.friction[k] = friction_torque(theta_dot)
+            out.zeta[k] = inertia * acc - tau  # errata Eq. (4): zeta = I theta_ddot - tau
             tel = controller.telemetry
             for name in ("zeta_hat", "x1_hat", "x2_hat", "gain"):
                 if name in tel:
@@ -205,11 +255,7 @@ def simulate(plant_model: DeltaModel, controller: Controller,
             out.closure_residual[k] = residual
             logged = k + 1
 
-            q, v = plant.step(q, v, tau, h, a1)
-            for _ in range(settings.substeps - 1):
-                q, v = plant.step(q, v, tau, h)
-            q, v, residual = plant.project(q, v)
-            platform = plant.platform_position()
+            q, v, residual, platform = step.q, step.v, step.residual_before, step.platform
             theta_next = q[act]
             if residual > settings.closure_bound:
                 raise SimulationError(t[k] + period, f"closure residual {residual:.3g} m "
@@ -218,6 +264,10 @@ def simulate(plant_model: DeltaModel, controller: Controller,
                 raise SimulationError(t[k] + period, f"theta = {theta_next} rad left the "
                                                      f"workspace |theta_i| <= "
                                                      f"{settings.max_joint_angle} rad")
+            if step.rcond < rcond_bound:  # NaN (Python plant) compares False
+                raise SingularConfigurationError(theta_next, 1.0 / step.rcond,
+                                                 SINGULARITY_CONDITION_BOUND,
+                                                 "parallel (passive closure block)")
             if k % settings.check_every == 0:
                 plant_model.geometry.jacobian(theta_next, platform)
             bar.update(k + 1)
