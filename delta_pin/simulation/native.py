@@ -90,6 +90,7 @@ def build_kernel(verbose: bool = False) -> Path:
 
     Raises:
         KernelUnavailable: with the compiler's message when the build fails.
+
     """
     target = kernel_path()
     if target.exists():
@@ -158,6 +159,7 @@ class NativePlant:
 
     Raises:
         KernelUnavailable: when the kernel cannot be built or a joint type is unsupported.
+
     """
 
     def __init__(self, model: DeltaModel, friction: FrictionParameters | None = None) -> None:

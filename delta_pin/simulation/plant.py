@@ -40,6 +40,7 @@ class PeriodOutcome:
         residual_before: closure residual before the projection [m] (the integrator's drift).
         rcond: reciprocal condition estimate of the passive block (NaN where not computed).
         platform: platform point at the projected configuration [m].
+
     """
 
     q: np.ndarray
@@ -64,6 +65,7 @@ class ClosedChainPlant:
     Args:
         model: the robot (its closures, masses and armature).
         friction: the joints' friction (Table I by default).
+
     """
 
     def __init__(self, model: DeltaModel, friction: FrictionParameters | None = None) -> None:
@@ -153,7 +155,8 @@ class ClosedChainPlant:
     def advance(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, period: float,
                 substeps: int, refine: int = 1, band: float = 3.0) -> PeriodOutcome:
         """One control period with ``tau`` held: RK4 steps of period/substeps (refined in the
-        friction band when ``refine`` > 1), then the projection onto the closures."""
+        friction band when ``refine`` > 1), then the projection onto the closures.
+        """
         a1 = self.acceleration(q, v, tau)
         h = period / substeps
         use_band = band if refine > 1 else 0.0

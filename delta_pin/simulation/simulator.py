@@ -3,8 +3,9 @@
 At each sample t_k = k T: the controller is given t_k, theta(t_k) plus seeded Gaussian
 noise, and the reference at t_k; its torque is held over [t_k, t_k+1) while the plant is
 integrated by RK4 in ``substeps`` steps of T / substeps (refined where the friction turns
-over, see :mod:`delta_pin.simulation.plant`) and then projected onto the closures. The true zeta at the sample is I theta_ddot(t_k) - tau_k, with theta_ddot the
-plant's own acceleration under tau_k (the first RK4 stage). The plant runs in the compiled
+over, see :mod:`delta_pin.simulation.plant`) and then projected onto the closures. The
+true zeta at the sample is I theta_ddot(t_k) - tau_k, with theta_ddot the plant's own
+acceleration under tau_k (the first RK4 stage). The plant runs in the compiled
 kernel when it can be built (``delta_pin.simulation.native``), else in Python; the run's
 ``config["plant_backend"]`` says which.
 """
@@ -33,7 +34,6 @@ from ..trajectories import CartesianTrajectory, Circle, JointReference, joint_re
 from .plant import ClosedChainPlant
 from .result import SimulationResult
 
-
 BACKENDS = ("auto", "native", "python")
 
 
@@ -43,6 +43,7 @@ def make_plant(model: DeltaModel, friction: FrictionParameters, backend: str = "
 
     Raises:
         KernelUnavailable: when ``native`` is asked for and cannot be had.
+
     """
     from .native import KernelUnavailable, NativePlant
 
