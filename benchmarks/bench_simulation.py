@@ -55,7 +55,8 @@ def main(rounds: int = 3) -> None:
                                    model.proximal_settings)
         rows["constraintDynamics"].append((time.perf_counter() - start) / 8000)
     med = {k: statistics.median(v) for k, v in rows.items()}
-    print(f"plant backend: {simulate(model, PDController(), ref, settings).config['plant_backend']}")
+    backend = simulate(model, PDController(), ref, settings).config["plant_backend"]
+    print(f"plant backend: {backend}")
     for name in ("pd_only", "virtual_sensor", "pd_only_unrefined"):
         print(f"{name:<16} {med[name]:6.2f} s for {settings.duration:g} s simulated: "
               f"real-time factor {settings.duration / med[name]:5.1f}")

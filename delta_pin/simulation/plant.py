@@ -154,8 +154,10 @@ class ClosedChainPlant:
 
     def advance(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, period: float,
                 substeps: int, refine: int = 1, band: float = 3.0) -> PeriodOutcome:
-        """One control period with ``tau`` held: RK4 steps of period/substeps (refined in the
-        friction band when ``refine`` > 1), then the projection onto the closures.
+        """One control period with ``tau`` held, then the projection onto the closures.
+
+        RK4 steps of period / substeps, each redone as ``refine`` steps when it touches the
+        friction band (``refine`` > 1).
         """
         a1 = self.acceleration(q, v, tau)
         h = period / substeps
