@@ -20,6 +20,8 @@ from .exceptions import (
 from .kinematics import DeltaGeometry
 from .model import DeltaModel, DeltaState
 from .parameters import DeltaParameters, FrictionParameters
+from .serial import SerialModel
+from .validation import validate
 
 __version__ = "0.1.0"
 
@@ -35,9 +37,11 @@ __all__ = [
     "ModelError",
     "NonFiniteError",
     "ParameterError",
+    "SerialModel",
     "SimulationError",
     "SingularConfigurationError",
     "TrajectoryError",
     "UnreachableError",
     "__version__",
+    "validate",
 ]

@@ -6,7 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from .exceptions import DeltaPinError
+from .exceptions import DeltaPinError, ParameterError
+from .urdf_writer import urdf_text
 
 
 def _cmd_model_check(args: argparse.Namespace) -> int:
@@ -50,6 +51,108 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
             f"{met.ee_error_rms_last_second_mm:7.2f} mm")
         flag = f"  STOPPED: {rec.error}" if rec.error else ""
         print(f"  {name:<36} {summary}{flag}")
+    return 0
+
+
+def _load_model(spec: str, joints: str | None, inertia: str | None) -> object:
+    from .model import DeltaModel
+    from .serial import SerialModel
+
+    known = None if inertia is None else [float(x) for x in inertia.split(",")]
+    if spec in ("distributed", "lumped"):
+        if joints:
+            raise ParameterError("--joints", joints, "nothing for the Delta models")
+        model = DeltaModel.from_parameters(mass_model=spec)
+        if known is not None:
+            model = DeltaModel(urdf_text(mass_model=spec), source=f"generated:{spec}",
+                               known_inertia=known[0] if len(known) == 1 else known,
+                               mass_model=spec)
+        return model
+    path = Path(spec)
+    if not path.is_file():
+        raise ParameterError("--model", spec, "distributed, lumped or the path of a URDF file")
+    if "<loop_joint" in path.read_text():
+        kw = {} if known is None else {"known_inertia": known[0] if len(known) == 1 else known}
+        return DeltaModel.from_urdf(path, **kw)
+    names = None if joints is None else [j.strip() for j in joints.split(",")]
+    return SerialModel(path, joints=names, known_inertia=known)
+
+
+def _load_friction(spec: str, n_joints: int) -> object:
+    import json
+
+    from .parameters import FrictionParameters
+
+    if spec == "none":
+        return FrictionParameters.none(n_joints)
+    if spec == "default":
+        if n_joints != 3:
+            raise ParameterError("--friction", spec, f"none or a JSON file for a "
+                                                     f"{n_joints}-joint robot (Table I has 3)")
+        return FrictionParameters()
+    path = Path(spec)
+    if not path.is_file():
+        raise ParameterError("--friction", spec, "default, none or a JSON file of gamma1..6")
+    return FrictionParameters.from_dict(json.loads(path.read_text()))
+
+
+def _cmd_validate(args: argparse.Namespace) -> int:
+    from .validation import ValidationSettings, validate, write_validation
+
+    model = _load_model(args.model, args.joints, args.inertia)
+    friction = _load_friction(args.friction, int(model.known_inertia.shape[0]))
+    settings = ValidationSettings(after=args.after, rho_assumed=args.rho,
+                                  lambda1=args.lambda1, lambda2=args.lambda2)
+    result = validate(args.log, model, friction, settings)  # all checks before any file
+    for path in write_validation(result, args.out):
+        print(f"wrote {path}")
+    s = result.summary
+    print(f"rho measured {s['rho_measured']:.4g} rad/s^2 (Eq. (8) with rho = {args.rho:g}: "
+          f"{'holds' if s['eq8_holds'] else 'does not hold'}); condition (15) at the measured "
+          f"rho: {'holds' if s['condition_15_holds'] else 'does not hold'}")
+    residual = max(s["inverse_dynamics_residual_max"])
+    print(f"inverse-dynamics residual of the log: max {residual:.3g} N m")
+    if s["zeta_error_rms"] is not None:
+        rms = ", ".join(f"{x:.4g}" for x in s["zeta_error_rms"])
+        print(f"zeta_hat error RMS after {args.after:g} s: [{rms}] N m")
+    return 0
+
+
+def _cmd_gains(args: argparse.Namespace) -> int:
+    from .observers.gain_conditions import assess_gains, levant_2003_setting
+
+    if args.log is not None:
+        from .validation import validate
+
+        model = _load_model(args.model, args.joints, args.inertia)
+        friction = _load_friction(args.friction, int(model.known_inertia.shape[0]))
+        rho = validate(args.log, model, friction).summary["rho_measured"]
+        origin = f"measured on {args.log}"
+    elif args.simulate:
+        from .metrics import compute_metrics
+        from .reproduction import run_reproduction
+
+        rep = run_reproduction(duration=args.duration, progress=False, only=["virtual_sensor"])
+        rho = compute_metrics(rep.runs["virtual_sensor"].result).rho_measured
+        origin = f"measured on the paper's scenario ({args.duration:g} s, virtual sensor)"
+    else:
+        rho = args.rho
+        origin = "given"
+    print(f"rho = {rho:.6g} rad/s^2 ({origin}); gains l1 = {args.lambda1:g}, "
+          f"l2 = {args.lambda2:g}")
+    l1_rec, l2_rec = levant_2003_setting(rho)
+    print(f"Levant's setting for this rho (Levant 2003; Seeber and Horn 2017): "
+          f"l1 = {l1_rec:.4g}, l2 = {l2_rec:.4g}\n")
+    print(f"{'condition':<14}{'holds':>7}{'rho_max':>12}{'margin':>9}"
+          f"{'min l2 at l1':>15}{'min l1 at l2':>15}  source")
+    for a in assess_gains(args.lambda1, args.lambda2, rho):
+        def fmt(x: float | None) -> str:
+            return "none" if x is None else f"{x:.4g}"
+
+        print(f"{a.condition:<14}{'yes' if a.holds else 'no':>7}{a.rho_max:>12.4g}"
+              f"{a.margin:>9.3g}{fmt(a.min_lambda2_for_lambda1):>15}"
+              f"{fmt(a.min_lambda1_for_lambda2):>15}  {a.source}")
+    print("\nmargin = rho_max / rho; each condition assumes |zeta / I| <= rho (Eq. (8)).")
     return 0
 
 
@@ -99,6 +202,50 @@ def build_parser() -> argparse.ArgumentParser:
                    help="noise variance on the measured angles [rad^2] (1e-3)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=_cmd_reproduce)
+
+    p = sub.add_parser("validate", help="true zeta along a joint log, and how far the log's "
+                                        "zeta_hat is from it",
+                       description="Compute the true lumped disturbance zeta = -(M~ theta_ddot "
+                                   "+ C theta_dot + G + tau_F) along a log (CSV with a header "
+                                   "or NPZ: t, theta_i, tau_i, optional theta_dot_i, "
+                                   "theta_ddot_i, zeta_hat_i), the log's inverse-dynamics "
+                                   "residual, rho of Eq. (8) and the gain conditions; write "
+                                   "summary.json, zeta.csv and zeta.png.")
+    p.add_argument("log", help="the log (CSV or NPZ)")
+    p.add_argument("--out", default="out/validate", help="output folder")
+    p.add_argument("--model", default="distributed",
+                   help="distributed, lumped, or a URDF (with loop_joint closures for a Delta; "
+                        "a serial arm otherwise)")
+    p.add_argument("--joints", help="comma-separated joint names of a serial URDF to keep")
+    p.add_argument("--inertia", help="the known I: one value or one per joint [kg m^2]")
+    p.add_argument("--friction", default="default",
+                   help="default (Table I), none, or a JSON file with gamma1..gamma6")
+    p.add_argument("--after", type=float, default=0.5,
+                   help="zeta_hat error statistics from this time on [s] (0.5)")
+    p.add_argument("--rho", type=float, default=100.0, help="the assumed rho of Eq. (8) (100)")
+    p.add_argument("--lambda1", type=float, default=50.0, help="observer gain l1 (50)")
+    p.add_argument("--lambda2", type=float, default=5000.0, help="observer gain l2 (5000)")
+    p.set_defaults(func=_cmd_validate)
+
+    p = sub.add_parser("gains", help="super-twisting gains against the paper's condition (15) "
+                                     "and the literature's",
+                       description="For a disturbance bound rho (given, measured on a log, or "
+                                   "on a simulated run), check a gain pair against Eq. (15), "
+                                   "Levant (1998) and Davila-Fridman-Levant (2005), with the "
+                                   "largest rho each tolerates, and the smallest gains that "
+                                   "would do.")
+    p.add_argument("--rho", type=float, default=100.0, help="disturbance bound [rad/s^2]")
+    p.add_argument("--log", help="measure rho on this log instead (see validate)")
+    p.add_argument("--simulate", action="store_true",
+                   help="measure rho on the paper's scenario instead")
+    p.add_argument("--duration", type=float, default=5.0, help="with --simulate [s]")
+    p.add_argument("--model", default="distributed", help="with --log: as for validate")
+    p.add_argument("--joints", help="with --log: as for validate")
+    p.add_argument("--inertia", help="with --log: as for validate")
+    p.add_argument("--friction", default="default", help="with --log: as for validate")
+    p.add_argument("--lambda1", type=float, default=50.0, help="gain l1 to assess (50)")
+    p.add_argument("--lambda2", type=float, default=5000.0, help="gain l2 to assess (5000)")
+    p.set_defaults(func=_cmd_gains)
 
     p = sub.add_parser("urdf", help="write (or check) the URDFs generated from the parameters",
                        description="Write urdf/delta.urdf and urdf/delta_lumped.urdf from the "

@@ -122,16 +122,21 @@ class DeltaParameters:
         return dataclasses.asdict(self)
 
 
-def _triple(name: str, value: object) -> tuple[float, float, float]:
-    values = tuple(float(v) for v in np.broadcast_to(np.asarray(value, dtype=float), (3,)))
+def _vector(name: str, value: object) -> tuple[float, ...]:
+    values = tuple(float(v) for v in np.atleast_1d(np.asarray(value, dtype=float)))
+    if not values:
+        raise ParameterError(name, value, "at least one value")
     for i, v in enumerate(values):
         _require(f"{name}[{i}]", v, v >= 0.0, "a non-negative finite number")
-    return values  # type: ignore[return-value]
+    return values
 
 
 @dataclass(frozen=True)
 class FrictionParameters:
     """Joint friction of Section 6, one value per actuated joint; defaults are Table I.
+
+    Each coefficient is a tuple with one value per joint (three for the Delta; any number
+    for a serial arm), all of the same length.
 
     tau_f = g1 (tanh(g2 w) - tanh(g3 w)) + g4 tanh(g5 w) + g6 w, w the joint rate [rad/s].
 
@@ -146,25 +151,55 @@ class FrictionParameters:
 
     """
 
-    gamma1: tuple[float, float, float] = (0.7, 0.6, 5.0)
-    gamma2: tuple[float, float, float] = (10.0, 10.0, 10.0)
-    gamma3: tuple[float, float, float] = (10.0, 10.0, 10.0)
-    gamma4: tuple[float, float, float] = (0.6, 0.5, 0.4)
-    gamma5: tuple[float, float, float] = (50.0, 100.0, 10.0)
-    gamma6: tuple[float, float, float] = (0.9, 0.9, 0.9)
+    gamma1: tuple[float, ...] = (0.7, 0.6, 5.0)
+    gamma2: tuple[float, ...] = (10.0, 10.0, 10.0)
+    gamma3: tuple[float, ...] = (10.0, 10.0, 10.0)
+    gamma4: tuple[float, ...] = (0.6, 0.5, 0.4)
+    gamma5: tuple[float, ...] = (50.0, 100.0, 10.0)
+    gamma6: tuple[float, ...] = (0.9, 0.9, 0.9)
     _arrays: tuple[np.ndarray, ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for name in ("gamma1", "gamma2", "gamma3", "gamma4", "gamma5", "gamma6"):
-            object.__setattr__(self, name, _triple(name, getattr(self, name)))
+            object.__setattr__(self, name, _vector(name, getattr(self, name)))
+        lengths = {len(getattr(self, f"gamma{k}")) for k in range(1, 7)}
+        if len(lengths) != 1:
+            raise ParameterError("gamma1..gamma6", {f"gamma{k}": getattr(self, f"gamma{k}")
+                                                    for k in range(1, 7)},
+                                 "the same number of values (one per joint) in each")
         arrays = tuple(np.array(getattr(self, f"gamma{k}")) for k in range(1, 7))
         object.__setattr__(self, "_arrays", arrays)
 
     @classmethod
-    def none(cls) -> FrictionParameters:
+    def none(cls, n_joints: int = 3) -> FrictionParameters:
         """Frictionless joints."""
-        zero = (0.0, 0.0, 0.0)
+        zero = (0.0,) * n_joints
         return cls(zero, zero, zero, zero, zero, zero)
+
+    @classmethod
+    def uniform(cls, n_joints: int, coulomb: float, coulomb_rate: float,
+                viscous: float) -> FrictionParameters:
+        """The same Coulomb (level [N m], rate [s/rad]) and viscous [N m s/rad] on every joint."""
+        def rep(x: float) -> tuple[float, ...]:
+            return (x,) * n_joints
+
+        return cls(rep(0.0), rep(0.0), rep(0.0), rep(coulomb), rep(coulomb_rate), rep(viscous))
+
+    @classmethod
+    def from_dict(cls, data: dict) -> FrictionParameters:
+        """From a mapping with keys gamma1..gamma6 (as written by :meth:`as_dict`)."""
+        unknown = set(data) - {f"gamma{k}" for k in range(1, 7)}
+        if unknown:
+            raise ParameterError("friction", sorted(unknown), "only the keys gamma1..gamma6")
+        missing = [f"gamma{k}" for k in range(1, 7) if f"gamma{k}" not in data]
+        if missing:
+            raise ParameterError("friction", missing, "all of gamma1..gamma6")
+        return cls(**{k: tuple(v) for k, v in data.items()})
+
+    @property
+    def n_joints(self) -> int:
+        """Number of joints described."""
+        return len(self.gamma1)
 
     def replace(self, **changes: object) -> FrictionParameters:
         """Return a validated copy with some fields changed."""

@@ -241,17 +241,19 @@ int dp_plant_advance(void* handle, double* q, double* v, const double* tau, doub
   Eigen::MatrixXd Jp(r.size(), np), Ja(r.size(), 3);
   for (int k = 0; k < np; ++k) Jp.col(k) = J.col(P.pas[k]);
   for (int k = 0; k < 3; ++k) Ja.col(k) = J.col(P.act[k]);
+  // Position: one Newton step on the passive coordinates.
   Eigen::PartialPivLU<Eigen::MatrixXd> lu(Jp);
+  const Eigen::VectorXd dq = lu.solve(r);
+  for (int k = 0; k < np; ++k) qq[P.pas[k]] -= dq[k];
+  // Velocity: the map at the corrected configuration, so that v = S(q) theta_dot exactly.
+  closure_terms(P, qq, r, J);
+  for (int k = 0; k < np; ++k) Jp.col(k) = J.col(P.pas[k]);
+  for (int k = 0; k < 3; ++k) Ja.col(k) = J.col(P.act[k]);
+  lu.compute(Jp);
   info[1] = lu.rcond();
-  Eigen::Vector3d wa(vv[P.act[0]], vv[P.act[1]], vv[P.act[2]]);
-  Eigen::MatrixXd rhs(r.size(), 2);
-  rhs.col(0) = r;
-  rhs.col(1) = Ja * wa;
-  const Eigen::MatrixXd sol = lu.solve(rhs);
-  for (int k = 0; k < np; ++k) {
-    qq[P.pas[k]] -= sol(k, 0);
-    vv[P.pas[k]] = -sol(k, 1);
-  }
+  const Eigen::Vector3d wa(vv[P.act[0]], vv[P.act[1]], vv[P.act[2]]);
+  const Eigen::VectorXd vp = lu.solve(Ja * wa);
+  for (int k = 0; k < np; ++k) vv[P.pas[k]] = -vp[k];
   if (!qq.allFinite() || !vv.allFinite()) return 1;
   pin::forwardKinematics(P.model, P.kin_data, qq);
   Eigen::Map<Eigen::Vector3d>(info + 3) = P.kin_data.oMi[P.platform_joint].act(P.platform_point);

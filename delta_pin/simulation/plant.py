@@ -3,8 +3,8 @@
 The state is the whole tree's (q, v); all joints are one-dof, so q_dot = v. One control
 period with the torque held is integrated by classical RK4 on ``pin.constraintDynamics``
 (closures at acceleration level, no Baumgarte terms) and then projected back onto the
-closures: one Newton step on the passive coordinates and v_p = -J_p^-1 J_a theta_dot, with
-one factorisation of J_p.
+closures: one Newton step on the passive coordinates, then v_p = -J_p^-1 J_a theta_dot at
+the corrected configuration.
 
 Friction refinement. The Coulomb term g4 tanh(g5 w) turns over within |w| < 1/g5 (0.01
 rad/s for Table I's joint 2), and with the paper's measurement noise the PD's torque jumps
@@ -133,21 +133,20 @@ class ClosedChainPlant:
     def project(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
         """Put (q, v) back on the closures at the same actuated (theta, theta_dot).
 
-        One Newton step on the passive coordinates and the velocity map share one
-        factorisation of J_p: after a period the drift is ~1e-12 m, so J_p's change from the
-        step is below round-off. Returns the projected q, v and the residual found before
-        projecting [m].
+        One Newton step on the passive coordinates (the drift after a period is ~1e-11 m,
+        so one step reaches round-off), then the velocity map at the corrected
+        configuration. Returns the projected q, v and the residual found before projecting
+        [m].
         """
         model = self.model
         jac = model._closure_jacobian(q)
         r = model._residual_from_data()
         before = float(np.linalg.norm(r))
-        rhs = np.column_stack([r, jac[:, self._act] @ v[self._act]])
-        sol = np.linalg.solve(jac[:, self._pas], rhs)
         q = q.copy()
         v = v.copy()
-        q[self._pas] -= sol[:, 0]
-        v[self._pas] = -sol[:, 1]
+        q[self._pas] -= np.linalg.solve(jac[:, self._pas], r)
+        jac = model._closure_jacobian(q)
+        v[self._pas] = -np.linalg.solve(jac[:, self._pas], jac[:, self._act] @ v[self._act])
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
             raise NonFiniteError("plant state", f"theta={q[self._act]}")
         return q, v, before

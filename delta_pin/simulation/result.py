@@ -102,6 +102,18 @@ class SimulationResult:
         info = json.loads(meta.read_text())
         return cls(**arrays, config=info["config"], error=info.get("error"))
 
+    def write_joint_log(self, path: str | Path) -> Path:
+        """Write the run as a joint log, the format ``delta-pin validate`` reads.
+
+        Columns: t, the true theta, theta_dot, theta_ddot, tau and, where there is one,
+        zeta_hat.
+        """
+        from ..logs import write_log
+
+        return write_log(path, self.t, theta=self.theta, tau=self.tau,
+                         theta_dot=self.theta_dot, theta_ddot=self.theta_ddot,
+                         zeta_hat=self.zeta_hat if self.has_estimate else None)
+
     def equals(self, other: SimulationResult) -> bool:
         """Bit-for-bit equality of every array (NaN equal to NaN)."""
         return all(np.array_equal(getattr(self, f.name), getattr(other, f.name), equal_nan=True)

@@ -1,0 +1,88 @@
+"""A smoothing differentiator for logs without rates: centred Savitzky-Golay filters.
+
+Each sample's derivative is that of the least-squares polynomial of degree ``order`` fitted
+to the ``window`` samples centred on it (at the ends, to the first or last window). The
+filter is centred, so it has no delay; its bandwidth is the frequency at which its gain
+falls 3 dB below that of the ideal derivative, computed from its coefficients
+(:func:`bandwidth_hz`). Savitzky and Golay, Anal. Chem. 36(8), 1964.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .exceptions import ParameterError
+
+
+@dataclass(frozen=True)
+class SavitzkyGolay:
+    """Centred polynomial smoothing differentiator.
+
+    Attributes:
+        window: odd number of samples in each fit.
+        order: degree of the fitted polynomial (>= the highest derivative asked for).
+
+    """
+
+    window: int = 31
+    order: int = 3
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.window, int) and self.window >= 3 and self.window % 2 == 1):
+            raise ParameterError("window", self.window, "an odd number of samples >= 3")
+        if not (isinstance(self.order, int) and 2 <= self.order < self.window):
+            raise ParameterError("order", self.order, "a degree from 2 to window - 1")
+
+    def _fit(self, offsets: np.ndarray) -> np.ndarray:
+        """Pseudo-inverse mapping window samples to polynomial coefficients."""
+        return np.linalg.pinv(np.vander(offsets, self.order + 1, increasing=True))
+
+    def derivative(self, x: np.ndarray, dt: float, n: int) -> np.ndarray:
+        """The ``n``-th derivative of the columns of ``x`` sampled every ``dt`` [s]."""
+        x = np.asarray(x, dtype=float)
+        if x.shape[0] < self.window:
+            raise ParameterError("samples", x.shape[0], f"at least window = {self.window}")
+        half = self.window // 2
+        offsets = np.arange(-half, half + 1, dtype=float)
+        fit = self._fit(offsets)
+        scale = math.factorial(n) / dt**n
+        centre = fit[n] * scale  # derivative at offset 0
+        out = np.empty_like(x)
+        flat = x.reshape(x.shape[0], -1)
+        res = out.reshape(x.shape[0], -1)
+        for j in range(flat.shape[1]):
+            res[:, j] = np.convolve(flat[:, j], centre[::-1], mode="same")
+        # The first and last half-windows: evaluate the end windows' polynomials there.
+        powers = np.arange(self.order + 1)
+        for edge, rows in ((slice(0, self.window), range(half)),
+                           (slice(-self.window, None), range(x.shape[0] - half, x.shape[0]))):
+            coeffs = fit @ flat[edge]  # (order + 1, columns)
+            start = 0 if edge.start == 0 else x.shape[0] - self.window
+            for r in rows:
+                u = float(r - start - half)
+                basis = np.array([math.factorial(p) / math.factorial(p - n) * u ** (p - n)
+                                  if p >= n else 0.0 for p in powers])
+                res[r] = basis @ coeffs / dt**n
+        return out
+
+    def bandwidth_hz(self, dt: float, n: int = 1) -> float:
+        """Frequency [Hz] where the filter's gain is 3 dB below the ideal (i w)^n."""
+        half = self.window // 2
+        offsets = np.arange(-half, half + 1, dtype=float)
+        c = self._fit(offsets)[n] * math.factorial(n) / dt**n
+        freqs = np.linspace(1e-3, 0.5 / dt, 20000)
+        w = 2 * np.pi * freqs
+        response = np.abs(np.exp(1j * np.outer(w * dt, offsets)) @ c)
+        ratio = response / w**n
+        below = np.flatnonzero(ratio < 10 ** (-3 / 20))
+        return float(freqs[below[0]]) if len(below) else 0.5 / dt
+
+    def describe(self, dt: float) -> dict[str, float]:
+        """Window, order, delay and bandwidths for records."""
+        return {"method": "centred Savitzky-Golay", "window_samples": self.window,
+                "window_s": self.window * dt, "order": self.order, "delay_s": 0.0,
+                "bandwidth_rate_hz": self.bandwidth_hz(dt, 1),
+                "bandwidth_acceleration_hz": self.bandwidth_hz(dt, 2)}

@@ -1,0 +1,177 @@
+"""The ground-truth zeta validator: how far someone's zeta_hat is from the true zeta.
+
+Given a joint log and a model, the true lumped disturbance is Eq. (4) with its errata fixed
+(reading-the-paper.md): zeta = -(M~ theta_ddot + C theta_dot + G + tau_F), M~ = M - I. The
+log's consistency with the model is the inverse-dynamics residual
+tau - (M theta_ddot + C theta_dot + G + tau_F), round-off for a log of the model itself.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .differentiation import SavitzkyGolay
+from .exceptions import ParameterError
+from .logs import JointLog, read_log, write_log
+from .observers.gain_conditions import assess_gains
+from .parameters import FrictionParameters
+
+
+@dataclass(frozen=True)
+class ValidationSettings:
+    """What the validator assumes.
+
+    Attributes:
+        after: zeta_hat error statistics start at this time [s] (the observer's transient).
+        rho_assumed: the bound of Eq. (8) the observer was designed for [rad/s^2].
+        lambda1, lambda2: the observer gains whose conditions are checked.
+        differentiator: used for rates and accelerations missing from the log.
+
+    """
+
+    after: float = 0.5
+    rho_assumed: float = 100.0
+    lambda1: float = 50.0
+    lambda2: float = 5000.0
+    differentiator: SavitzkyGolay = field(default_factory=SavitzkyGolay)
+
+
+@dataclass
+class ValidationResult:
+    """Per-sample true zeta, residual and the summary (``summary.json``)."""
+
+    t: np.ndarray
+    zeta: np.ndarray
+    zeta_hat: np.ndarray | None
+    residual: np.ndarray
+    summary: dict
+
+
+def _n_joints(model: object) -> int:
+    return int(model.known_inertia.shape[0])  # type: ignore[attr-defined]
+
+
+def validate(log: JointLog | str | Path, model: object,
+             friction: FrictionParameters | None = None,
+             settings: ValidationSettings | None = None) -> ValidationResult:
+    """True zeta along ``log`` from ``model`` (a DeltaModel or SerialModel) and ``friction``.
+
+    Args:
+        log: a :class:`JointLog` or the path of a CSV/NPZ log.
+        model: anything with ``dynamics(theta, theta_dot) -> (M, c, g)`` and
+            ``known_inertia``.
+        friction: the joints' friction; None for none.
+        settings: convergence time, assumed rho, observer gains, differentiator.
+
+    """
+    settings = settings or ValidationSettings()
+    n = _n_joints(model)
+    if not isinstance(log, JointLog):
+        log = read_log(log, n)
+    if log.n_joints != n:
+        raise ParameterError("log", log.source, f"{n} joints as the model has; it has "
+                                                f"{log.n_joints}")
+    friction = FrictionParameters.none(n) if friction is None else friction
+    if friction.n_joints != n:
+        raise ParameterError("friction", friction.n_joints,
+                             f"{n} values per coefficient, one per joint of the model")
+    dt = log.dt
+    sg = settings.differentiator
+    derivatives = {}
+    theta_dot = log.theta_dot
+    if theta_dot is None:
+        theta_dot = sg.derivative(log.theta, dt, 1)
+        derivatives["theta_dot"] = "estimated"
+    else:
+        derivatives["theta_dot"] = "from the log"
+    theta_ddot = log.theta_ddot
+    if theta_ddot is None:
+        theta_ddot = (sg.derivative(log.theta_dot, dt, 1) if log.theta_dot is not None
+                      else sg.derivative(log.theta, dt, 2))
+        derivatives["theta_ddot"] = "estimated"
+    else:
+        derivatives["theta_ddot"] = "from the log"
+    if "estimated" in derivatives.values():
+        derivatives["differentiator"] = sg.describe(dt)
+
+    inertia = model.known_inertia  # type: ignore[attr-defined]
+    samples = len(log.t)
+    zeta = np.empty((samples, n))
+    residual = np.empty((samples, n))
+    for k in range(samples):
+        mass, coriolis, grav = model.dynamics(log.theta[k], theta_dot[k])  # type: ignore
+        tau_f = friction.torque(theta_dot[k])
+        zeta[k] = -((mass - inertia) @ theta_ddot[k] + coriolis + grav + tau_f)  # Eq. (4), errata
+        residual[k] = log.tau[k] - (mass @ theta_ddot[k] + coriolis + grav + tau_f)
+
+    diag = np.diag(inertia)
+    rho = float(np.max(np.abs(zeta) / diag))
+    gains = assess_gains(settings.lambda1, settings.lambda2, rho)
+    summary: dict = {
+        "log": log.source,
+        "samples": samples,
+        "dt_s": dt,
+        "n_joints": n,
+        "model": getattr(model, "source", type(model).__name__),
+        "known_inertia_kg_m2": diag.tolist(),
+        "friction": friction.as_dict(),
+        "derivatives": derivatives,
+        "after_s": settings.after,
+        "zeta_rms": np.sqrt(np.mean(zeta**2, axis=0)).tolist(),
+        "inverse_dynamics_residual_rms": np.sqrt(np.mean(residual**2, axis=0)).tolist(),
+        "inverse_dynamics_residual_max": np.max(np.abs(residual), axis=0).tolist(),
+        "rho_measured": rho,
+        "rho_assumed": settings.rho_assumed,
+        "eq8_holds": rho < settings.rho_assumed,
+        "lambda1": settings.lambda1,
+        "lambda2": settings.lambda2,
+        "condition_15_holds": next(g.holds for g in gains if g.condition == "paper_eq15"),
+        "gain_conditions": {g.condition: {"source": g.source, "holds": g.holds,
+                                          "rho_max": g.rho_max, "margin": g.margin}
+                            for g in gains},
+        "zeta_error_rms": None,
+        "zeta_error_max": None,
+    }
+    if log.zeta_hat is not None:
+        window = log.t >= log.t[0] + settings.after
+        if not np.any(window):
+            raise ParameterError("after", settings.after,
+                                 f"a time shorter than the log ({log.t[-1] - log.t[0]:.6g} s)")
+        err = log.zeta_hat[window] - zeta[window]
+        summary["zeta_error_rms"] = np.sqrt(np.mean(err**2, axis=0)).tolist()
+        summary["zeta_error_max"] = np.max(np.abs(err), axis=0).tolist()
+    return ValidationResult(log.t, zeta, log.zeta_hat, residual, summary)
+
+
+def write_validation(result: ValidationResult, out: str | Path) -> list[Path]:
+    """Write ``summary.json``, ``zeta.csv`` and ``zeta.png`` into ``out``."""
+    import matplotlib.pyplot as plt
+
+    from . import plotting  # noqa: F401  (selects the file backend)
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = [out / "summary.json", out / "zeta.csv", out / "zeta.png"]
+    paths[0].write_text(json.dumps(result.summary, indent=2) + "\n")
+    write_log(paths[1], result.t, zeta=result.zeta, zeta_hat=result.zeta_hat,
+              residual=result.residual)
+    n = result.zeta.shape[1]
+    fig, axes = plt.subplots(n, 1, figsize=(9, 1.9 * n + 1), sharex=True, squeeze=False)
+    for i, ax in enumerate(axes[:, 0]):
+        ax.plot(result.t, result.zeta[:, i], lw=0.9, label="true ζ (model)")
+        if result.zeta_hat is not None:
+            ax.plot(result.t, result.zeta_hat[:, i], lw=0.6, alpha=0.8, label="ζ̂ (log)")
+        ax.set_ylabel(f"ζ{i + 1} [N·m]")
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(loc="upper right", fontsize=8)
+    axes[-1, 0].set_xlabel("time [s]")
+    fig.suptitle(f"True lumped disturbance against the log's estimate "
+                 f"(ρ measured {result.summary['rho_measured']:.0f} rad/s²)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(paths[2], dpi=110)
+    plt.close(fig)
+    return paths

@@ -1,0 +1,191 @@
+import json
+import math
+
+import numpy as np
+import pytest
+
+from delta_pin import CodoureyModel, FrictionParameters, SerialModel, validate
+from delta_pin.cli import main
+from delta_pin.controllers import VirtualSensorController
+from delta_pin.differentiation import SavitzkyGolay
+from delta_pin.logs import LogError, read_log, write_log
+from delta_pin.observers.gain_conditions import assess_gains, levant_2003_setting
+from delta_pin.simulation.simulator import SimulationSettings, simulate
+
+ZETA_ROUND_TRIP_NM = 1e-11  # validator against the simulator's own logged zeta
+INDEPENDENT_NM = 1e-10  # validator against a closed-form (Codourey) log with accelerations
+ESTIMATED_REL = 1e-2  # with rates and accelerations estimated by the differentiator
+DERIVATIVE_REL = 1e-4  # differentiator on a 1 Hz sine, away from the ends
+
+
+def _analytic_motion(t):
+    """theta(t) and two derivatives: smooth sinusoids inside the workspace."""
+    a = np.array([0.15, 0.10, 0.12])
+    w = np.array([2.0, 3.0, 2.5])
+    ph = np.array([0.0, 1.0, 2.0])
+    theta = 0.2 + a * np.sin(np.outer(t, w) + ph)
+    theta_dot = a * w * np.cos(np.outer(t, w) + ph)
+    theta_ddot = -a * w**2 * np.sin(np.outer(t, w) + ph)
+    return theta, theta_dot, theta_ddot
+
+
+def _codourey_log(params, t, friction):
+    """A log made by the paper's closed-form model, with no Pinocchio involved."""
+    closed = CodoureyModel(params)
+    theta, theta_dot, theta_ddot = _analytic_motion(t)
+    tau = np.empty_like(theta)
+    for k in range(len(t)):
+        m, c, g = closed.dynamics(theta[k], theta_dot[k])
+        tau[k] = m @ theta_ddot[k] + c + g + friction.torque(theta_dot[k])
+    zeta = params.known_inertia * theta_ddot - tau  # zeta = I theta_ddot - tau
+    return theta, theta_dot, theta_ddot, tau, zeta
+
+
+def test_simulator_log_reproduces_the_logged_zeta(distributed, tmp_path):
+    r = simulate(distributed, VirtualSensorController(distributed.known_inertia),
+                 settings=SimulationSettings(duration=0.6))
+    log = r.write_joint_log(tmp_path / "run.csv")
+    res = validate(log, distributed, FrictionParameters())
+    assert np.max(np.abs(res.zeta - r.zeta)) < ZETA_ROUND_TRIP_NM
+    assert max(res.summary["inverse_dynamics_residual_max"]) < ZETA_ROUND_TRIP_NM
+    expected = np.sqrt(np.mean((r.zeta_hat[r.t >= 0.5] - r.zeta[r.t >= 0.5]) ** 2, axis=0))
+    np.testing.assert_allclose(res.summary["zeta_error_rms"], expected, rtol=1e-9)
+
+
+def test_independent_closed_form_log(lumped, params, tmp_path):
+    t = np.arange(0, 1.0, 1e-3)
+    friction = FrictionParameters()
+    theta, theta_dot, theta_ddot, tau, zeta = _codourey_log(params, t, friction)
+    path = write_log(tmp_path / "codourey.npz", t, theta=theta, tau=tau, theta_dot=theta_dot,
+                     theta_ddot=theta_ddot)
+    res = validate(path, lumped, friction)
+    assert np.max(np.abs(res.zeta - zeta)) < INDEPENDENT_NM
+    assert max(res.summary["inverse_dynamics_residual_max"]) < INDEPENDENT_NM
+    # The same log without rates and accelerations: the differentiator estimates them.
+    bare = write_log(tmp_path / "bare.csv", t, theta=theta, tau=tau)
+    est = validate(bare, lumped, friction)
+    assert est.summary["derivatives"]["theta_ddot"] == "estimated"
+    assert est.summary["derivatives"]["differentiator"]["delay_s"] == 0.0
+    scale = np.max(np.abs(zeta))
+    assert np.max(np.abs(est.zeta - zeta)) < ESTIMATED_REL * scale
+
+
+def test_serial_arm_log_against_rnea(tmp_path):
+    arm = SerialModel.example("ur5")
+    import pinocchio as pin
+
+    t = np.arange(0, 0.5, 1e-3)
+    q = 0.3 * np.sin(np.outer(t, np.arange(1, 7)))
+    v = 0.3 * np.arange(1, 7) * np.cos(np.outer(t, np.arange(1, 7)))
+    a = -0.3 * np.arange(1, 7) ** 2 * np.sin(np.outer(t, np.arange(1, 7)))
+    tau = np.array([pin.rnea(arm.model, arm.data, q[k], v[k], a[k]) for k in range(len(t))])
+    path = write_log(tmp_path / "ur5.csv", t, theta=q, tau=tau, theta_dot=v, theta_ddot=a)
+    res = validate(path, arm, None)
+    zeta = np.diag(arm.known_inertia) * a - tau
+    assert np.max(np.abs(res.zeta - zeta)) < 1e-9
+
+
+def test_cli_validate_writes_summary(tmp_path, params):
+    t = np.arange(0, 1.0, 1e-3)
+    theta, theta_dot, theta_ddot, tau, zeta = _codourey_log(params, t, FrictionParameters())
+    zeta_hat = zeta + 0.1
+    log = write_log(tmp_path / "log.csv", t, theta=theta, tau=tau, theta_dot=theta_dot,
+                    theta_ddot=theta_ddot, zeta_hat=zeta_hat)
+    out = tmp_path / "out"
+    assert main(["validate", str(log), "--out", str(out), "--model", "lumped"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    np.testing.assert_allclose(summary["zeta_error_rms"], 0.1, atol=1e-9)
+    np.testing.assert_allclose(summary["zeta_error_max"], 0.1, atol=1e-9)
+    for key in ("rho_measured", "condition_15_holds"):
+        assert key in summary
+    assert (out / "zeta.csv").exists() and (out / "zeta.png").stat().st_size > 5000
+
+
+def _write_bad(tmp_path, mutate):
+    t = np.arange(0, 0.05, 1e-3)
+    cols = {"t": t, **{f"theta_{i}": 0.1 * np.sin(t + i) for i in (1, 2, 3)},
+            **{f"tau_{i}": 0.2 + 0 * t for i in (1, 2, 3)}}
+    mutate(cols)
+    path = tmp_path / "bad.csv"
+    names = list(cols)
+    with open(path, "w") as fh:
+        fh.write(",".join(names) + "\n")
+        for k in range(len(cols["t"])):
+            fh.write(",".join(repr(float(cols[n][k])) for n in names) + "\n")
+    return path
+
+
+def _set(name, row, value):
+    def mutate(cols):
+        cols[name] = cols[name].copy()
+        cols[name][row] = value
+    return mutate
+
+
+@pytest.mark.parametrize("mutate, column, row, words", [
+    (lambda c: c.pop("tau_2"), "tau_2", None, "missing"),
+    (lambda c: c.update(theta_4=c["theta_1"]), "theta_4", None, "3 joints"),
+    (_set("t", 7, 0.0059), "t", 7, "does not increase"),
+    (_set("t", 12, 0.01205), "t", 12, "irregular time spacing"),
+    (_set("theta_3", 9, math.nan), "theta_3", 9, "not finite"),
+    (_set("tau_1", 4, math.inf), "tau_1", 4, "not finite"),
+    (_set("theta_2", 20, 45.0), "theta_2", 20, "2 pi"),
+])
+def test_bad_logs_name_column_and_row(tmp_path, mutate, column, row, words):
+    path = _write_bad(tmp_path, mutate)
+    with pytest.raises(LogError, match=words) as info:
+        read_log(path, 3)
+    assert info.value.column == column and info.value.row == row
+    assert repr(column) in str(info.value)
+
+
+def test_bad_log_writes_nothing(tmp_path):
+    path = _write_bad(tmp_path, _set("theta_1", 3, math.nan))
+    out = tmp_path / "out"
+    assert main(["validate", str(path), "--out", str(out)]) == 2
+    assert not out.exists()
+
+
+def test_irregular_spacing_message_gives_the_spacing(tmp_path):
+    path = _write_bad(tmp_path, _set("t", 12, 0.01205))
+    with pytest.raises(LogError, match=r"median of 0\.001 s"):
+        read_log(path, 3)
+
+
+def test_differentiator_on_a_known_signal():
+    dt = 1e-3
+    t = np.arange(0, 2, dt)
+    x = np.sin(2 * np.pi * t)[:, None]
+    sg = SavitzkyGolay()
+    d1 = sg.derivative(x, dt, 1)[:, 0]
+    d2 = sg.derivative(x, dt, 2)[:, 0]
+    inner = slice(50, -50)
+    exact = 2 * np.pi * np.cos(2 * np.pi * t)
+    assert np.max(np.abs(d1 - exact)[inner]) < DERIVATIVE_REL * 2 * np.pi
+    assert np.max(np.abs(d2 + (2 * np.pi) ** 2 * np.sin(2 * np.pi * t))[inner]) < 1e-3 * 40
+    info = sg.describe(dt)
+    assert 10 < info["bandwidth_rate_hz"] < 100 and info["delay_s"] == 0.0
+    # A 200 Hz tone, far above the stated bandwidth, is strongly attenuated.
+    hi = np.sin(2 * np.pi * 200 * t)[:, None]
+    assert np.max(np.abs(sg.derivative(hi, dt, 1)[inner])) < 0.2 * 2 * np.pi * 200
+
+
+def test_gain_conditions_against_closed_forms():
+    by = {a.condition: a for a in assess_gains(50.0, 5000.0, 100.0)}
+    # Eq. (15): lambda2 = rho + 2 rho^2 / lambda1^2 solved for rho.
+    rho15 = (-1 + math.sqrt(1 + 8 * 5000 / 2500)) / (4 / 2500)
+    assert by["paper_eq15"].rho_max == pytest.approx(rho15, rel=1e-9)
+    assert by["paper_eq15"].holds and by["paper_eq15"].margin == pytest.approx(rho15 / 100)
+    # Levant 1998: lambda1^2 (lambda2 - rho) = 4 rho (lambda2 + rho).
+    rho98 = (-(4 * 5000 + 2500) + math.sqrt((4 * 5000 + 2500) ** 2 + 16 * 2500 * 5000)) / 8
+    assert by["levant_1998"].rho_max == pytest.approx(rho98, rel=1e-9)
+    # Davila 2005 at lambda1 = 50: lambda2 in (150, 900) only, so 5000 fails.
+    assert not by["davila_2005"].holds
+    assert by["davila_2005"].min_lambda2_for_lambda1 == pytest.approx(150.0, rel=1e-6)
+    assert levant_2003_setting(100.0) == pytest.approx((15.0, 110.0))
+
+
+def test_cli_gains(capsys):
+    assert main(["gains", "--rho", "100"]) == 0
+    out = capsys.readouterr().out
+    assert "paper_eq15" in out and "levant_1998" in out and "davila_2005" in out
