@@ -143,6 +143,9 @@ def write_reproduction(rep: Reproduction, out: str | Path) -> list[Path]:
     paths.append(metrics)
     for name, rec in rep.runs.items():
         paths += list(rec.result.save(out / "runs" / name))
+    if "virtual_sensor" in rep.runs:  # an example input for `delta-pin validate`
+        paths.append(rep.runs["virtual_sensor"].result.write_joint_log(
+            out / "runs" / "virtual_sensor_log.csv"))
     paths += write_reports(rep, out)
     return paths
 

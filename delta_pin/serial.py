@@ -14,6 +14,8 @@ import numpy as np
 import pinocchio as pin
 
 from .exceptions import ModelError, NonFiniteError, ParameterError
+from .parameters import FrictionParameters
+from .simulation.plant import RK4Plant
 
 
 def example_robot_data_dir() -> Path:
@@ -102,6 +104,31 @@ class SerialModel:
         return cls(example_robot_data_dir() / EXAMPLE_ARMS[name], joints=joints, **kwargs)
 
     @property
+    def idx_act(self) -> np.ndarray:
+        """Every joint is actuated."""
+        return np.arange(self.n_joints)
+
+    @property
+    def end_effector_frame(self) -> int:
+        """The last frame of the tree, taken as the end effector."""
+        return self.model.nframes - 1
+
+    def full_state(self, theta: np.ndarray, theta_dot: np.ndarray | None = None):
+        """The state in the same form as :meth:`DeltaModel.full_state` (no closures)."""
+        from .model import DeltaState
+
+        q = self._check(theta, "theta")
+        v = np.zeros(self.n_joints) if theta_dot is None else self._check(theta_dot,
+                                                                          "theta_dot")
+        p = self.end_effector_position(q)
+        return DeltaState(q.copy(), v.copy(), q.copy(), v.copy(), p, np.zeros(3), 0.0)
+
+    def end_effector_position(self, theta: np.ndarray) -> np.ndarray:
+        """World position of :attr:`end_effector_frame` [m]."""
+        pin.framesForwardKinematics(self.model, self.data, np.asarray(theta, dtype=float))
+        return self.data.oMf[self.end_effector_frame].translation.copy()
+
+    @property
     def known_inertia(self) -> np.ndarray:
         """I, (n, n) diagonal [kg m^2]."""
         return self._known_inertia.copy()
@@ -136,3 +163,34 @@ class SerialModel:
         return pin.rnea(self.model, self.data, self._check(theta, "theta"),
                         self._check(theta_dot, "theta_dot"),
                         self._check(theta_ddot, "theta_ddot")).copy()
+
+
+
+class SerialPlant(RK4Plant):
+    """A serial arm as a plant: ABA plus friction, by the same RK4 scheme as the Delta's.
+
+    Args:
+        model: the arm.
+        friction: one coefficient per joint of the arm.
+
+    """
+
+    def __init__(self, model: SerialModel, friction: FrictionParameters) -> None:
+        if friction.n_joints != model.n_joints:
+            raise ParameterError("friction", friction.n_joints,
+                                 f"{model.n_joints} values per coefficient for {model.source}")
+        self.model = model
+        self._act = model.idx_act
+        self._init_friction(friction)
+
+    def acceleration(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """ABA under ``tau`` minus friction."""
+        return pin.aba(self.model.model, self.model.data, q, v, tau - self.friction_torque(v))
+
+    def project(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+        """A tree has no closures: nothing to project."""
+        return q, v, 0.0
+
+    def platform_position(self, q: np.ndarray) -> np.ndarray:
+        """End-effector position [m]."""
+        return self.model.end_effector_position(q)

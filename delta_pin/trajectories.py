@@ -132,3 +132,23 @@ def joint_reference(trajectory: CartesianTrajectory, geometry: DeltaGeometry,
         theta_ddot[k] = np.linalg.solve(jac, acc[k] - drift)
     return JointReference(np.asarray(t, dtype=float), pos, vel, acc, theta, theta_dot,
                           theta_ddot)
+
+
+def joint_sinusoid(t: np.ndarray, home: np.ndarray, amplitude: float, period: float,
+                   end_effector: object) -> JointReference:
+    """theta_d = home + A sin(2 pi t / P + phi_i), phi_i = i pi / n, for a serial arm.
+
+    ``end_effector(theta)`` gives the end-effector position [m] for the Cartesian part
+    (its velocity and acceleration are left NaN: the arm is driven in joint space).
+    """
+    home = np.asarray(home, dtype=float)
+    n = len(home)
+    w = 2 * math.pi / period
+    phase = np.arange(n) * math.pi / n
+    arg = np.outer(t, np.full(n, w)) + phase
+    theta = home + amplitude * np.sin(arg)
+    theta_dot = amplitude * w * np.cos(arg)
+    theta_ddot = -amplitude * w * w * np.sin(arg)
+    p = np.array([end_effector(th) for th in theta])
+    nan = np.full_like(p, np.nan)
+    return JointReference(np.asarray(t, dtype=float), p, nan, nan, theta, theta_dot, theta_ddot)

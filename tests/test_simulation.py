@@ -222,3 +222,16 @@ def test_convergence_time_needs_a_settled_tail(distributed):
     assert met.observer_convergence_time is None and met.zeta_error_rms is None
     r.x1_hat[-2] = r.theta[-2]
     assert compute_metrics(r).observer_convergence_time == 0.0
+
+
+def test_pd_gains_refuse_bad_values_by_name():
+    from delta_pin import ParameterError
+    from delta_pin.controllers import PDGains
+
+    with pytest.raises(ParameterError, match="discretisation"):
+        PDGains(discretisation="zoh")
+    with pytest.raises(ParameterError, match="kp"):
+        PDGains(kp=(1.0, -2.0, 3.0))
+    g = PDGains.for_poles(np.array([2.0, 4.0]), 10.0, 0.5)
+    np.testing.assert_allclose(g.kp, [200.0, 400.0])
+    np.testing.assert_allclose(g.kd, [20.0, 40.0])

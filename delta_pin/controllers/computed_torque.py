@@ -41,8 +41,8 @@ class ComputedTorqueController(Controller):
         self.pd = pd or PDGains()
         inertia = model.known_inertia if known_inertia is None else np.asarray(known_inertia)
         diag = np.diag(inertia) if inertia.ndim == 2 else np.broadcast_to(inertia, (3,))
-        self.kp = self.pd.kp / diag
-        self.kd = self.pd.kd / diag
+        self.kp = np.asarray(self.pd.kp) / diag
+        self.kd = np.asarray(self.pd.kd) / diag
         self._rate: DirtyDerivative | None = None
 
     def reset(self, sample_period: float) -> None:

@@ -21,7 +21,8 @@ class PDLaw:
 
     def __call__(self, theta: np.ndarray, theta_d: np.ndarray) -> np.ndarray:
         r = theta_d - theta
-        return self.gains.kp * r + self.gains.kd * self._derivative.update(r)  # Eq. (19)
+        kp, kd = np.asarray(self.gains.kp), np.asarray(self.gains.kd)
+        return kp * r + kd * self._derivative.update(r)  # Eq. (19)
 
 
 class PDController(Controller):

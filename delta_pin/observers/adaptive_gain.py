@@ -36,6 +36,6 @@ class AdaptiveGain:
     def __call__(self, error: np.ndarray) -> np.ndarray:
         """K (3,) for the joint error e = theta - theta_d [rad]."""
         if not self.enabled:
-            return np.ones(3)
+            return np.ones_like(error)
         k = 1.0 - (1.0 - self.kt) / self.e_max * np.abs(error)  # Eq. (18)
         return np.clip(k, self.kt, 1.0)

@@ -65,24 +65,27 @@ class SuperTwistingObserver:
     """Eqs. (5)-(6) for three decoupled joints, explicit Euler at the sample period.
 
     Args:
-        known_inertia: I, (3, 3) diagonal [kg m^2] (the only model knowledge).
+        known_inertia: I, (n, n) diagonal or n values [kg m^2] (the only model knowledge);
+            a scalar means three equal joints.
         gains: the observer's gains.
 
     """
 
     def __init__(self, known_inertia: np.ndarray, gains: ObserverGains | None = None) -> None:
         inertia = np.asarray(known_inertia, dtype=float)
-        self.inertia = np.diag(inertia) if inertia.ndim == 2 else np.broadcast_to(inertia, (3,))
+        self.inertia = (np.diag(inertia) if inertia.ndim == 2
+                        else np.broadcast_to(inertia, (3,)) if inertia.ndim == 0 else inertia)
         self.gains = gains or ObserverGains()
         self.reset()
 
     def reset(self) -> None:
         """Back to the initial estimates."""
         g = self.gains
-        self.x1_hat = np.full(3, g.x1_hat0)
-        self.x2_hat = np.full(3, g.x2_hat0)
-        self.z1 = np.zeros(3)
-        self.z2 = np.zeros(3)
+        n = len(self.inertia)
+        self.x1_hat = np.full(n, g.x1_hat0)
+        self.x2_hat = np.full(n, g.x2_hat0)
+        self.z1 = np.zeros(n)
+        self.z2 = np.zeros(n)
 
     def estimate(self, theta: np.ndarray) -> np.ndarray:
         """Injections from the measured ``theta``; return zeta_hat = I z2 [N m] (Eq. (16))."""

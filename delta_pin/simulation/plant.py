@@ -59,30 +59,19 @@ def sharp_rates(friction: FrictionParameters) -> np.ndarray:
     return np.where(stribeck, np.maximum(sharp, np.maximum(g2, g3)), sharp)
 
 
-class ClosedChainPlant:
-    """Forward dynamics and integration of a :class:`DeltaModel` with joint friction.
+class RK4Plant:
+    """RK4 with friction refinement over a control period; subclasses give the dynamics.
 
-    Args:
-        model: the robot (its closures, masses and armature).
-        friction: the joints' friction (Table I by default).
-
+    Subclasses set ``model``, ``friction``, ``_act`` (the actuated velocity indices) and
+    implement :meth:`acceleration`, :meth:`project` and :meth:`platform_position`.
     """
 
-    def __init__(self, model: DeltaModel, friction: FrictionParameters | None = None) -> None:
-        self.model = model
-        self.friction = friction or FrictionParameters()
-        self._pin_model = model.model
-        self._data = model.constraint_data_tree
-        self._cms = model.constraint_models
-        self._cds = model.constraint_datas
-        self._prox = model.proximal_settings
-        self._tau = np.zeros(model.model.nv)
-        self._act = model.idx_act
-        self._pas = model.idx_pas
-        g = [np.array(getattr(self.friction, f"gamma{k}")) for k in range(1, 7)]
+    def _init_friction(self, friction: FrictionParameters) -> None:
+        self.friction = friction
+        g = [np.array(getattr(friction, f"gamma{k}")) for k in range(1, 7)]
         self._stribeck = bool(np.any(g[0] * np.abs(g[1] - g[2]) > 0))
         self._g = g
-        self._sharp = sharp_rates(self.friction)
+        self._sharp = sharp_rates(friction)
         self.refined_steps = 0
 
     def friction_torque(self, theta_dot: np.ndarray) -> np.ndarray:
@@ -94,10 +83,16 @@ class ClosedChainPlant:
         return tau
 
     def acceleration(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        """Tree accelerations under actuated torques ``tau`` minus friction."""
-        self._tau[self._act] = tau - self.friction_torque(v[self._act])
-        return pin.constraintDynamics(self._pin_model, self._data, q, v, self._tau, self._cms,
-                                      self._cds, self._prox)
+        """Accelerations under actuated torques ``tau`` minus friction."""
+        raise NotImplementedError
+
+    def project(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+        """The state put back on the constraints, and the residual before [m]."""
+        raise NotImplementedError
+
+    def platform_position(self, q: np.ndarray) -> np.ndarray:
+        """The platform (or end-effector) point at ``q`` [m]."""
+        raise NotImplementedError
 
     def step(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, h: float,
              a1: np.ndarray | None = None, band: float = 0.0
@@ -126,6 +121,56 @@ class ClosedChainPlant:
             in_band = bool(np.any(crosses | near))
         return q + sixth * (v + 2.0 * (v2 + v3) + v4), v5, in_band
 
+    def advance(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, period: float,
+                substeps: int, refine: int = 1, band: float = 3.0) -> PeriodOutcome:
+        """One control period with ``tau`` held, then the projection onto the closures.
+
+        RK4 steps of period / substeps, each redone as ``refine`` steps when it touches the
+        friction band (``refine`` > 1).
+        """
+        a1 = self.acceleration(q, v, tau)
+        h = period / substeps
+        use_band = band if refine > 1 else 0.0
+        for s in range(substeps):
+            known = a1 if s == 0 else None
+            q1, v1, in_band = self.step(q, v, tau, h, known, use_band)
+            if in_band:
+                self.refined_steps += 1
+                q1, v1 = q, v
+                for r in range(refine):
+                    q1, v1, _ = self.step(q1, v1, tau, h / refine, known if r == 0 else None)
+            q, v = q1, v1
+        q, v, before = self.project(q, v)
+        return PeriodOutcome(q, v, a1, before, math.nan, self.platform_position(q))
+
+
+class ClosedChainPlant(RK4Plant):
+    """Forward dynamics and integration of a :class:`DeltaModel` with joint friction.
+
+    Args:
+        model: the robot (its closures, masses and armature).
+        friction: the joints' friction (Table I by default).
+
+    """
+
+    def __init__(self, model: DeltaModel, friction: FrictionParameters | None = None) -> None:
+        self.model = model
+        self._init_friction(friction or FrictionParameters())
+        self._pin_model = model.model
+        self._data = model.constraint_data_tree
+        self._cms = model.constraint_models
+        self._cds = model.constraint_datas
+        self._prox = model.proximal_settings
+        self._tau = np.zeros(model.model.nv)
+        self._act = model.idx_act
+        self._pas = model.idx_pas
+
+    def acceleration(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """Tree accelerations under actuated torques ``tau`` minus friction."""
+        self._tau[self._act] = tau - self.friction_torque(v[self._act])
+        return pin.constraintDynamics(self._pin_model, self._data, q, v, self._tau, self._cms,
+                                      self._cds, self._prox)
+
     def closure_residual(self, q: np.ndarray) -> float:
         """Norm of the closure residual at ``q`` [m]."""
         return float(np.linalg.norm(self.model._closure_residual(q)))
@@ -151,29 +196,10 @@ class ClosedChainPlant:
             raise NonFiniteError("plant state", f"theta={q[self._act]}")
         return q, v, before
 
-    def advance(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, period: float,
-                substeps: int, refine: int = 1, band: float = 3.0) -> PeriodOutcome:
-        """One control period with ``tau`` held, then the projection onto the closures.
-
-        RK4 steps of period / substeps, each redone as ``refine`` steps when it touches the
-        friction band (``refine`` > 1).
-        """
-        a1 = self.acceleration(q, v, tau)
-        h = period / substeps
-        use_band = band if refine > 1 else 0.0
-        for s in range(substeps):
-            known = a1 if s == 0 else None
-            q1, v1, in_band = self.step(q, v, tau, h, known, use_band)
-            if in_band:
-                self.refined_steps += 1
-                q1, v1 = q, v
-                for r in range(refine):
-                    q1, v1, _ = self.step(q1, v1, tau, h / refine, known if r == 0 else None)
-            q, v = q1, v1
-        q, v, before = self.project(q, v)
+    def platform_position(self, q: np.ndarray) -> np.ndarray:
+        """Platform centre at ``q`` [m]."""
         pin.framesForwardKinematics(self.model.model, self.model.data, q)
-        platform = self.model.data.oMf[self.model.platform_frame].translation.copy()
-        return PeriodOutcome(q, v, a1, before, math.nan, platform)
+        return self.model.data.oMf[self.model.platform_frame].translation.copy()
 
     def stiffness_step_bound(self) -> float:
         """Largest stable RK4 step for the friction's stiffness alone [s].

@@ -8,22 +8,22 @@ from pathlib import Path
 
 import numpy as np
 
-#: Per-sample arrays, their shapes after the sample axis, and units.
+#: Per-sample arrays, their shapes after the sample axis ("joints": one per joint), units.
 ARRAYS = {
     "t": ((), "s"),
-    "theta": ((3,), "rad"),
-    "theta_dot": ((3,), "rad/s"),
-    "theta_ddot": ((3,), "rad/s^2"),
-    "theta_measured": ((3,), "rad"),
-    "theta_ref": ((3,), "rad"),
-    "theta_dot_ref": ((3,), "rad/s"),
-    "tau": ((3,), "N m"),
-    "friction": ((3,), "N m"),
-    "zeta": ((3,), "N m"),
-    "zeta_hat": ((3,), "N m"),
-    "x1_hat": ((3,), "rad"),
-    "x2_hat": ((3,), "rad/s"),
-    "gain": ((3,), "-"),
+    "theta": (("joints",), "rad"),
+    "theta_dot": (("joints",), "rad/s"),
+    "theta_ddot": (("joints",), "rad/s^2"),
+    "theta_measured": (("joints",), "rad"),
+    "theta_ref": (("joints",), "rad"),
+    "theta_dot_ref": (("joints",), "rad/s"),
+    "tau": (("joints",), "N m"),
+    "friction": (("joints",), "N m"),
+    "zeta": (("joints",), "N m"),
+    "zeta_hat": (("joints",), "N m"),
+    "x1_hat": (("joints",), "rad"),
+    "x2_hat": (("joints",), "rad/s"),
+    "gain": (("joints",), "-"),
     "platform": ((3,), "m"),
     "platform_ref": ((3,), "m"),
     "closure_residual": ((), "m"),
@@ -61,9 +61,10 @@ class SimulationResult:
     error: str | None = None
 
     @classmethod
-    def empty(cls, n: int, config: dict) -> SimulationResult:
-        """Preallocated arrays for ``n`` samples (NaN until written)."""
-        arrays = {name: np.full((n, *shape), np.nan) for name, (shape, _) in ARRAYS.items()}
+    def empty(cls, n: int, config: dict, n_joints: int = 3) -> SimulationResult:
+        """Preallocated arrays for ``n`` samples of ``n_joints`` joints (NaN until written)."""
+        arrays = {name: np.full((n, *(n_joints if d == "joints" else d for d in shape)), np.nan)
+                  for name, (shape, _) in ARRAYS.items()}
         return cls(**arrays, config=config)
 
     def truncated(self, n: int, error: str | None = None) -> SimulationResult:

@@ -45,8 +45,13 @@ def make_plant(model: DeltaModel, friction: FrictionParameters, backend: str = "
         KernelUnavailable: when ``native`` is asked for and cannot be had.
 
     """
+    from ..serial import SerialModel, SerialPlant
     from .native import KernelUnavailable, NativePlant
 
+    if isinstance(model, SerialModel):
+        if backend == "native":
+            raise ParameterError("backend", backend, "auto or python for a serial arm")
+        return SerialPlant(model, friction), "python"
     if backend in ("auto", "native"):
         try:
             return NativePlant(model, friction), "native"
@@ -73,7 +78,7 @@ class SimulationSettings:
         noise_variance: variance of the Gaussian noise on each measured angle [rad^2]
             (Section 6: 0.001; 0 for none).
         seed: seed of the noise generator.
-        initial_theta: the robot's angles at t = 0, at rest [rad].
+        initial_theta: the robot's angles at t = 0, at rest [rad]; None for all zeros.
         closure_bound: stop when the residual before projection exceeds this [m].
         max_joint_angle: stop when any |theta_i| exceeds this (left the workspace) [rad].
         check_every: check the closed-form conditioning every this many samples.
@@ -88,7 +93,7 @@ class SimulationSettings:
     backend: str = "auto"
     noise_variance: float = 1e-3
     seed: int = 0
-    initial_theta: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    initial_theta: tuple[float, ...] | None = None
     closure_bound: float = 1e-8
     max_joint_angle: float = 1.5
     check_every: int = 20
@@ -109,8 +114,9 @@ class SimulationSettings:
         if not (math.isfinite(self.noise_variance) and self.noise_variance >= 0):
             raise ParameterError("noise_variance", self.noise_variance,
                                  "a non-negative variance in rad^2")
-        if len(self.initial_theta) != 3:
-            raise ParameterError("initial_theta", self.initial_theta, "three angles in rad")
+        if self.initial_theta is not None:
+            object.__setattr__(self, "initial_theta",
+                               tuple(float(x) for x in self.initial_theta))
 
     @property
     def samples(self) -> int:
@@ -187,13 +193,21 @@ def simulate(plant_model: DeltaModel, controller: Controller,
 
     """
     settings = settings or SimulationSettings()
-    friction = FrictionParameters() if friction is None else friction
+    n_joints = int(plant_model.known_inertia.shape[0])
+    if friction is None:
+        if n_joints != 3:
+            raise ParameterError("friction", None, f"friction for the {n_joints} joints "
+                                                   "(Table I describes the Delta's three)")
+        friction = FrictionParameters()
     t = settings.times()
     if isinstance(trajectory, JointReference):
         ref = trajectory
         if len(ref.t) != len(t) or not np.allclose(ref.t, t, rtol=0, atol=1e-12):
             raise ParameterError("trajectory", "JointReference",
                                  f"a reference on this run's {len(t)} sample times")
+    elif not hasattr(plant_model, "geometry"):
+        raise ParameterError("trajectory", trajectory, "a JointReference for a robot "
+                                                       "without Delta kinematics")
     else:
         ref = joint_reference(trajectory or Circle(), plant_model.geometry, t)
     plant, backend = make_plant(plant_model, friction, settings.backend)
@@ -205,8 +219,9 @@ def simulate(plant_model: DeltaModel, controller: Controller,
         "label": label or controller.name,
         "controller": controller.describe(),
         "settings": asdict(settings),
-        "plant": {"source": plant_model.source, "mass_model": plant_model.mass_model,
-                  "parameters": None if plant_model.parameters is None
+        "plant": {"source": plant_model.source,
+                  "mass_model": getattr(plant_model, "mass_model", "urdf"),
+                  "parameters": None if getattr(plant_model, "parameters", None) is None
                   else plant_model.parameters.as_dict()},
         "friction": friction.as_dict(),
         "trajectory": traj_info,
@@ -214,19 +229,24 @@ def simulate(plant_model: DeltaModel, controller: Controller,
         "versions": versions(),
         "plant_backend": backend,
     }
-    out = SimulationResult.empty(len(t), config)
+    out = SimulationResult.empty(len(t), config, n_joints)
     noise = np.random.default_rng(settings.seed).normal(
-        0.0, math.sqrt(settings.noise_variance), size=(len(t), 3))
+        0.0, math.sqrt(settings.noise_variance), size=(len(t), n_joints))
     period = settings.sample_period
     bar = Progress(label or controller.name, len(t), progress)
 
-    state = plant_model.full_state(np.asarray(settings.initial_theta, dtype=float))
+    theta0 = (np.zeros(n_joints) if settings.initial_theta is None
+              else np.asarray(settings.initial_theta, dtype=float))
+    if theta0.shape != (n_joints,):
+        raise ParameterError("initial_theta", settings.initial_theta, f"{n_joints} angles in rad")
+    state = plant_model.full_state(theta0)
     q, v = state.q, state.v
     act = plant_model.idx_act
     residual = state.closure_residual
     platform = state.platform_position
     friction_torque = FrictionParameters.torque.__get__(friction)
     rcond_bound = 1.0 / SINGULARITY_CONDITION_BOUND
+    geometry = getattr(plant_model, "geometry", None)
     controller.reset(period)
     k = logged = 0
     try:
@@ -235,9 +255,10 @@ def simulate(plant_model: DeltaModel, controller: Controller,
             measured = theta + noise[k]
             tau = np.asarray(controller.update(t[k], measured, ref.theta[k], ref.theta_dot[k],
                                                ref.theta_ddot[k]), dtype=float)
-            if tau.shape != (3,) or not np.all(np.isfinite(tau)):
+            if tau.shape != (n_joints,) or not np.all(np.isfinite(tau)):
                 raise SimulationError(t[k], f"controller {controller.name!r} returned "
-                                            f"torque {tau!r}; expected 3 finite values")
+                                            f"torque {tau!r}; expected {n_joints} finite "
+                                            "values")
             step = plant.advance(q, v, tau, period, settings.substeps,
                                  settings.friction_refine, settings.friction_band)
             acc = step.a_start[act]
@@ -269,8 +290,8 @@ def simulate(plant_model: DeltaModel, controller: Controller,
                 raise SingularConfigurationError(theta_next, 1.0 / step.rcond,
                                                  SINGULARITY_CONDITION_BOUND,
                                                  "parallel (passive closure block)")
-            if k % settings.check_every == 0:
-                plant_model.geometry.jacobian(theta_next, platform)
+            if geometry is not None and k % settings.check_every == 0:
+                geometry.jacobian(theta_next, platform)
             bar.update(k + 1)
     except SimulationError as exc:
         exc.partial = out.truncated(logged, str(exc))
