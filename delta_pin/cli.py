@@ -156,6 +156,21 @@ def _cmd_gains(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_compare(args: argparse.Namespace) -> int:
+    import shlex
+
+    from .study import load_config, run_study, write_study_report
+
+    config = load_config(args.config)
+    records = run_study(config, args.out, workers=args.workers, scheduler=args.scheduler,
+                        progress=not args.quiet)
+    command = "delta-pin compare " + " ".join(shlex.quote(a) for a in sys.argv[2:])
+    paths = write_study_report(records, config, args.out, command)
+    failed = sum(r["error"] is not None for r in records)
+    print(f"{len(records)} runs ({failed} stopped early); wrote {len(paths)} files to {args.out}")
+    return 0
+
+
 def _cmd_urdf(args: argparse.Namespace) -> int:
     from .urdf_writer import stale_urdfs, write_urdfs
 
@@ -246,6 +261,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--lambda1", type=float, default=50.0, help="gain l1 to assess (50)")
     p.add_argument("--lambda2", type=float, default=5000.0, help="gain l2 to assess (5000)")
     p.set_defaults(func=_cmd_gains)
+
+    p = sub.add_parser("compare", help="run a comparison study under parameter mismatch",
+                       description="Run the grid of a study file (studies/*.toml): every "
+                                   "controller at every sweep level and Monte Carlo draw, each "
+                                   "run stored as it finishes (an interrupted study resumes); "
+                                   "then write results.csv, the figures and report.md/html.")
+    p.add_argument("--config", required=True, help="the study's TOML file")
+    p.add_argument("--out", default="out/compare", help="output folder")
+    p.add_argument("--workers", type=int, default=1, help="local worker processes (1)")
+    p.add_argument("--scheduler", help="address of a Dask scheduler to run on instead")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_compare)
 
     p = sub.add_parser("urdf", help="write (or check) the URDFs generated from the parameters",
                        description="Write urdf/delta.urdf and urdf/delta_lumped.urdf from the "

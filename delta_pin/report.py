@@ -6,12 +6,12 @@ is computed here from the logged runs.
 
 from __future__ import annotations
 
-import base64
-import html
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from .reporting import write_markdown_and_html
 
 #: Verdict thresholds, named for what they compare.
 ESTIMATE_GOOD_FRACTION = 0.05  # zeta error RMS below 5 % of zeta's own RMS: "converged"
@@ -245,57 +245,6 @@ def _blocks(rep) -> list[tuple]:
     return blocks
 
 
-def _md(blocks) -> str:
-    lines = []
-    for b in blocks:
-        kind = b[0]
-        if kind in ("h1", "h2", "h3"):
-            lines += ["#" * int(kind[1]) + " " + b[1], ""]
-        elif kind == "p":
-            lines += [b[1], ""]
-        elif kind == "ul":
-            lines += [f"- {x}" for x in b[1]] + [""]
-        elif kind == "table":
-            lines.append("| " + " | ".join(b[1]) + " |")
-            lines.append("|" + "---|" * len(b[1]))
-            lines += ["| " + " | ".join(str(c).replace("|", "\\|") for c in row) + " |"
-                      for row in b[2]]
-            lines.append("")
-        elif kind == "img":
-            lines += [f"![{b[2]}]({b[1]})", ""]
-    return "\n".join(lines)
-
-
-def _html(blocks, folder: Path) -> str:
-    parts = ["<!DOCTYPE html><html><head><meta charset='utf-8'>",
-             "<title>delta-pin reproduction</title><style>body{font-family:sans-serif;"
-             "max-width:1100px;margin:2em auto;line-height:1.4}table{border-collapse:collapse;"
-             "font-size:0.9em}td,th{border:1px solid #bbb;padding:4px 6px;vertical-align:top}"
-             "img{max-width:100%}</style></head><body>"]
-    for b in blocks:
-        kind = b[0]
-        if kind in ("h1", "h2", "h3", "p"):
-            text = html.escape(b[1]).replace("*The paper:*", "<em>The paper:</em>")
-            parts.append(f"<{kind}>{text}</{kind}>")
-        elif kind == "ul":
-            parts.append("<ul>" + "".join(f"<li>{html.escape(x)}</li>" for x in b[1]) + "</ul>")
-        elif kind == "table":
-            head = "".join(f"<th>{html.escape(h)}</th>" for h in b[1])
-            body = "".join("<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in row)
-                           + "</tr>" for row in b[2])
-            parts.append(f"<table><tr>{head}</tr>{body}</table>")
-        elif kind == "img":
-            data = base64.b64encode((folder / b[1]).read_bytes()).decode()
-            parts.append(f"<figure><img alt='{html.escape(b[2])}' "
-                         f"src='data:image/png;base64,{data}'></figure>")
-    parts.append("</body></html>")
-    return "\n".join(parts)
-
-
 def write_reports(rep, out: Path) -> list[Path]:
     """Write ``report.md`` and the self-contained ``report.html`` (figures must exist)."""
-    blocks = _blocks(rep)
-    md, page = out / "report.md", out / "report.html"
-    md.write_text(_md(blocks))
-    page.write_text(_html(blocks, out))
-    return [md, page]
+    return write_markdown_and_html(_blocks(rep), out)

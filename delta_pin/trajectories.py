@@ -134,6 +134,82 @@ def joint_reference(trajectory: CartesianTrajectory, geometry: DeltaGeometry,
                           theta_ddot)
 
 
+@dataclass(frozen=True)
+class PickAndPlace(CartesianTrajectory):
+    """The industrial pick-and-place cycle: up, across, down, and back, repeated.
+
+    Each of the six straight segments (``lift`` up, ``span`` across along x, ``lift``
+    down, then the same back) follows a minimum-jerk (quintic) time law, so position,
+    velocity and acceleration are continuous and vanish at the corners. The cycle time is
+    split between the vertical and horizontal segments in proportion to the square roots
+    of their lengths (equal peak accelerations for the quintic law).
+
+    Attributes:
+        span: horizontal travel [m] (305 mm: the "Adept cycle").
+        lift: vertical travel [m] (25 mm).
+        cycle: duration of one full cycle there and back [s].
+        height: z of the lower points [m]; None puts them 40 mm below the theta = 0 height.
+
+    """
+
+    span: float = 0.305
+    lift: float = 0.025
+    cycle: float = 0.5
+    height: float | None = None
+    name: str = "pick_and_place"
+
+    def __post_init__(self) -> None:
+        for field_name in ("span", "lift", "cycle"):
+            value = getattr(self, field_name)
+            if not (math.isfinite(value) and value > 0):
+                raise ParameterError(field_name, value, "a positive finite number")
+
+    def bind(self, geometry: DeltaGeometry) -> PickAndPlace:
+        if self.height is not None:
+            return self
+        z0 = float(geometry.forward_kinematics(np.zeros(3))[2])
+        return dataclasses.replace(self, height=z0 - 0.04)
+
+    def _segments(self) -> list[tuple[float, np.ndarray, np.ndarray]]:
+        h = self.span / 2
+        lo, hi = self.height, self.height + self.lift
+        points = [(-h, lo), (-h, hi), (h, hi), (h, lo), (h, hi), (-h, hi), (-h, lo)]
+        wv, wh = math.sqrt(self.lift), math.sqrt(self.span)
+        unit = self.cycle / (4 * wv + 2 * wh)
+        out = []
+        for (x0, z0), (x1, z1) in zip(points[:-1], points[1:], strict=True):
+            dur = unit * (wh if z0 == z1 else wv)
+            out.append((dur, np.array([x0, 0.0, z0]), np.array([x1, 0.0, z1])))
+        return out
+
+    def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        if self.height is None:
+            raise ParameterError("height", None, "a height; call bind(geometry) first")
+        t = np.mod(np.asarray(t, dtype=float), self.cycle)
+        pos, vel, acc = (np.zeros((len(t), 3)) for _ in range(3))
+        start = 0.0
+        segments = self._segments()
+        for k, (dur, a, b) in enumerate(segments):
+            last = k == len(segments) - 1
+            mask = (t >= start) & ((t <= start + dur) if last else (t < start + dur))
+            s = (t[mask] - start) / dur
+            shape = 10 * s**3 - 15 * s**4 + 6 * s**5  # minimum-jerk law
+            d_shape = (30 * s**2 - 60 * s**3 + 30 * s**4) / dur
+            dd_shape = (60 * s - 180 * s**2 + 120 * s**3) / dur**2
+            pos[mask] = a + np.outer(shape, b - a)
+            vel[mask] = np.outer(d_shape, b - a)
+            acc[mask] = np.outer(dd_shape, b - a)
+            start += dur
+        return pos, vel, acc
+
+    def describe(self) -> dict[str, object]:
+        return {"name": self.name, "span_m": self.span, "lift_m": self.lift,
+                "cycle_s": self.cycle, "height_m": self.height}
+
+
+TRAJECTORIES = {"circle": Circle, "pick_and_place": PickAndPlace}
+
+
 def joint_sinusoid(t: np.ndarray, home: np.ndarray, amplitude: float, period: float,
                    end_effector: object) -> JointReference:
     """theta_d = home + A sin(2 pi t / P + phi_i), phi_i = i pi / n, for a serial arm.

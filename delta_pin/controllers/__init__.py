@@ -3,7 +3,7 @@
 from .base import Controller, DirtyDerivative, PDGains
 from .computed_torque import ComputedTorqueController
 from .pd import PDController
-from .virtual_sensor import VirtualSensorController
+from .virtual_sensor import CompensatedPD, VirtualSensorController
 
-__all__ = ["ComputedTorqueController", "Controller", "DirtyDerivative", "PDController",
-           "PDGains", "VirtualSensorController"]
+__all__ = ["CompensatedPD", "ComputedTorqueController", "Controller", "DirtyDerivative",
+           "PDController", "PDGains", "VirtualSensorController"]

@@ -1,0 +1,276 @@
+"""The comparison study's results table, figures and report (read-only on the records).
+
+Headline metric: the platform error RMS over the last second of each run [mm], a steady
+measure that leaves out the start from rest. Each grid cell (sweep level) has
+``replicates`` runs; its mean carries a 95 % Student-t confidence interval.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..reporting import write_markdown_and_html
+from .config import CONTROLLERS, SWEEP_KINDS, TRAJECTORY_NAMES, StudyConfig
+from .grid import describe_task
+
+HEADLINE = "ee_error_rms_last_second_mm"
+# Two-sided 95 % quantiles of Student's t for 1..30 degrees of freedom; 1.96 beyond.
+_T95 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179,
+        2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064,
+        2.060, 2.056, 2.052, 2.048, 2.045, 2.042)
+
+
+def t95(dof: int) -> float:
+    """The two-sided 95 % Student-t quantile for ``dof`` degrees of freedom."""
+    return _T95[dof - 1] if 1 <= dof <= len(_T95) else 1.96
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One controller at one sweep level, over its replicates."""
+
+    kind: str
+    level_index: int
+    level: float
+    controller: str
+    values: tuple[float, ...]
+    failures: int
+    within: float
+    torque_rms: float
+    chattering: float
+
+    @property
+    def mean(self) -> float:
+        """Mean of the headline metric over the runs that finished [mm] (NaN if none)."""
+        return float(np.mean(self.values)) if self.values else math.nan
+
+    @property
+    def ci(self) -> float:
+        """Half-width of the 95 % confidence interval of the mean [mm] (NaN below 2 runs)."""
+        n = len(self.values)
+        return t95(n - 1) * float(np.std(self.values, ddof=1)) / math.sqrt(n) if n > 1 \
+            else math.nan
+
+
+def cells(records: list[dict], config: StudyConfig) -> list[Cell]:
+    """Aggregate the records by (sweep, level, controller)."""
+    groups: dict[tuple, list[dict]] = {}
+    for r in records:
+        t = r["task"]
+        groups.setdefault((t["kind"], t["level_index"], t["level"], t["controller"]),
+                          []).append(r)
+    out = []
+    for (kind, li, level, controller), recs in groups.items():
+        ok = [r for r in recs if r["metrics"] is not None and r["error"] is None]
+        values = tuple(float(r["metrics"][HEADLINE]) for r in ok)
+        within = sum(v <= config.tolerance_mm for v in values) / len(recs)
+        torque = float(np.mean([max(r["metrics"]["torque_rms"]) for r in ok])) if ok \
+            else math.nan
+        chat = float(np.mean([np.mean(r["metrics"]["chattering_index"]) for r in ok])) if ok \
+            else math.nan
+        out.append(Cell(kind, li, level, controller, values, len(recs) - len(ok), within,
+                        torque, chat))
+    return out
+
+
+def _flat(prefix: str, value: object, row: dict) -> None:
+    if isinstance(value, list):
+        for i, v in enumerate(value):
+            row[f"{prefix}_{i + 1}"] = v
+    elif isinstance(value, dict):
+        for k, v in value.items():
+            _flat(f"{prefix}{'_' if prefix else ''}{k}", v, row)
+    else:
+        row[prefix] = value
+
+
+def write_results_csv(records: list[dict], path: Path) -> Path:
+    """One row per run: every task parameter and metric, and the error.
+
+    No timings, so a rerun with the same seeds writes the same file.
+    """
+    from .grid import RunTask
+
+    rows = []
+    for r in records:
+        row = describe_task(RunTask(**{k: tuple(v) if isinstance(v, list) else v
+                                       for k, v in r["task"].items()}))
+        _flat("", r["metrics"] or {}, row)
+        row["error"] = r["error"] or ""
+        rows.append(row)
+    columns = list(dict.fromkeys(k for row in rows for k in row))
+    with open(path, "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=columns)
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: repr(v) if isinstance(v, float) else v
+                             for k, v in row.items()})
+    return path
+
+
+def _level_label(kind: str, level: float) -> str:
+    if kind == "trajectory":
+        return TRAJECTORY_NAMES[int(level)]
+    return f"{level:g}"
+
+
+def _figures(all_cells: list[Cell], config: StudyConfig, out: Path) -> list[tuple[str, str]]:
+    import matplotlib.pyplot as plt
+
+    from .. import plotting  # noqa: F401  (file backend)
+
+    figures = []
+    colours = plt.get_cmap("tab20")
+    colour = {c: colours(i % 20) for i, c in enumerate(config.controllers)}
+    for sweep in config.sweeps:
+        fig, ax = plt.subplots(figsize=(9, 5.5))
+        for controller in config.controllers:
+            cs = sorted((c for c in all_cells if c.kind == sweep.kind
+                         and c.controller == controller), key=lambda c: c.level_index)
+            x = np.arange(len(cs)) if sweep.kind == "trajectory" else np.array(
+                [c.level for c in cs])
+            mean = np.array([c.mean for c in cs])
+            ci = np.nan_to_num(np.array([c.ci for c in cs]))
+            ax.plot(x, mean, "o-", color=colour[controller], label=controller, lw=1.2, ms=4)
+            ax.fill_between(x, np.maximum(mean - ci, 1e-3), mean + ci, color=colour[controller],
+                            alpha=0.15)
+        ax.axhline(config.tolerance_mm, color="k", ls=":", lw=1, label="tolerance")
+        ax.set_yscale("log")
+        top = ax.get_ylim()[1]
+        for controller in config.controllers:  # cells where every run stopped: an x on top
+            for c in all_cells:
+                if c.kind == sweep.kind and c.controller == controller and not c.values:
+                    x = c.level_index if sweep.kind == "trajectory" else c.level
+                    ax.plot([x], [top], "x", color=colour[controller], ms=9, mew=2, clip_on=False)
+        if sweep.kind == "trajectory":
+            ax.set_xticks(range(len(sweep.levels)))
+            ax.set_xticklabels([_level_label("trajectory", v) for v in sweep.levels])
+        ax.set_xlabel(SWEEP_KINDS[sweep.kind][0])
+        ax.set_ylabel("platform error RMS, last second [mm]")
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=7, ncol=2)
+        ax.set_title(f"Error against {sweep.kind} (mean over {config.replicates} draws, "
+                     "95% confidence band; x on top: every run stopped)", fontsize=10)
+        fig.tight_layout()
+        name = f"error_{sweep.kind}.png"
+        fig.savefig(out / name, dpi=110)
+        plt.close(fig)
+        figures.append((name, f"Error against {sweep.kind}"))
+
+    columns = [(s.kind, i, v) for s in config.sweeps for i, v in enumerate(s.levels)]
+    grid = np.full((len(config.controllers), len(columns)), np.nan)
+    by = {(c.controller, c.kind, c.level_index): c for c in all_cells}
+    for i, controller in enumerate(config.controllers):
+        for j, (kind, li, _) in enumerate(columns):
+            cell = by.get((controller, kind, li))
+            grid[i, j] = np.nan if cell is None else cell.within
+    fig, ax = plt.subplots(figsize=(max(8, 0.55 * len(columns) + 3),
+                                    0.45 * len(config.controllers) + 2))
+    im = ax.imshow(grid, cmap="RdYlGn", vmin=0, vmax=1, aspect="auto")
+    ax.set_yticks(range(len(config.controllers)))
+    ax.set_yticklabels(config.controllers, fontsize=8)
+    ax.set_xticks(range(len(columns)))
+    ax.set_xticklabels([f"{k}\n{_level_label(k, v)}" for k, _, v in columns], fontsize=7)
+    for i in range(grid.shape[0]):
+        for j in range(grid.shape[1]):
+            if np.isfinite(grid[i, j]):
+                ax.text(j, i, f"{grid[i, j]:.1f}", ha="center", va="center", fontsize=6)
+    fig.colorbar(im, ax=ax, label=f"share of runs within {config.tolerance_mm:g} mm")
+    ax.set_title("Where each controller stays within tolerance", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(out / "heatmap.png", dpi=110)
+    plt.close(fig)
+    figures.append(("heatmap.png", "Within-tolerance heat map"))
+
+    fig, ax = plt.subplots(figsize=(8, 5.5))
+    for controller in config.controllers:
+        cs = [c for c in all_cells if c.controller == controller and np.isfinite(c.torque_rms)]
+        if not cs:
+            continue
+        tq = np.mean([c.torque_rms for c in cs])
+        ch = np.mean([c.chattering for c in cs])
+        ax.scatter(tq, ch, color=colour[controller], s=40)
+        ax.annotate(controller, (tq, ch), fontsize=7, xytext=(4, 2), textcoords="offset points")
+    ax.set_xlabel("torque RMS, worst joint, mean over cells [N·m]")
+    ax.set_ylabel("chattering index mean |τk − τk−1| [N·m]")
+    ax.set_yscale("log")
+    ax.grid(alpha=0.3, which="both")
+    ax.set_title("What each controller costs in torque and chattering", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(out / "cost.png", dpi=110)
+    plt.close(fig)
+    figures.append(("cost.png", "Torque and chattering cost"))
+    return figures
+
+
+def ranking(all_cells: list[Cell], config: StudyConfig) -> list[list[str]]:
+    """Controllers ranked by their mean share of runs within tolerance, then median error."""
+    rows = []
+    for controller in config.controllers:
+        cs = [c for c in all_cells if c.controller == controller]
+        values = [v for c in cs for v in c.values]
+        share = float(np.mean([c.within for c in cs]))
+        median = float(np.median(values)) if values else math.nan
+        worst = max((c.mean for c in cs if c.values), default=math.nan)
+        rows.append((-share, median, [controller, f"{share:.2f}", f"{median:.2f}",
+                                      f"{worst:.2f}", str(sum(c.failures for c in cs)),
+                                      f"{np.nanmean([c.torque_rms for c in cs]):.2f}",
+                                      f"{np.nanmean([c.chattering for c in cs]):.3f}"]))
+    rows.sort(key=lambda r: (r[0], r[1] if math.isfinite(r[1]) else math.inf))
+    return [[str(i + 1)] + r[2] for i, r in enumerate(rows)]
+
+
+def write_study_report(records: list[dict], config: StudyConfig, out: str | Path,
+                       command: str = "") -> list[Path]:
+    """``results.csv``, the figures, ``report.md`` and ``report.html`` into ``out``."""
+    out = Path(out)
+    all_cells = cells(records, config)
+    paths = [write_results_csv(records, out / "results.csv")]
+    figures = _figures(all_cells, config, out)
+    paths += [out / name for name, _ in figures]
+    rank = ranking(all_cells, config)
+    failed = sum(r["error"] is not None for r in records)
+    blocks: list[tuple] = [
+        ("h1", f"Comparison study '{config.name}': which controller survives a wrong model?"),
+        ("p", f"Written by `{command or 'delta-pin compare'}`: {len(records)} runs "
+              f"({failed} stopped early, counted as outside tolerance), "
+              f"{config.replicates} Monte Carlo draws per cell (noise seed and mismatch "
+              f"jitter), {config.duration:g} s each on the exact distributed plant. "
+              f"Headline metric: platform error RMS in the last second; tolerance "
+              f"{config.tolerance_mm:g} mm. Every row of `results.csv` is one run."),
+        ("h2", "Ranking"),
+        ("table", ["rank", "controller", "share of runs within tolerance", "median error [mm]",
+                   "worst cell mean [mm]", "runs stopped", "torque RMS [N·m]",
+                   "chattering [N·m]"], rank),
+        ("h2", "Controllers"),
+        ("ul", [f"{c}: {CONTROLLERS[c]}" for c in config.controllers]),
+        ("h2", "Sweeps"),
+        ("ul", [f"{s.kind}: {SWEEP_KINDS[s.kind][0]}; levels "
+                f"{', '.join(_level_label(s.kind, v) for v in s.levels)}" for s in config.sweeps]),
+        ("h2", "Cells (mean ± 95% CI) [mm]"),
+        ("table", ["sweep", "level", *config.controllers],
+         [[s.kind, _level_label(s.kind, v)] + [
+             _cell_text(all_cells, c, s.kind, i) for c in config.controllers]
+          for s in config.sweeps for i, v in enumerate(s.levels)]),
+        ("h2", "Figures"),
+    ]
+    for name, caption in figures:
+        blocks += [("h3", caption), ("img", name, caption)]
+    paths += write_markdown_and_html(blocks, out, title=f"delta-pin study {config.name}")
+    return paths
+
+
+def _cell_text(all_cells: list[Cell], controller: str, kind: str, li: int) -> str:
+    for c in all_cells:
+        if c.controller == controller and c.kind == kind and c.level_index == li:
+            if not c.values:
+                return "stopped"
+            ci = "" if not math.isfinite(c.ci) else f" ± {c.ci:.2f}"
+            stop = f" ({c.failures} stopped)" if c.failures else ""
+            return f"{c.mean:.2f}{ci}{stop}"
+    return "-"
