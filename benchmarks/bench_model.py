@@ -9,21 +9,13 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
-import time
 
 import numpy as np
 import pinocchio as pin
 
 from delta_pin import DeltaModel
+from delta_pin.bench.run import per_call
 from delta_pin.model_check import random_states
-
-
-def _per_call(fn, args_list, repeat: int) -> float:
-    start = time.perf_counter()
-    for _ in range(repeat):
-        for args in args_list:
-            fn(*args)
-    return (time.perf_counter() - start) / (repeat * len(args_list))
 
 
 def main() -> None:
@@ -50,10 +42,10 @@ def main() -> None:
     rows: dict[str, list[float]] = {"constraintDynamics": [], "dynamics_cold": [],
                                     "dynamics_warm": [], "forward_dynamics_cold": []}
     for _ in range(args.rounds):
-        rows["constraintDynamics"].append(_per_call(pin.constraintDynamics, raw_args, 40))
-        rows["dynamics_cold"].append(_per_call(model.dynamics, dyn_args, 2))
-        rows["dynamics_warm"].append(_per_call(model.dynamics, warm_args, 2))
-        rows["forward_dynamics_cold"].append(_per_call(model.forward_dynamics, fd_args, 2))
+        rows["constraintDynamics"].append(per_call(pin.constraintDynamics, raw_args, 40))
+        rows["dynamics_cold"].append(per_call(model.dynamics, dyn_args, 2))
+        rows["dynamics_warm"].append(per_call(model.dynamics, warm_args, 2))
+        rows["forward_dynamics_cold"].append(per_call(model.forward_dynamics, fd_args, 2))
     med = {k: statistics.median(v) for k, v in rows.items()}
     floor = med["constraintDynamics"]
     print(f"{'call':<28}{'median [us]':>12}{'spread [us]':>13}{'ratio':>8}")

@@ -171,6 +171,16 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from .bench.run import print_bench, run_bench, write_json
+
+    result = run_bench(rounds=args.rounds, full=args.full, mujoco=not args.no_mujoco)
+    print_bench(result)
+    if args.json:
+        print(f"wrote {write_json(result, args.json)}")
+    return 0
+
+
 def _cmd_urdf(args: argparse.Namespace) -> int:
     from .urdf_writer import stale_urdfs, write_urdfs
 
@@ -273,6 +283,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scheduler", help="address of a Dask scheduler to run on instead")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_compare)
+
+    p = sub.add_parser("bench", help="speed against pin.constraintDynamics and MuJoCo",
+                       description="Measure, side by side in one process: one plant evaluation "
+                                   "against raw pin.constraintDynamics, DeltaModel.dynamics(), "
+                                   "the 5 s paper scenario on the exact plant and on MuJoCo "
+                                   "(real-time factors, closure violations), an open-loop "
+                                   "cross-check and the peak memory of one run; --full adds a "
+                                   "whole reproduce and the quick study on 1 and 2 workers.")
+    p.add_argument("--json", help="also write the figures to this JSON file")
+    p.add_argument("--rounds", type=int, default=5, help="interleaved repetitions (5)")
+    p.add_argument("--full", action="store_true", help="add reproduce and the quick study")
+    p.add_argument("--no-mujoco", action="store_true", help="skip the MuJoCo figures")
+    p.set_defaults(func=_cmd_bench)
 
     p = sub.add_parser("urdf", help="write (or check) the URDFs generated from the parameters",
                        description="Write urdf/delta.urdf and urdf/delta_lumped.urdf from the "

@@ -30,7 +30,8 @@ def test_step_halving_converges(distributed, noise):
     base = SimulationSettings(duration=5.0, noise_variance=noise)
     ref = joint_reference(Circle(), distributed.geometry, base.times())
     a = simulate(distributed, PDController(), ref, base)
-    b = simulate(distributed, PDController(), ref, dataclasses.replace(base, substeps=4))
+    halved = dataclasses.replace(base, substeps=2 * base.substeps)  # refined step halves too
+    b = simulate(distributed, PDController(), ref, halved)
     assert np.max(np.abs(a.theta[-1] - b.theta[-1])) < STEP_HALVING_RAD
     assert np.max(a.closure_residual) < CLOSURE_M
 
@@ -39,6 +40,7 @@ def test_coarse_step_without_refinement_does_not_converge_with_noise(distributed
     """Why the refinement exists: without it the noisy run is off by more than 1e-6 rad."""
     base = SimulationSettings(duration=2.0, friction_refine=1)
     ref = joint_reference(Circle(), distributed.geometry, base.times())
+    base = dataclasses.replace(base, substeps=2)
     a = simulate(distributed, PDController(), ref, base)
     b = simulate(distributed, PDController(), ref, dataclasses.replace(base, substeps=4))
     assert np.max(np.abs(a.theta[-1] - b.theta[-1])) > 10 * STEP_HALVING_RAD
@@ -65,8 +67,8 @@ def test_frictionless_swing_under_gravity_keeps_its_energy(distributed):
 
     e0 = energy(q, v)
     swing = 0.0
-    for _ in range(1000):  # 1 s at 1 ms, two RK4 steps per sample
-        out = plant.advance(q, v, tau0, 1e-3, 2)
+    for _ in range(1000):  # 1 s at 1 ms, four RK4 steps per sample
+        out = plant.advance(q, v, tau0, 1e-3, 4)
         q, v = out.q, out.v
         swing = max(swing, pin.computeKineticEnergy(distributed.model, distributed.data, q, v))
     assert swing > 1e-3  # it really swung
@@ -194,8 +196,8 @@ def test_native_kernel_matches_python_plant(distributed):
     tau = np.array([0.1, 0.2, 0.3])
     np.testing.assert_allclose(plant_c.acceleration(state.q, state.v, tau),
                                plant_py.acceleration(state.q, state.v, tau), rtol=0, atol=1e-13)
-    a = plant_py.advance(state.q, state.v, tau, 1e-3, 2, 8)
-    b = plant_c.advance(state.q, state.v, tau, 1e-3, 2, 8)
+    a = plant_py.advance(state.q, state.v, tau, 1e-3, 4, 4)
+    b = plant_c.advance(state.q, state.v, tau, 1e-3, 4, 4)
     for x, y in ((a.q, b.q), (a.v, b.v), (a.a_start, b.a_start), (a.platform, b.platform)):
         np.testing.assert_allclose(x, y, rtol=0, atol=1e-13)
     assert 0 < b.rcond <= 1

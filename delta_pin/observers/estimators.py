@@ -91,10 +91,11 @@ class LevantDifferentiatorObserver:
         x3_hat' = -1.1 L sign(e)
     and zeta_hat = I x3_hat, a continuous state (Levant, Int. J. Control 76(9/10), 2003,
     coefficients 3, 1.5, 1.1). L bounds |d(zeta / I)/dt|. Friction switching makes the true
-    bound enormous, and x3_hat then chatters by 1.1 L T a sample; the rule L = rho w_o / 100
-    (zeta / I sweeping its design bound in 100 / w_o = 0.42 s) was set once, on the nominal
-    noiseless scenario (README), and is applied unchanged everywhere. Explicit Euler at
-    the sample period.
+    bound enormous, and x3_hat then chatters by 1.1 L T a sample, so a smaller L chatters
+    less. The rule L = rho w_o / 100 is about the smallest L that still bounds the rate of
+    zeta / I on the paper's circle (a swing of about rho at 0.5 Hz); the README gives the
+    sweep behind it. It is applied unchanged everywhere. Explicit Euler at the sample
+    period.
     """
 
     name = "levant_third_order"
@@ -130,17 +131,8 @@ class LevantDifferentiatorObserver:
         self.x3_hat = x3 - sample_period * 1.1 * el * s
 
 
-class LinearESO:
-    """Linear extended-state observer (ADRC), bandwidth-parameterised.
-
-    Per joint with b0 = 1 / I and e = theta - z1:
-        z1' = z2 + 3 w_o e,  z2' = z3 + b0 tau + 3 w_o^2 e,  z3' = w_o^3 e,
-    zeta_hat = I z3 (Gao, "Scaling and bandwidth-parameterization based controller
-    tuning", ACC 2003; Han, IEEE TIE 56(3), 2009). Discretised exactly for the sampled
-    measurement by a zero-order hold of tau and e over the period.
-    """
-
-    name = "linear_eso"
+class _LinearEstimator:
+    """Shared by the estimators built from linear filters discretised by zero-order hold."""
 
     def __init__(self, known_inertia: np.ndarray, tuning: EstimatorTuning | None = None
                  ) -> None:
@@ -150,19 +142,46 @@ class LinearESO:
         self.reset()
 
     def reset(self) -> None:
-        n = len(self.inertia)
+        """Back to the start (the first measurement initialises the filter)."""
+        raise NotImplementedError
+
+    def _discretise(self, a: np.ndarray, b: np.ndarray, sample_period: float) -> None:
+        """X' = a x + b u held over a period: x+ = phi x + gamma u (augmented exponential)."""
+        n, m = b.shape
+        big = np.zeros((n + m, n + m))
+        big[:n, :n], big[:n, n:] = a * sample_period, b * sample_period
+        expm = _expm(big)
+        self._phi, self._gamma = expm[:n, :n], expm[:n, n:]
+
+
+class LinearESO(_LinearEstimator):
+    """Linear extended-state observer (ADRC), bandwidth-parameterised, in discrete time.
+
+    Per joint the model is the chain theta, theta_dot, zeta / I with b0 = 1 / I. Its
+    zero-order-hold sampling x+ = Phi x + Gamma tau / I is exact while zeta is constant over
+    a period, and the observer x_hat+ = Phi x_hat + Gamma tau / I + L (theta - x_hat_1) has
+    its three poles at exp(-w_o T), the discrete image of Gao's (s + w_o)^3 ("Scaling and
+    bandwidth-parameterization based controller tuning", ACC 2003; discrete form after
+    Miklosovic, Radke and Gao, ACC 2006). zeta_hat = I x_hat_3.
+    """
+
+    name = "linear_eso"
+
+    def reset(self) -> None:
         self.z = None
-        self._e = np.zeros(n)
+        self._theta = None
 
     def _matrices(self, sample_period: float) -> None:
-        w = self.tuning.bandwidth
-        a = np.array([[-3 * w, 1, 0], [-3 * w * w, 0, 1], [-w**3, 0, 0]])
-        b = np.array([[3 * w, 0], [3 * w * w, 1], [w**3, 0]])  # inputs (theta, tau / I)
-        # Zero-order-hold discretisation via the augmented matrix exponential.
-        big = np.zeros((5, 5))
-        big[:3, :3], big[:3, 3:] = a * sample_period, b * sample_period
-        expm = _expm(big)
-        self._phi, self._gamma = expm[:3, :3], expm[:3, 3:]
+        t = sample_period
+        self._phi = np.array([[1.0, t, t * t / 2], [0.0, 1.0, t], [0.0, 0.0, 1.0]])
+        self._gamma = np.array([t * t / 2, t, 0.0])
+        # Ackermann: L = p(Phi) O^-1 e3 with p(z) = (z - beta)^3, O = [C; C Phi; C Phi^2].
+        beta = math.exp(-self.tuning.bandwidth * t)
+        eye = np.eye(3)
+        p_phi = np.linalg.matrix_power(self._phi - beta * eye, 3)
+        c = np.array([1.0, 0.0, 0.0])
+        obs = np.vstack([c, c @ self._phi, c @ self._phi @ self._phi])
+        self._gain = p_phi @ np.linalg.solve(obs, eye[:, 2])
 
     def estimate(self, theta: np.ndarray) -> np.ndarray:
         if self.z is None:
@@ -173,60 +192,53 @@ class LinearESO:
     def propagate(self, tau: np.ndarray, sample_period: float) -> None:
         if self._phi is None:
             self._matrices(sample_period)
-        inputs = np.vstack([self._theta, tau / self.inertia])
-        self.z = self._phi @ self.z + self._gamma @ inputs
+        innovation = self._theta - self.z[0]
+        self.z = (self._phi @ self.z + np.outer(self._gamma, tau / self.inertia)
+                  + np.outer(self._gain, innovation))
 
 
-class TimeDelayEstimator:
-    """Time-delay estimation: zeta_hat_k = I theta_ddot_(k-1) - tau_(k-1).
+class TimeDelayEstimator(_LinearEstimator):
+    """Time-delay estimation: the disturbance one sample ago stands for the present one.
 
-    The disturbance one sample ago stands for the present one (Hsia and Gao, ICRA 1990;
-    Youcef-Toumi and Ito, ASME J. DSMC 112, 1990). The acceleration comes from a
-    critically damped second-order state-variable filter of the measured angle at w_o,
-    and tau is passed through the same filter so that both carry the same lag.
+    Under a zero-order hold the sampled double integrator gives exactly
+    theta_k - 2 theta_(k-1) + theta_(k-2) = T^2 (a_(k-1) + a_(k-2)) / 2 with
+    a = (tau + zeta) / I, so the raw estimate
+    zeta_raw = I (theta_k - 2 theta_(k-1) + theta_(k-2)) / T^2 - (tau_(k-1) + tau_(k-2)) / 2
+    is exact for a constant zeta (Hsia and Gao, ICRA 1990; Youcef-Toumi and Ito, ASME J.
+    DSMC 112, 1990). It amplifies angle noise by I sqrt(6) / T^2, so it is passed through
+    a critically damped second-order low-pass filter at w_o (unit gain at zero frequency).
     """
 
     name = "time_delay"
 
-    def __init__(self, known_inertia: np.ndarray, tuning: EstimatorTuning | None = None
-                 ) -> None:
-        self.inertia = _diag(known_inertia)
-        self.tuning = tuning or EstimatorTuning()
-        self._phi = None
-        self.reset()
-
     def reset(self) -> None:
-        self.angle = None  # filter state (position, rate) of theta
-        self.torque = None  # filter state (value, rate) of tau
+        self._angles: list[np.ndarray] = []
+        self._torques: list[np.ndarray] = []
+        self.filter_state = None
         self._estimate = np.zeros(len(self.inertia))
 
     def _matrices(self, sample_period: float) -> None:
         w = self.tuning.bandwidth
         a = np.array([[0.0, 1.0], [-w * w, -2 * w]])
-        b = np.array([[0.0], [w * w]])
-        big = np.zeros((3, 3))
-        big[:2, :2], big[:2, 2:] = a * sample_period, b * sample_period
-        expm = _expm(big)
-        self._phi, self._gamma = expm[:2, :2], expm[:2, 2]
-        self._w = w
+        self._discretise(a, np.array([[0.0], [w * w]]), sample_period)
+        self._gamma = self._gamma[:, 0]
 
     def estimate(self, theta: np.ndarray) -> np.ndarray:
-        self._theta = theta
-        if self.angle is None:
-            self.angle = np.vstack([theta, np.zeros_like(theta)])
-            self.torque = np.zeros_like(self.angle)
+        self._angles = (self._angles + [theta.copy()])[-3:]
         return self._estimate.copy()
 
     def propagate(self, tau: np.ndarray, sample_period: float) -> None:
         if self._phi is None:
             self._matrices(sample_period)
-        w = self._w
-        # Filtered acceleration: x'' = w^2 (u - x) - 2 w x'.
-        acc = w * w * (self._theta - self.angle[0]) - 2 * w * self.angle[1]
-        self.angle = self._phi @ self.angle + np.outer(self._gamma, self._theta)
-        tau_f = self.torque[0]
-        self.torque = self._phi @ self.torque + np.outer(self._gamma, tau)
-        self._estimate = self.inertia * acc - tau_f  # zeta = I theta_ddot - tau
+        if len(self._angles) == 3 and len(self._torques) == 2:
+            t0, t1, t2 = self._angles
+            raw = (self.inertia * (t2 - 2 * t1 + t0) / sample_period**2
+                   - 0.5 * (self._torques[0] + self._torques[1]))
+            if self.filter_state is None:  # start from zero, like the other estimators: the
+                self.filter_state = np.zeros((2, len(raw)))  # first raw value is mostly noise
+            self.filter_state = self._phi @ self.filter_state + np.outer(self._gamma, raw)
+            self._estimate = self.filter_state[0].copy()
+        self._torques = (self._torques + [np.asarray(tau, dtype=float).copy()])[-2:]
 
 
 def _expm(m: np.ndarray) -> np.ndarray:

@@ -13,6 +13,8 @@
 #include <pinocchio/algorithm/kinematics.hpp>
 
 #include <Eigen/LU>
+#include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <vector>
 
@@ -134,6 +136,33 @@ void closure_terms(Plant& P, const Eigen::VectorXd& q, Eigen::VectorXd& r, Eigen
   }
 }
 
+// Project (q, v) onto the closures: one Newton step on the passive coordinates, then the
+// velocity map at the corrected configuration. Returns the residual found before [m].
+double project(Plant& P, Eigen::VectorXd& qq, Eigen::VectorXd& vv, double* rcond) {
+  Eigen::VectorXd r;
+  Eigen::MatrixXd J;
+  closure_terms(P, qq, r, J);
+  const double before = r.norm();
+  const int np = static_cast<int>(P.pas.size());
+  Eigen::MatrixXd Jp(r.size(), np), Ja(r.size(), 3);
+  for (int k = 0; k < np; ++k) Jp.col(k) = J.col(P.pas[k]);
+  for (int k = 0; k < 3; ++k) Ja.col(k) = J.col(P.act[k]);
+  // Position: one Newton step on the passive coordinates.
+  Eigen::PartialPivLU<Eigen::MatrixXd> lu(Jp);
+  const Eigen::VectorXd dq = lu.solve(r);
+  for (int k = 0; k < np; ++k) qq[P.pas[k]] -= dq[k];
+  // Velocity: the map at the corrected configuration, so that v = S(q) theta_dot exactly.
+  closure_terms(P, qq, r, J);
+  for (int k = 0; k < np; ++k) Jp.col(k) = J.col(P.pas[k]);
+  for (int k = 0; k < 3; ++k) Ja.col(k) = J.col(P.act[k]);
+  lu.compute(Jp);
+  *rcond = lu.rcond();
+  const Eigen::Vector3d wa(vv[P.act[0]], vv[P.act[1]], vv[P.act[2]]);
+  const Eigen::VectorXd vp = lu.solve(Ja * wa);
+  for (int k = 0; k < np; ++k) vv[P.pas[k]] = -vp[k];
+  return before;
+}
+
 }  // namespace
 
 extern "C" {
@@ -206,9 +235,9 @@ void dp_plant_acceleration(void* handle, const double* q, const double* v, const
 
 // One control period: `substeps` RK4 steps of period/substeps with tau held (each step
 // that touches the friction's sharp band is redone as `refine` steps, when refine > 1),
-// then the projection onto the closures. q and v are updated in place; a1 (nv) receives the
-// acceleration at the start (the true theta_ddot of the sample); info[0] the closure
-// residual before projection [m], info[1] the reciprocal condition estimate of the passive
+// each followed by the projection onto the closures. q and v are updated in place; a1 (nv) receives the
+// acceleration at the start (the true theta_ddot of the sample); info[0] the largest
+// closure residual found before a projection [m], info[1] the reciprocal condition estimate of the passive
 // block, info[2] the number of refined steps, info[3..5] the platform point at the projected
 // configuration [m]. Returns 0, or 1 when the state is not finite.
 int dp_plant_advance(void* handle, double* q, double* v, const double* tau, double period,
@@ -221,6 +250,7 @@ int dp_plant_advance(void* handle, double* q, double* v, const double* tau, doub
   Eigen::Map<Eigen::VectorXd>(a1, nv) = k1;
   const double h = period / substeps;
   long refined = 0;
+  info[0] = 0.0;
   for (int s = 0; s < substeps; ++s) {
     Eigen::VectorXd q0 = qq, v0 = vv;
     const Eigen::VectorXd* known = s == 0 ? &k1 : nullptr;
@@ -230,36 +260,43 @@ int dp_plant_advance(void* handle, double* q, double* v, const double* tau, doub
       for (int r = 0; r < refine; ++r) rk4(P, qq, vv, tau, h / refine, r == 0 ? known : nullptr, 0.0);
       ++refined;
     }
+    info[0] = std::max(info[0], project(P, qq, vv, &info[1]));
   }
   info[2] = static_cast<double>(refined);
-
-  Eigen::VectorXd r;
-  Eigen::MatrixXd J;
-  closure_terms(P, qq, r, J);
-  info[0] = r.norm();
-  const int np = static_cast<int>(P.pas.size());
-  Eigen::MatrixXd Jp(r.size(), np), Ja(r.size(), 3);
-  for (int k = 0; k < np; ++k) Jp.col(k) = J.col(P.pas[k]);
-  for (int k = 0; k < 3; ++k) Ja.col(k) = J.col(P.act[k]);
-  // Position: one Newton step on the passive coordinates.
-  Eigen::PartialPivLU<Eigen::MatrixXd> lu(Jp);
-  const Eigen::VectorXd dq = lu.solve(r);
-  for (int k = 0; k < np; ++k) qq[P.pas[k]] -= dq[k];
-  // Velocity: the map at the corrected configuration, so that v = S(q) theta_dot exactly.
-  closure_terms(P, qq, r, J);
-  for (int k = 0; k < np; ++k) Jp.col(k) = J.col(P.pas[k]);
-  for (int k = 0; k < 3; ++k) Ja.col(k) = J.col(P.act[k]);
-  lu.compute(Jp);
-  info[1] = lu.rcond();
-  const Eigen::Vector3d wa(vv[P.act[0]], vv[P.act[1]], vv[P.act[2]]);
-  const Eigen::VectorXd vp = lu.solve(Ja * wa);
-  for (int k = 0; k < np; ++k) vv[P.pas[k]] = -vp[k];
   if (!qq.allFinite() || !vv.allFinite()) return 1;
   pin::forwardKinematics(P.model, P.kin_data, qq);
   Eigen::Map<Eigen::Vector3d>(info + 3) = P.kin_data.oMi[P.platform_joint].act(P.platform_point);
   Q = qq;
   V = vv;
   return 0;
+}
+
+// Timing in C++, side by side: `n` raw constraintDynamics calls and `n` plant evaluations
+// (constraintDynamics plus friction) at (q, v, tau), interleaved in `rounds` blocks.
+// out[0] and out[1] receive the median seconds per call of each.
+void dp_plant_time(void* handle, const double* q, const double* v, const double* tau, int n,
+                   int rounds, double* out) {
+  Plant& P = *static_cast<Plant*>(handle);
+  const int nv = P.model.nv;
+  const Eigen::VectorXd Q = Eigen::Map<const Eigen::VectorXd>(q, nv);
+  const Eigen::VectorXd V = Eigen::Map<const Eigen::VectorXd>(v, nv);
+  Eigen::VectorXd T = Eigen::VectorXd::Zero(nv), a;
+  for (int i = 0; i < 3; ++i) T[P.act[i]] = tau[i];
+  std::vector<double> raw, plant;
+  for (int r = 0; r < rounds; ++r) {
+    auto t0 = std::chrono::steady_clock::now();
+    for (int k = 0; k < n; ++k)
+      a = pin::constraintDynamics(P.model, P.cd_data, Q, V, T, P.cms, P.cds, P.prox);
+    auto t1 = std::chrono::steady_clock::now();
+    for (int k = 0; k < n; ++k) acceleration(P, Q, V, tau, a);
+    auto t2 = std::chrono::steady_clock::now();
+    raw.push_back(std::chrono::duration<double>(t1 - t0).count() / n);
+    plant.push_back(std::chrono::duration<double>(t2 - t1).count() / n);
+  }
+  std::sort(raw.begin(), raw.end());
+  std::sort(plant.begin(), plant.end());
+  out[0] = raw[raw.size() / 2];
+  out[1] = plant[plant.size() / 2];
 }
 
 }  // extern "C"

@@ -137,6 +137,7 @@ def load_kernel() -> ctypes.CDLL | None:
     lib.dp_plant_acceleration.argtypes = [p, dp, dp, dp, dp]
     lib.dp_plant_advance.argtypes = [p, dp, dp, dp, d, i, i, d, dp, dp]
     lib.dp_plant_advance.restype = i
+    lib.dp_plant_time.argtypes = [p, dp, dp, dp, i, i, dp]
     _kernel = lib
     return lib
 
@@ -228,6 +229,21 @@ class NativePlant:
     def evaluations(self) -> int:
         """Number of constraintDynamics calls made so far."""
         return int(self._lib.dp_plant_evaluations(self._handle))
+
+    def time_in_cpp(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, n: int = 2000,
+                    rounds: int = 7) -> tuple[float, float]:
+        """Median seconds per call, timed in C++ side by side.
+
+        Returns (raw constraintDynamics, one plant evaluation: constraintDynamics plus
+        friction).
+        """
+        q, v = np.ascontiguousarray(q, float), np.ascontiguousarray(v, float)
+        tau = np.ascontiguousarray(tau, float)
+        out = np.zeros(2)
+        self._lib.dp_plant_time(self._handle, _ptr(q, ctypes.c_double), _ptr(v, ctypes.c_double),
+                                _ptr(tau, ctypes.c_double), n, rounds,
+                                _ptr(out, ctypes.c_double))
+        return float(out[0]), float(out[1])
 
     def acceleration(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Tree accelerations under actuated torques ``tau`` minus friction."""

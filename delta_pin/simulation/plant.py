@@ -2,9 +2,9 @@
 
 The state is the whole tree's (q, v); all joints are one-dof, so q_dot = v. One control
 period with the torque held is integrated by classical RK4 on ``pin.constraintDynamics``
-(closures at acceleration level, no Baumgarte terms) and then projected back onto the
-closures: one Newton step on the passive coordinates, then v_p = -J_p^-1 J_a theta_dot at
-the corrected configuration.
+(closures at acceleration level, no Baumgarte terms), and after every step the state is
+projected back onto the closures: one Newton step on the passive coordinates, then
+v_p = -J_p^-1 J_a theta_dot at the corrected configuration.
 
 Friction refinement. The Coulomb term g4 tanh(g5 w) turns over within |w| < 1/g5 (0.01
 rad/s for Table I's joint 2), and with the paper's measurement noise the PD's torque jumps
@@ -123,14 +123,16 @@ class RK4Plant:
 
     def advance(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, period: float,
                 substeps: int, refine: int = 1, band: float = 3.0) -> PeriodOutcome:
-        """One control period with ``tau`` held, then the projection onto the closures.
+        """One control period with ``tau`` held.
 
         RK4 steps of period / substeps, each redone as ``refine`` steps when it touches the
-        friction band (``refine`` > 1).
+        friction band (``refine`` > 1), and each followed by the projection onto the
+        closures; the residual returned is the largest found before a projection.
         """
         a1 = self.acceleration(q, v, tau)
         h = period / substeps
         use_band = band if refine > 1 else 0.0
+        worst = 0.0
         for s in range(substeps):
             known = a1 if s == 0 else None
             q1, v1, in_band = self.step(q, v, tau, h, known, use_band)
@@ -139,9 +141,9 @@ class RK4Plant:
                 q1, v1 = q, v
                 for r in range(refine):
                     q1, v1, _ = self.step(q1, v1, tau, h / refine, known if r == 0 else None)
-            q, v = q1, v1
-        q, v, before = self.project(q, v)
-        return PeriodOutcome(q, v, a1, before, math.nan, self.platform_position(q))
+            q, v, before = self.project(q1, v1)
+            worst = max(worst, before)
+        return PeriodOutcome(q, v, a1, worst, math.nan, self.platform_position(q))
 
 
 class ClosedChainPlant(RK4Plant):

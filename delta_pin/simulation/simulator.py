@@ -68,9 +68,11 @@ class SimulationSettings:
     Attributes:
         duration: simulated time [s] (reading-the-paper.md: 5 s).
         sample_period: T, the controller's period [s] (Section 6: 1 ms).
-        substeps: RK4 steps of the plant per sample (2: 0.5 ms).
+        substeps: RK4 steps of the plant per sample (4: 0.25 ms), each followed by the
+            projection onto the closures; the drift before a projection stays below
+            1e-10 m on every run of the reproduction (3e-11 m at worst).
         friction_refine: a step whose rates touch the friction's sharp band is redone as
-            this many steps (8: 62.5 us); 1 turns the refinement off. Halving both steps
+            this many steps (4: 62.5 us); 1 turns the refinement off. Halving both steps
             changes theta at the end of the noisy 5 s PD run by 6.7e-7 rad (README).
         friction_band: the band is |w| < friction_band / g5 (3: where tanh is 0.995).
         backend: ``auto`` (the compiled kernel when it can be built, else Python),
@@ -87,8 +89,8 @@ class SimulationSettings:
 
     duration: float = 5.0
     sample_period: float = 1e-3
-    substeps: int = 2
-    friction_refine: int = 8
+    substeps: int = 4
+    friction_refine: int = 4
     friction_band: float = 3.0
     backend: str = "auto"
     noise_variance: float = 1e-3
@@ -170,7 +172,8 @@ def simulate(plant_model: DeltaModel, controller: Controller,
              trajectory: CartesianTrajectory | JointReference | None = None,
              settings: SimulationSettings | None = None,
              friction: FrictionParameters | None = None, known_inertia: np.ndarray | None = None,
-             progress: bool = False, label: str | None = None) -> SimulationResult:
+             progress: bool = False, label: str | None = None,
+             plant: object | None = None) -> SimulationResult:
     """Run ``controller`` on the exact ``plant_model`` with friction and noisy angles.
 
     Args:
@@ -185,6 +188,8 @@ def simulate(plant_model: DeltaModel, controller: Controller,
             model's own when None).
         progress: show a progress bar on stderr.
         label: name of the run in records and the progress bar.
+        plant: a ready plant with ``advance()`` (for instance MuJoCo's, from
+            ``delta_pin.bench``) instead of the one ``settings.backend`` selects.
 
     Raises:
         TrajectoryError: before the run, when the reference leaves the workspace.
@@ -210,7 +215,10 @@ def simulate(plant_model: DeltaModel, controller: Controller,
                                                        "without Delta kinematics")
     else:
         ref = joint_reference(trajectory or Circle(), plant_model.geometry, t)
-    plant, backend = make_plant(plant_model, friction, settings.backend)
+    if plant is None:
+        plant, backend = make_plant(plant_model, friction, settings.backend)
+    else:
+        backend = type(plant).__name__
     inertia = np.diag(plant_model.known_inertia if known_inertia is None
                       else np.asarray(known_inertia, dtype=float))
     traj_info = (trajectory.describe() if isinstance(trajectory, CartesianTrajectory)

@@ -1,0 +1,110 @@
+"""MuJoCo as a plant behind the same ``advance()`` interface as the exact plant.
+
+The state is handed over in Pinocchio's joint order and mapped to MuJoCo's by joint name,
+so the simulator's loop, controllers and metrics are shared; the friction law is applied
+as ``qfrc_applied`` from the joint rates at each MuJoCo step. MuJoCo's closures are soft,
+so the residual this plant reports is MuJoCo's closure violation, not round-off.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..exceptions import ModelError, NonFiniteError
+from ..model import DeltaModel
+from ..parameters import DeltaParameters, FrictionParameters
+from ..simulation.plant import PeriodOutcome, sharp_rates
+from .mjcf import mjcf_text
+
+
+def _mujoco():
+    try:
+        import mujoco
+    except ImportError as exc:  # pragma: no cover - depends on the extra
+        raise ModelError("mujoco", "is not installed: pip install 'delta-pin[bench]'") from exc
+    return mujoco
+
+
+class MujocoPlant:
+    """The Delta in MuJoCo, stepped at ``timestep`` [s].
+
+    Args:
+        model: the Pinocchio model whose joint order the states use.
+        friction: joint friction, applied as generalised forces.
+        params: the parameters the MJCF is generated from (``model.parameters``).
+        timestep: MuJoCo's step [s]; a control period must be a whole number of them.
+
+    """
+
+    def __init__(self, model: DeltaModel, friction: FrictionParameters | None = None,
+                 params: DeltaParameters | None = None, timestep: float = 1e-3) -> None:
+        mujoco = _mujoco()
+        self._mj = mujoco
+        self.model = model
+        self.friction = friction or FrictionParameters()
+        self.timestep = timestep
+        params = params or model.parameters or DeltaParameters()
+        self.mj_model = mujoco.MjModel.from_xml_string(mjcf_text(params, timestep))
+        self.mj_data = mujoco.MjData(self.mj_model)
+        pm = model.model
+        self._q_map = np.empty(pm.nq, dtype=int)  # pinocchio q index -> mujoco qpos index
+        self._v_map = np.empty(pm.nv, dtype=int)
+        for j in range(1, pm.njoints):
+            name = pm.names[j]
+            jid = mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_JOINT, name)
+            if jid < 0:
+                raise ModelError(f"MJCF joint {name!r}", "missing")
+            self._q_map[pm.joints[j].idx_q] = self.mj_model.jnt_qposadr[jid]
+            self._v_map[pm.joints[j].idx_v] = self.mj_model.jnt_dofadr[jid]
+        self._act_dofs = self._v_map[model.idx_act]
+        site = mujoco.mjtObj.mjOBJ_SITE
+        self._tips = [mujoco.mj_name2id(self.mj_model, site, f"tip_{i}") for i in (1, 2, 3)]
+        self._balls = [mujoco.mj_name2id(self.mj_model, site, f"ball_{i}") for i in (1, 2, 3)]
+        self._platform = mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_BODY, "platform")
+        self._sharp = sharp_rates(self.friction)
+        self.refined_steps = 0
+
+    def set_state(self, q: np.ndarray, v: np.ndarray) -> None:
+        """Put the MuJoCo state at Pinocchio's (q, v)."""
+        d = self.mj_data
+        d.qpos[self._q_map] = q
+        d.qvel[self._v_map] = v
+        self._mj.mj_forward(self.mj_model, d)
+
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        """MuJoCo's state in Pinocchio's order."""
+        return self.mj_data.qpos[self._q_map].copy(), self.mj_data.qvel[self._v_map].copy()
+
+    def closure_violation(self) -> float:
+        """Norm of the three ball-joint gaps at the current state [m]."""
+        x = self.mj_data.site_xpos
+        return float(np.linalg.norm(np.concatenate([x[a] - x[b] for a, b in
+                                                    zip(self._tips, self._balls, strict=True)])))
+
+    def advance(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, period: float,
+                substeps: int = 1, refine: int = 1, band: float = 3.0) -> PeriodOutcome:
+        """One control period of MuJoCo steps with ``tau`` held.
+
+        ``substeps`` and the friction refinement belong to the exact plant; MuJoCo steps at
+        its own timestep, which must divide the period.
+        """
+        mj, d = self._mj, self.mj_data
+        if not np.array_equal(self.state()[0], q):  # the first period, or a state set outside
+            self.set_state(q, v)
+        steps = int(round(period / self.timestep))
+        if steps < 1 or abs(steps * self.timestep - period) > 1e-12:
+            raise ModelError("MuJoCo timestep", f"{self.timestep} s does not divide the control "
+                                                f"period {period} s")
+        d.ctrl[:] = tau
+        a_start = None
+        for _ in range(steps):
+            d.qfrc_applied[:] = 0.0
+            d.qfrc_applied[self._act_dofs] = -self.friction.torque(d.qvel[self._act_dofs])
+            mj.mj_step(self.mj_model, d)
+            if a_start is None:
+                a_start = d.qacc[self._v_map].copy()
+        q1, v1 = self.state()
+        if not (np.all(np.isfinite(q1)) and np.all(np.isfinite(v1))):
+            raise NonFiniteError("MuJoCo state", f"theta={q1[self.model.idx_act]}")
+        return PeriodOutcome(q1, v1, a_start, self.closure_violation(), float("nan"),
+                             d.xpos[self._platform].copy())

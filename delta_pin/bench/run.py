@@ -1,0 +1,183 @@
+"""``delta-pin bench``: every speed figure, measured side by side in one process.
+
+Each figure is the median of several interleaved repetitions, with its spread
+(max - min), so that ratios hold on a noisy machine.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import platform
+import statistics
+import subprocess
+import sys
+import time
+from datetime import date
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from ..controllers import VirtualSensorController
+from ..model import DeltaModel
+from ..model_check import random_states
+from ..parameters import FrictionParameters
+from ..simulation.simulator import SimulationSettings, simulate
+from ..trajectories import Circle, joint_reference
+
+
+def _median_spread(values: list[float]) -> dict[str, float]:
+    return {"median": statistics.median(values), "spread": max(values) - min(values),
+            "repetitions": len(values)}
+
+
+def per_call(fn, args_list, repeat: int) -> float:
+    """Mean seconds per call of ``fn`` over ``repeat`` passes through ``args_list``."""
+    start = time.perf_counter()
+    for _ in range(repeat):
+        for args in args_list:
+            fn(*args)
+    return (time.perf_counter() - start) / (repeat * len(args_list))
+
+
+_MEMORY_SCRIPT = """
+import resource
+from delta_pin import DeltaModel
+from delta_pin.controllers import VirtualSensorController
+from delta_pin.simulation.simulator import simulate
+m = DeltaModel.from_parameters()
+simulate(m, VirtualSensorController(m.known_inertia))
+print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+"""
+
+
+def run_bench(rounds: int = 5, full: bool = False, mujoco: bool = True) -> dict:
+    """Measure everything; ``full`` adds a whole reproduce and the quick study (minutes)."""
+    from ..simulation.native import NativePlant, kernel_status
+
+    model = DeltaModel.from_parameters()
+    friction = FrictionParameters()
+    states = random_states(model.geometry, 20, np.random.default_rng(0))
+    full_states = [model.full_state(t, w) for t, w, _ in states]
+    native = NativePlant(model, friction) if kernel_status() == "available" else None
+    tau_tree = np.zeros(model.model.nv)
+    raw = [(model.model, model.constraint_data_tree, s.q, s.v, tau_tree, model.constraint_models,
+            model.constraint_datas, model.proximal_settings) for s in full_states]
+    plant_args = [(s.q, s.v, tau) for s, (_, _, tau) in zip(full_states, states, strict=True)]
+    warm = [(states[0][0] + 1e-3 * k, states[0][1]) for k in range(20)]
+
+    settings = SimulationSettings()
+    ref = joint_reference(Circle(), model.geometry, settings.times())
+    loose = dataclasses.replace(settings, closure_bound=0.1)
+    coarse = dataclasses.replace(settings, friction_refine=1)
+    rows: dict[str, list[float]] = {k: [] for k in (
+        "constraint_dynamics_s", "plant_eval_s", "constraint_dynamics_cpp_s", "plant_eval_cpp_s",
+        "dynamics_s", "paper_run_ours_s",
+        "paper_run_ours_unrefined_s", "paper_run_mujoco_1ms_s", "paper_run_mujoco_05ms_s")}
+    violations = {}
+    for _ in range(rounds):
+        rows["constraint_dynamics_s"].append(per_call(pin.constraintDynamics, raw, 200))
+        if native is not None:
+            rows["plant_eval_s"].append(per_call(native.acceleration, plant_args, 200))
+            s0, (_, _, tau0) = full_states[0], states[0]
+            raw_cpp, plant_cpp = native.time_in_cpp(s0.q, s0.v, tau0)
+            rows["constraint_dynamics_cpp_s"].append(raw_cpp)
+            rows["plant_eval_cpp_s"].append(plant_cpp)
+        rows["dynamics_s"].append(per_call(model.dynamics, warm, 3))
+        for key, plant_kw, s in (("paper_run_ours_s", None, settings),
+                                 ("paper_run_ours_unrefined_s", None, coarse),
+                                 ("paper_run_mujoco_1ms_s", 1e-3, loose),
+                                 ("paper_run_mujoco_05ms_s", 5e-4, loose)):
+            if plant_kw is not None and not mujoco:
+                continue
+            plant = None
+            if plant_kw is not None:
+                from .mujoco_plant import MujocoPlant
+
+                plant = MujocoPlant(model, friction, timestep=plant_kw)
+            start = time.perf_counter()
+            r = simulate(model, VirtualSensorController(model.known_inertia), ref, s, friction,
+                         plant=plant)
+            rows[key].append(time.perf_counter() - start)
+            violations[key] = float(np.max(r.closure_residual))
+    out: dict = {"date": date.today().isoformat(), "machine": platform.platform(),
+                 "python": sys.version.split()[0], "pin": pin.__version__,
+                 "kernel": kernel_status(), "rounds": rounds,
+                 "figures": {k: _median_spread(v) for k, v in rows.items() if v}}
+    med = {k: v["median"] for k, v in out["figures"].items()}
+    duration = settings.duration
+    # The floor Pinocchio's C++ sets: both timed inside the kernel, side by side.
+    out["plant_eval_over_constraint_dynamics"] = (
+        med["plant_eval_cpp_s"] / med["constraint_dynamics_cpp_s"] if "plant_eval_cpp_s" in med
+        else None)
+    # The same from Python: a ctypes call against a boost-python call.
+    out["plant_eval_over_constraint_dynamics_from_python"] = (
+        med["plant_eval_s"] / med["constraint_dynamics_s"] if "plant_eval_s" in med else None)
+    out["dynamics_over_constraint_dynamics"] = med["dynamics_s"] / med["constraint_dynamics_s"]
+    out["rtf_ours"] = duration / med["paper_run_ours_s"]
+    out["rtf_ours_unrefined"] = duration / med["paper_run_ours_unrefined_s"]
+    out["closure_violation_ours_m"] = violations["paper_run_ours_s"]
+    if mujoco:
+        out["rtf_mujoco"] = duration / med["paper_run_mujoco_1ms_s"]
+        out["rtf_mujoco_05ms"] = duration / med["paper_run_mujoco_05ms_s"]
+        out["closure_violation_mujoco_m"] = violations["paper_run_mujoco_1ms_s"]
+        out["rtf_ours_over_mujoco"] = out["rtf_ours"] / out["rtf_mujoco"]
+        from .crosscheck import cross_check
+
+        out["cross_check"] = dataclasses.asdict(cross_check())
+    mem = subprocess.run([sys.executable, "-c", _MEMORY_SCRIPT], capture_output=True, text=True,
+                         check=True)
+    out["peak_memory_one_run_mb"] = int(mem.stdout.split()[-1]) / 1024.0
+    if full:
+        out.update(_full(rounds))
+    return out
+
+
+def _full(rounds: int) -> dict:
+    import tempfile
+
+    from ..study import load_config, run_study
+
+    out = {}
+    start = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "delta_pin", "reproduce", "--quiet", "--out",
+                    tempfile.mkdtemp()], check=True, capture_output=True)
+    out["reproduce_s"] = time.perf_counter() - start
+    config = load_config(Path(__file__).resolve().parents[2] / "studies" / "quick.toml")
+    for workers in (1, 2):
+        start = time.perf_counter()
+        run_study(config, tempfile.mkdtemp(), workers=workers, progress=False)
+        out[f"quick_study_{workers}_workers_s"] = time.perf_counter() - start
+    out["quick_study_speedup"] = out["quick_study_1_workers_s"] / out["quick_study_2_workers_s"]
+    return out
+
+
+def print_bench(result: dict) -> None:
+    """The figures as a table on stdout."""
+    print(f"measured {result['date']} on {result['machine']} (pin {result['pin']}, "
+          f"kernel {result['kernel']}), median of {result['rounds']} interleaved rounds")
+    for key, fig in result["figures"].items():
+        unit, scale = ("us", 1e6) if fig["median"] < 1e-2 else ("s", 1.0)
+        print(f"  {key:<30} {fig['median'] * scale:10.2f} {unit}  "
+              f"(spread {fig['spread'] * scale:.2f})")
+    for key in ("plant_eval_over_constraint_dynamics",
+                "plant_eval_over_constraint_dynamics_from_python",
+                "dynamics_over_constraint_dynamics",
+                "rtf_ours", "rtf_ours_unrefined", "rtf_mujoco", "rtf_mujoco_05ms",
+                "rtf_ours_over_mujoco", "closure_violation_ours_m",
+                "closure_violation_mujoco_m", "peak_memory_one_run_mb", "reproduce_s",
+                "quick_study_speedup"):
+        if result.get(key) is not None:
+            print(f"  {key:<38} {result[key]:.4g}")
+    if "cross_check" in result:
+        cc = result["cross_check"]
+        print(f"  open-loop replay, 1 s: MuJoCo ({cc['mujoco_timestep']} s) within "
+              f"{cc['max_joint_difference_rad']:.3g} rad of the exact plant")
+
+
+def write_json(result: dict, path: str | Path) -> Path:
+    """Write the figures as JSON."""
+    path = Path(path)
+    path.write_text(json.dumps(result, indent=2) + "\n")
+    return path
