@@ -160,12 +160,20 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     import shlex
 
     from .study import load_config, run_study, write_study_report
+    from .study.grid import expand
+    from .study.runner import stored_records
 
     config = load_config(args.config)
-    records = run_study(config, args.out, workers=args.workers, scheduler=args.scheduler,
-                        progress=not args.quiet)
+    if args.report_only:
+        records = stored_records(config, args.out)
+        if not records:
+            raise ParameterError("--out", args.out, "a folder holding this study's runs")
+    else:
+        records = run_study(config, args.out, workers=args.workers, scheduler=args.scheduler,
+                            progress=not args.quiet)
     command = "delta-pin compare " + " ".join(shlex.quote(a) for a in sys.argv[2:])
-    paths = write_study_report(records, config, args.out, command)
+    paths = write_study_report(records, config, args.out, command,
+                               planned=len(expand(config)))
     failed = sum(r["error"] is not None for r in records)
     print(f"{len(records)} runs ({failed} stopped early); wrote {len(paths)} files to {args.out}")
     return 0
@@ -282,6 +290,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=1, help="local worker processes (1)")
     p.add_argument("--scheduler", help="address of a Dask scheduler to run on instead")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--report-only", action="store_true",
+                   help="write the report from the runs already stored, running none")
     p.set_defaults(func=_cmd_compare)
 
     p = sub.add_parser("bench", help="speed against pin.constraintDynamics and MuJoCo",

@@ -221,11 +221,6 @@ class FrictionParameters:
         w = np.asarray(theta_dot, dtype=float)
         return g1 * (np.tanh(g2 * w) - np.tanh(g3 * w)) + g4 * np.tanh(g5 * w) + g6 * w
 
-    def max_slope(self) -> np.ndarray:
-        """Largest d tau_F / d w per joint [N m s/rad] (sets the plant's stiffness)."""
-        g1, g2, g3, g4, g5, g6 = self._arrays
-        return np.abs(g1 * (g2 - g3)) + g4 * g5 + g6
-
     def as_dict(self) -> dict[str, list[float]]:
         """All coefficients as a plain dictionary (for JSON records)."""
         return {f"gamma{k}": list(getattr(self, f"gamma{k}")) for k in range(1, 7)}

@@ -207,9 +207,6 @@ class PickAndPlace(CartesianTrajectory):
                 "cycle_s": self.cycle, "height_m": self.height}
 
 
-TRAJECTORIES = {"circle": Circle, "pick_and_place": PickAndPlace}
-
-
 def joint_sinusoid(t: np.ndarray, home: np.ndarray, amplitude: float, period: float,
                    end_effector: object) -> JointReference:
     """theta_d = home + A sin(2 pi t / P + phi_i), phi_i = i pi / n, for a serial arm.

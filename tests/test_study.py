@@ -142,3 +142,21 @@ def test_cli_compare(tmp_path):
     study.write_text('[study]\ncontrollers = ["nope"]\n[[sweep]]\nkind = "noise"\n'
                      'levels = [0.0]\n')
     assert main(["compare", "--config", str(study), "--out", str(tmp_path / "p")]) == 2
+
+
+def test_report_only_from_a_partial_study(tmp_path):
+    study = tmp_path / "s.toml"
+    study.write_text('[study]\nname = "part"\nduration = 0.2\nreplicates = 1\n'
+                     'controllers = ["pd_only", "linear_eso"]\n'
+                     '[[sweep]]\nkind = "noise"\nlevels = [0.0, 1e-4]\n'
+                     '[[sweep]]\nkind = "payload"\nlevels = [0.5]\n')
+    out = tmp_path / "o"
+    assert main(["compare", "--config", str(study), "--out", str(out), "--quiet"]) == 0
+    for path in (out / "runs").glob("payload-*.json"):
+        path.unlink()
+    assert main(["compare", "--config", str(study), "--out", str(out), "--report-only"]) == 0
+    report = (out / "report.md").read_text()
+    assert "**Partial:** 4 of the 6 planned runs" in report
+    assert not (out / "runs").joinpath("payload-0-r0-pd_only.json").exists()  # none were run
+    assert main(["compare", "--config", str(study), "--out", str(tmp_path / "empty"),
+                 "--report-only"]) == 2

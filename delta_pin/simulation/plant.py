@@ -202,13 +202,3 @@ class ClosedChainPlant(RK4Plant):
         """Platform centre at ``q`` [m]."""
         pin.framesForwardKinematics(self.model.model, self.model.data, q)
         return self.model.data.oMf[self.model.platform_frame].translation.copy()
-
-    def stiffness_step_bound(self) -> float:
-        """Largest stable RK4 step for the friction's stiffness alone [s].
-
-        The friction slope d tau_F / d w over the smallest diagonal of M(theta = 0) gives
-        the fastest decay rate lambda; RK4 is stable on the real axis for h lambda < 2.78.
-        """
-        mass, _, _ = self.model.dynamics(np.zeros(3), np.zeros(3))
-        lam = float(np.max(self.friction.max_slope() / np.diag(mass)))
-        return math.inf if lam == 0 else 2.78 / lam

@@ -128,6 +128,8 @@ def _figures(all_cells: list[Cell], config: StudyConfig, out: Path) -> list[tupl
     colours = plt.get_cmap("tab20")
     colour = {c: colours(i % 20) for i, c in enumerate(config.controllers)}
     for sweep in config.sweeps:
+        if not any(c.kind == sweep.kind for c in all_cells):
+            continue  # no run of this sweep has finished yet
         fig, ax = plt.subplots(figsize=(9, 5.5))
         for controller in config.controllers:
             cs = sorted((c for c in all_cells if c.kind == sweep.kind
@@ -213,6 +215,8 @@ def ranking(all_cells: list[Cell], config: StudyConfig) -> list[list[str]]:
     rows = []
     for controller in config.controllers:
         cs = [c for c in all_cells if c.controller == controller]
+        if not cs:
+            continue
         values = [v for c in cs for v in c.values]
         share = float(np.mean([c.within for c in cs]))
         median = float(np.median(values)) if values else math.nan
@@ -226,8 +230,12 @@ def ranking(all_cells: list[Cell], config: StudyConfig) -> list[list[str]]:
 
 
 def write_study_report(records: list[dict], config: StudyConfig, out: str | Path,
-                       command: str = "") -> list[Path]:
-    """``results.csv``, the figures, ``report.md`` and ``report.html`` into ``out``."""
+                       command: str = "", planned: int | None = None) -> list[Path]:
+    """``results.csv``, the figures, ``report.md`` and ``report.html`` into ``out``.
+
+    ``planned`` is the grid's size; when fewer records are given (a study still running
+    or interrupted), the report says how many of them it covers.
+    """
     out = Path(out)
     all_cells = cells(records, config)
     paths = [write_results_csv(records, out / "results.csv")]
@@ -235,8 +243,12 @@ def write_study_report(records: list[dict], config: StudyConfig, out: str | Path
     paths += [out / name for name, _ in figures]
     rank = ranking(all_cells, config)
     failed = sum(r["error"] is not None for r in records)
+    partial = ([("p", f"**Partial:** {len(records)} of the {planned} planned runs had finished "
+                      "when this report was written; cells without runs are left out.")]
+               if planned is not None and len(records) < planned else [])
     blocks: list[tuple] = [
         ("h1", f"Comparison study '{config.name}': which controller survives a wrong model?"),
+        *partial,
         ("p", f"Written by `{command or 'delta-pin compare'}`: {len(records)} runs "
               f"({failed} stopped early, counted as outside tolerance), "
               f"{config.replicates} Monte Carlo draws per cell (noise seed and mismatch "

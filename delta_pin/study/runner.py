@@ -93,6 +93,13 @@ class _Bar:
         sys.stderr.flush()
 
 
+def stored_records(config: StudyConfig, out: str | Path) -> list[dict]:
+    """The records already stored in ``out`` for this study, in grid order (no runs)."""
+    tasks = expand(config)
+    done = existing_records(Path(out), tasks)
+    return [done[t.run_id] for t in tasks if t.run_id in done]
+
+
 def run_study(config: StudyConfig, out: str | Path, workers: int = 1,
               scheduler: str | None = None, progress: bool = True) -> list[dict]:
     """Run every task not yet recorded in ``out``; return all records in grid order."""
