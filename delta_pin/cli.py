@@ -325,3 +325,6 @@ def main(argv: list[str] | None = None) -> int:
     except DeltaPinError as exc:
         print(f"delta-pin: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # output piped into `head` and the like
+        sys.stderr.close()
+        return 0

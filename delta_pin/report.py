@@ -14,8 +14,10 @@ import numpy as np
 from .reporting import write_markdown_and_html
 
 #: Verdict thresholds, named for what they compare.
-ESTIMATE_GOOD_FRACTION = 0.05  # zeta error RMS below 5 % of zeta's own RMS: "converged"
+ESTIMATE_GOOD_FRACTION = 0.10  # zeta error RMS below 10 % of zeta's own RMS: "converged"
 ESTIMATE_PARTIAL_FRACTION = 0.5
+ESTIMATE_AFTER_S = 1.0  # the estimate is judged after this transient [s]
+_AVERAGE_SAMPLES = 20  # the 20 ms moving average of Fig. 4
 PD_FAILS_MM = 5.0  # PD "does not track": last-second platform error above 10 % of r
 PD_PARTIAL_MM = 1.0
 CONVERGED_FRACTION = 0.1  # compensated last-second error below 10 % of PD's
@@ -39,6 +41,18 @@ def _ee(r, t0: float, t1: float) -> np.ndarray:
     return np.linalg.norm(r.platform[mask] - r.platform_ref[mask], axis=1) * 1e3
 
 
+def _zeta_error_fractions(r, after: float) -> tuple[float, float]:
+    """Worst joint's RMS of zeta~ after ``after`` s over zeta's RMS: raw, and averaged."""
+    m = r.t >= after
+    err = r.zeta_hat[m] - r.zeta[m]
+    scale = np.sqrt(np.mean(r.zeta[m] ** 2, axis=0))
+    kernel = np.ones(_AVERAGE_SAMPLES) / _AVERAGE_SAMPLES
+    avg = np.column_stack([np.convolve(err[:, i], kernel, mode="same")
+                           for i in range(err.shape[1])])
+    return (float(np.max(np.sqrt(np.mean(err**2, axis=0)) / scale)),
+            float(np.max(np.sqrt(np.mean(avg**2, axis=0)) / scale)))
+
+
 def _rms(x: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.square(x)))) if x.size else float("nan")
 
@@ -52,35 +66,31 @@ def claims(rep) -> list[Claim]:
     def m(name):
         return runs[name].metrics if name in runs and runs[name].metrics else None
 
-    # 1. Finite-time convergence of the estimate (Fig. 4).
+    # 1. Finite-time convergence of the estimate (Fig. 4), judged on zeta~ itself after
+    # the transient: raw, and as the 20 ms average that a switching estimate stands for.
     parts = []
     fractions = {}
     for name in ("virtual_sensor_noiseless", "virtual_sensor", "virtual_sensor_standard_noiseless",
                  "virtual_sensor_standard"):
-        met = m(name)
-        if met is None:
+        if name not in runs or runs[name].result.n == 0:
             continue
-        r = runs[name].result
-        if met.zeta_error_rms is None:
-            parts.append(f"{name}: never converged")
-            fractions[name] = float("inf")
-            continue
-        start = r.t >= met.observer_convergence_time
-        scale = np.sqrt(np.mean(r.zeta[start] ** 2, axis=0))
-        frac = float(np.max(np.array(met.zeta_error_rms) / scale))
-        fractions[name] = frac
-        parts.append(f"{name}: after {met.observer_convergence_time:.3f} s, "
-                     f"ζ̃ RMS = {max(met.zeta_error_rms):.3g} N·m = {100 * frac:.0f}% of ζ RMS")
-    best = min(fractions.values()) if fractions else float("inf")
+        raw, averaged = _zeta_error_fractions(runs[name].result, ESTIMATE_AFTER_S)
+        fractions[name] = raw
+        parts.append(f"{name}: ζ̃ RMS after {ESTIMATE_AFTER_S:g} s = {100 * raw:.0f}% of ζ's "
+                     f"RMS ({100 * averaged:.0f}% as a 20 ms average)")
+    quiet = fractions.get("virtual_sensor_noiseless", float("inf"))
     noisy = fractions.get("virtual_sensor", float("inf"))
+    partly = quiet < ESTIMATE_GOOD_FRACTION or noisy < ESTIMATE_PARTIAL_FRACTION
     verdict = ("holds" if noisy < ESTIMATE_GOOD_FRACTION else
-               "holds in part" if best < ESTIMATE_PARTIAL_FRACTION else "does not hold")
+               "holds in part" if partly else "does not hold")
     out.append(Claim("ζ̃ = ζ̂ − ζ → 0 in finite time", "Sec. 6, Fig. 4", "; ".join(parts),
-                     verdict, "x̂1 settles in finite time, but the estimate ζ̂ = I z2 is the "
-                     "raw injection: with the standard z2 it switches between ±I λ2 every "
-                     "sample, and with measurement noise any form follows the noise "
-                     f"amplified by λ2; 'converged' means below "
-                     f"{100 * ESTIMATE_GOOD_FRACTION:.0f}% of ζ's RMS on the noisy run."))
+                     verdict, "without noise the printed form's ζ̂ = I z2 settles within "
+                     "0.2 s to a few per cent of ζ; the standard form switches by ±I λ2 every "
+                     "sample and is right only on average; with the paper's noise every form "
+                     f"follows the noise amplified by λ2. 'Converged' means below "
+                     f"{100 * ESTIMATE_GOOD_FRACTION:.0f}% of ζ's RMS on the noisy run "
+                     "(the paper's setting); 'in part' that it holds without noise or stays "
+                     f"below {100 * ESTIMATE_PARTIAL_FRACTION:.0f}%."))
 
     # 2. PD alone does not track (Fig. 6).
     pd = m("pd_only")

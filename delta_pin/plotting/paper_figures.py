@@ -19,25 +19,33 @@ def _save(fig: plt.Figure, out: Path, name: str) -> list[Path]:
     return paths
 
 
+#: Window of the moving average that makes Fig. 4 readable [samples at 1 ms: 20 ms].
+FIG4_WINDOW = 20
+
+
 def _fig4(rep, out: Path) -> list[Path]:
     fig, axes = plt.subplots(3, 1, figsize=(9, 7.5), sharex=True)
-    for name, style, label in (("virtual_sensor_standard", "-", "standard z2 (Levant)"),
-                               ("virtual_sensor", "-", "z2 as printed")):
+    kernel = np.ones(FIG4_WINDOW) / FIG4_WINDOW
+    for name, label, style, width in (
+            ("virtual_sensor_standard_noiseless", "standard z2, no noise", "-", 0.7),
+            ("virtual_sensor", "z2 as printed, noise on", ":", 0.9),
+            ("virtual_sensor_noiseless", "z2 as printed, no noise", "-", 1.4)):
         rec = rep.runs.get(name)
         if rec is None:
             continue
         r = rec.result
         for i, ax in enumerate(axes):
-            ax.plot(r.t, r.zeta_hat[:, i] - r.zeta[:, i], style, lw=0.6, label=label,
-                    alpha=0.8)
+            err = np.convolve(r.zeta_hat[:, i] - r.zeta[:, i], kernel, mode="same")
+            ax.plot(r.t, err, style, lw=width, label=label)
     for i, ax in enumerate(axes):
         ax.set_ylabel(f"ζ̂{i + 1} − ζ{i + 1} [N·m]")
         ax.grid(alpha=0.3)
-        ax.set_ylim(-3, 3)
+        ax.set_ylim(-1.5, 1.5)
     axes[0].legend(loc="upper right", fontsize=8)
     axes[-1].set_xlabel("time [s]")
-    fig.suptitle("Fig. 4: disturbance estimation error ζ̃ = ζ̂ − ζ (true ζ from the exact "
-                 "plant; noise on; y clipped to ±3 N·m)", fontsize=10)
+    fig.suptitle(f"Fig. 4: disturbance estimation error ζ̂ − ζ ({FIG4_WINDOW} ms moving average)\n"
+                 "true ζ from the exact plant; raw RMS in the report; y clipped to ±1.5 N·m",
+                 fontsize=10)
     return _save(fig, out, "fig4")
 
 
