@@ -70,13 +70,17 @@ def claims(rep) -> list[Claim]:
     # the transient: raw, and as the 20 ms average that a switching estimate stands for.
     parts = []
     fractions = {}
+    after = min(ESTIMATE_AFTER_S, 0.5 * end)  # short runs: their second half
     for name in ("virtual_sensor_noiseless", "virtual_sensor", "virtual_sensor_standard_noiseless",
                  "virtual_sensor_standard"):
         if name not in runs or runs[name].result.n == 0:
             continue
-        raw, averaged = _zeta_error_fractions(runs[name].result, ESTIMATE_AFTER_S)
+        if runs[name].result.t[-1] < after:
+            parts.append(f"{name}: stopped at {runs[name].result.t[-1]:.3f} s")
+            continue
+        raw, averaged = _zeta_error_fractions(runs[name].result, after)
         fractions[name] = raw
-        parts.append(f"{name}: ζ̃ RMS after {ESTIMATE_AFTER_S:g} s = {100 * raw:.0f}% of ζ's "
+        parts.append(f"{name}: ζ̃ RMS after {after:g} s = {100 * raw:.0f}% of ζ's "
                      f"RMS ({100 * averaged:.0f}% as a 20 ms average)")
     quiet = fractions.get("virtual_sensor_noiseless", float("inf"))
     noisy = fractions.get("virtual_sensor", float("inf"))
