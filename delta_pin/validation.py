@@ -105,7 +105,8 @@ def validate(log: JointLog | str | Path, model: object,
     for k in range(samples):
         mass, coriolis, grav = model.dynamics(log.theta[k], theta_dot[k])  # type: ignore
         tau_f = friction.torque(theta_dot[k])
-        zeta[k] = -((mass - inertia) @ theta_ddot[k] + coriolis + grav + tau_f)  # Eq. (4), errata
+        # Eq. (4) with its sign fixed (reading-the-paper.md, errata): M~ = M - I.
+        zeta[k] = -((mass - inertia) @ theta_ddot[k] + coriolis + grav + tau_f)
         residual[k] = log.tau[k] - (mass @ theta_ddot[k] + coriolis + grav + tau_f)
 
     diag = np.diag(inertia)

@@ -276,7 +276,7 @@ def simulate(plant_model: DeltaModel, controller: Controller,
             out.theta_ref[k], out.theta_dot_ref[k] = ref.theta[k], ref.theta_dot[k]
             out.tau[k] = tau
             out.friction[k] = friction_torque(theta_dot)
-            out.zeta[k] = inertia * acc - tau  # errata Eq. (4): zeta = I theta_ddot - tau
+            out.zeta[k] = inertia * acc - tau  # Eq. (4) fixed (reading-the-paper.md): I th_dd - tau
             tel = controller.telemetry
             for name in ("zeta_hat", "x1_hat", "x2_hat", "gain"):
                 if name in tel:
