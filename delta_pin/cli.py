@@ -202,6 +202,24 @@ def _cmd_urdf(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_model_options(p: argparse.ArgumentParser, prefix: str = "") -> None:
+    """The options that choose the model, its known I and its friction."""
+    p.add_argument("--model", default="distributed",
+                   help=prefix + "distributed, lumped, or a URDF (with loop_joint closures for "
+                                 "a Delta; a serial arm otherwise)")
+    p.add_argument("--joints", help=prefix + "comma-separated joint names of a serial URDF")
+    p.add_argument("--inertia", help=prefix + "the known I: one value or one per joint "
+                                              "[kg m^2]")
+    p.add_argument("--friction", default="default",
+                   help=prefix + "default (Table I), none, or a JSON file with gamma1..gamma6")
+
+
+def _add_gain_options(p: argparse.ArgumentParser) -> None:
+    """The observer gains whose conditions are checked."""
+    p.add_argument("--lambda1", type=float, default=50.0, help="observer gain l1 (50)")
+    p.add_argument("--lambda2", type=float, default=5000.0, help="observer gain l2 (5000)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``delta-pin``."""
     parser = argparse.ArgumentParser(
@@ -246,18 +264,11 @@ def build_parser() -> argparse.ArgumentParser:
                                    "summary.json, zeta.csv and zeta.png.")
     p.add_argument("log", help="the log (CSV or NPZ)")
     p.add_argument("--out", default="out/validate", help="output folder")
-    p.add_argument("--model", default="distributed",
-                   help="distributed, lumped, or a URDF (with loop_joint closures for a Delta; "
-                        "a serial arm otherwise)")
-    p.add_argument("--joints", help="comma-separated joint names of a serial URDF to keep")
-    p.add_argument("--inertia", help="the known I: one value or one per joint [kg m^2]")
-    p.add_argument("--friction", default="default",
-                   help="default (Table I), none, or a JSON file with gamma1..gamma6")
+    _add_model_options(p)
     p.add_argument("--after", type=float, default=0.5,
                    help="zeta_hat error statistics from this time on [s] (0.5)")
     p.add_argument("--rho", type=float, default=100.0, help="the assumed rho of Eq. (8) (100)")
-    p.add_argument("--lambda1", type=float, default=50.0, help="observer gain l1 (50)")
-    p.add_argument("--lambda2", type=float, default=5000.0, help="observer gain l2 (5000)")
+    _add_gain_options(p)
     p.set_defaults(func=_cmd_validate)
 
     p = sub.add_parser("gains", help="super-twisting gains against the paper's condition (15) "
@@ -272,12 +283,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--simulate", action="store_true",
                    help="measure rho on the paper's scenario instead")
     p.add_argument("--duration", type=float, default=5.0, help="with --simulate [s]")
-    p.add_argument("--model", default="distributed", help="with --log: as for validate")
-    p.add_argument("--joints", help="with --log: as for validate")
-    p.add_argument("--inertia", help="with --log: as for validate")
-    p.add_argument("--friction", default="default", help="with --log: as for validate")
-    p.add_argument("--lambda1", type=float, default=50.0, help="gain l1 to assess (50)")
-    p.add_argument("--lambda2", type=float, default=5000.0, help="gain l2 to assess (5000)")
+    _add_model_options(p, "with --log: ")
+    _add_gain_options(p)
     p.set_defaults(func=_cmd_gains)
 
     p = sub.add_parser("compare", help="run a comparison study under parameter mismatch",
