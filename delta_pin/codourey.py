@@ -32,7 +32,10 @@ class CodoureyModel:
 
     @property
     def arm_gravity_moment(self) -> float:
-        """Gamma m = L_a (m_a/2 + m_e + 2/3 m_b) [kg m] (reading-the-paper.md, errata)."""
+        """The arm gravity moment gamma m = L_a (m_a/2 + m_e + 2/3 m_b) [kg m].
+
+        reading-the-paper.md, errata "G, gamma".
+        """
         p = self.params
         return p.upper_arm_length * (p.upper_arm_mass / 2 + p.elbow_mass
                                      + 2.0 / 3.0 * p.lower_arm_mass)

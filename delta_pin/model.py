@@ -256,7 +256,7 @@ class DeltaModel:
                                for c in self.closures])
 
     def _closure_jacobian(self, q: np.ndarray) -> np.ndarray:
-        """D phi / dv, shape (9, nv), in the world frame; also refreshes placements."""
+        """The closure Jacobian d phi / dv, (9, nv), world frame; refreshes the placements."""
         model, data = self.model, self.data
         pin.computeJointJacobians(model, data, q)
         pin.updateFramePlacements(model, data)
@@ -265,7 +265,7 @@ class DeltaModel:
             - pin.getFrameJacobian(model, data, c.frame2, _LWA)[:3] for c in self.closures])
 
     def _closure_drift(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """Gamma = J_dot v, the closure acceleration at zero joint acceleration."""
+        """The closure drift gamma = J_dot v (closure acceleration at zero joint acceleration)."""
         model, data = self.model, self.data
         pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
         return np.concatenate([
@@ -454,7 +454,7 @@ class DeltaModel:
 
     def inverse_dynamics(self, theta: np.ndarray, theta_dot: np.ndarray,
                          theta_ddot: np.ndarray) -> np.ndarray:
-        """Tau from Eq. (1) with no friction: M theta_ddot + C theta_dot + G."""
+        """Joint torques tau from Eq. (1) with no friction: M theta_ddot + C theta_dot + G."""
         theta_ddot = _check_theta(theta_ddot)
         mass, coriolis, grav = self.dynamics(theta, theta_dot)
         return mass @ theta_ddot + coriolis + grav

@@ -14,8 +14,6 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
 from .controllers import ComputedTorqueController, PDController, VirtualSensorController
 from .controllers.base import Controller
 from .exceptions import SimulationError
@@ -23,7 +21,7 @@ from .metrics import RunMetrics, compute_metrics
 from .model import DeltaModel
 from .observers import AdaptiveGain, ObserverGains
 from .parameters import DeltaParameters, FrictionParameters
-from .simulation.result import SimulationResult
+from .simulation.result import SimulationResult, json_default
 from .simulation.simulator import SimulationSettings, simulate
 from .trajectories import Circle, joint_reference
 
@@ -139,7 +137,7 @@ def write_reproduction(rep: Reproduction, out: str | Path) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     paths = write_paper_figures(rep, out)
     metrics = out / "metrics.json"
-    metrics.write_text(json.dumps(rep.metrics_json(), indent=2, default=_plain) + "\n")
+    metrics.write_text(json.dumps(rep.metrics_json(), indent=2, default=json_default) + "\n")
     paths.append(metrics)
     for name, rec in rep.runs.items():
         paths += list(rec.result.save(out / "runs" / name))
@@ -149,8 +147,3 @@ def write_reproduction(rep: Reproduction, out: str | Path) -> list[Path]:
     paths += write_reports(rep, out)
     return paths
 
-
-def _plain(obj: object) -> object:
-    if isinstance(obj, np.ndarray | np.generic):
-        return obj.tolist()
-    raise TypeError(type(obj).__name__)

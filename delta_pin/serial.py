@@ -159,7 +159,7 @@ class SerialModel:
 
     def inverse_dynamics(self, theta: np.ndarray, theta_dot: np.ndarray,
                          theta_ddot: np.ndarray) -> np.ndarray:
-        """Tau by RNEA, no friction."""
+        """Joint torques tau by RNEA, no friction."""
         return pin.rnea(self.model, self.data, self._check(theta, "theta"),
                         self._check(theta_dot, "theta_dot"),
                         self._check(theta_ddot, "theta_ddot")).copy()

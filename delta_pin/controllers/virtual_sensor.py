@@ -95,4 +95,3 @@ class VirtualSensorController(CompensatedPD):
                  compensation_sign: str = "corrected") -> None:
         super().__init__(SuperTwistingObserver(known_inertia, observer), pd, adaptive,
                          compensation_sign, name="virtual_sensor")
-        self.observer = self.estimator

@@ -90,7 +90,7 @@ class SimulationResult:
         np.savez_compressed(npz, **{name: getattr(self, name) for name in ARRAYS})
         meta.write_text(json.dumps({"config": self.config, "error": self.error,
                                     "units": {k: u for k, (_, u) in ARRAYS.items()}},
-                                   indent=2, default=_json_default) + "\n")
+                                   indent=2, default=json_default) + "\n")
         return npz, meta
 
     @classmethod
@@ -121,7 +121,8 @@ class SimulationResult:
                    for f in fields(self) if f.name in ARRAYS)
 
 
-def _json_default(obj: object) -> object:
+def json_default(obj: object) -> object:
+    """Numpy arrays and scalars as plain JSON values (``json.dumps(..., default=...)``)."""
     if isinstance(obj, np.ndarray):
         return obj.tolist()
     if isinstance(obj, np.generic):

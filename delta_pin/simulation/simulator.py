@@ -252,7 +252,6 @@ def simulate(plant_model: DeltaModel, controller: Controller,
     act = plant_model.idx_act
     residual = state.closure_residual
     platform = state.platform_position
-    friction_torque = FrictionParameters.torque.__get__(friction)
     rcond_bound = 1.0 / SINGULARITY_CONDITION_BOUND
     geometry = getattr(plant_model, "geometry", None)
     controller.reset(period)
@@ -275,7 +274,7 @@ def simulate(plant_model: DeltaModel, controller: Controller,
             out.theta_measured[k] = measured
             out.theta_ref[k], out.theta_dot_ref[k] = ref.theta[k], ref.theta_dot[k]
             out.tau[k] = tau
-            out.friction[k] = friction_torque(theta_dot)
+            out.friction[k] = friction.torque(theta_dot)
             out.zeta[k] = inertia * acc - tau  # Eq. (4) fixed (reading-the-paper.md): I th_dd - tau
             tel = controller.telemetry
             for name in ("zeta_hat", "x1_hat", "x2_hat", "gain"):
