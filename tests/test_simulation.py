@@ -19,34 +19,39 @@ from delta_pin.trajectories import Circle, joint_reference
 
 STEP_HALVING_RAD = 1e-6  # PD run: theta at the end, plant step halved
 ENERGY_REL = 1e-6  # frictionless swing over 1 s
-CLOSURE_M = 1e-10  # closure residual before each projection
+CLOSURE_M = 1e-10  # closure residual (before each projection, for the RK4 scheme)
 BACKENDS_AGREE_RAD = 1e-12  # compiled kernel against the Python plant over a run
 SHORT = SimulationSettings(duration=0.3)
 
 
+@pytest.mark.parametrize("scheme", ["multirate", "rk4"])
 @pytest.mark.parametrize("noise", [1e-3, 0.0])
-def test_step_halving_converges(distributed, noise):
+def test_step_halving_converges(distributed, noise, scheme):
     """The 5 s default run with PD only: halving the plant step moves theta(5 s) < 1e-6 rad."""
-    base = SimulationSettings(duration=5.0, noise_variance=noise)
+    base = SimulationSettings(duration=5.0, noise_variance=noise, scheme=scheme)
     ref = joint_reference(Circle(), distributed.geometry, base.times())
     a = simulate(distributed, PDController(), ref, base)
-    halved = dataclasses.replace(base, substeps=2 * base.substeps)  # refined step halves too
-    b = simulate(distributed, PDController(), ref, halved)
+    assert a.config["integration"]["scheme"] == scheme
+    halved = dataclasses.replace(base, substeps=2 * base.integration()["substeps"])
+    b = simulate(distributed, PDController(), ref, halved)  # the fine steps halve too
     assert np.max(np.abs(a.theta[-1] - b.theta[-1])) < STEP_HALVING_RAD
     assert np.max(a.closure_residual) < CLOSURE_M
 
 
-def test_coarse_step_without_refinement_does_not_converge_with_noise(distributed):
+@pytest.mark.parametrize("scheme", ["multirate", "rk4"])
+def test_coarse_step_without_refinement_does_not_converge_with_noise(distributed, scheme):
     """Why the refinement exists: without it the noisy run is off by more than 1e-6 rad."""
-    base = SimulationSettings(duration=2.0, friction_refine=1)
+    base = SimulationSettings(duration=2.0, friction_refine=1, scheme=scheme)
     ref = joint_reference(Circle(), distributed.geometry, base.times())
     base = dataclasses.replace(base, substeps=2)
     a = simulate(distributed, PDController(), ref, base)
     b = simulate(distributed, PDController(), ref, dataclasses.replace(base, substeps=4))
+    assert a.config["integration"]["friction_refine"] == 1
     assert np.max(np.abs(a.theta[-1] - b.theta[-1])) > 10 * STEP_HALVING_RAD
 
 
-def test_frictionless_swing_under_gravity_keeps_its_energy(distributed):
+@pytest.mark.parametrize("scheme", ["multirate", "rk4"])
+def test_frictionless_swing_under_gravity_keeps_its_energy(distributed, scheme):
     """Swing about the pose held by a constant torque: E = T + U - tau0 . theta is conserved.
 
     Fully unforced, the arms fall out of the workspace within the second; a constant
@@ -67,8 +72,9 @@ def test_frictionless_swing_under_gravity_keeps_its_energy(distributed):
 
     e0 = energy(q, v)
     swing = 0.0
-    for _ in range(1000):  # 1 s at 1 ms, four RK4 steps per sample
-        out = plant.advance(q, v, tau0, 1e-3, 4)
+    for _ in range(1000):  # 1 s at 1 ms: four RK4 steps, or one multirate interval
+        out = (plant.advance(q, v, tau0, 1e-3, 4) if scheme == "rk4"
+               else plant.advance_multirate(q, v, tau0, 1e-3))
         q, v = out.q, out.v
         swing = max(swing, pin.computeKineticEnergy(distributed.model, distributed.data, q, v))
     assert swing > 1e-3  # it really swung

@@ -58,10 +58,13 @@ class MujocoPlant:
             self._v_map[pm.joints[j].idx_v] = self.mj_model.jnt_dofadr[jid]
         self._act_dofs = self._v_map[model.idx_act]
         site = mujoco.mjtObj.mjOBJ_SITE
-        self._tips = [mujoco.mj_name2id(self.mj_model, site, f"tip_{i}") for i in (1, 2, 3)]
-        self._balls = [mujoco.mj_name2id(self.mj_model, site, f"ball_{i}") for i in (1, 2, 3)]
+        self._tips = np.array([mujoco.mj_name2id(self.mj_model, site, f"tip_{i}")
+                               for i in (1, 2, 3)])
+        self._balls = np.array([mujoco.mj_name2id(self.mj_model, site, f"ball_{i}")
+                                for i in (1, 2, 3)])
         self._platform = mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_BODY, "platform")
         self._sharp = sharp_rates(self.friction)
+        self._last_q: np.ndarray | None = None
         self.refined_steps = 0
 
     def set_state(self, q: np.ndarray, v: np.ndarray) -> None:
@@ -78,8 +81,7 @@ class MujocoPlant:
     def closure_violation(self) -> float:
         """Norm of the three ball-joint gaps at the current state [m]."""
         x = self.mj_data.site_xpos
-        return float(np.linalg.norm(np.concatenate([x[a] - x[b] for a, b in
-                                                    zip(self._tips, self._balls, strict=True)])))
+        return float(np.linalg.norm(x[self._tips] - x[self._balls]))
 
     def advance(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, period: float,
                 substeps: int = 1, refine: int = 1, band: float = 3.0) -> PeriodOutcome:
@@ -89,8 +91,8 @@ class MujocoPlant:
         its own timestep, which must divide the period.
         """
         mj, d = self._mj, self.mj_data
-        if not np.array_equal(self.state()[0], q):  # the first period, or a state set outside
-            self.set_state(q, v)
+        if self._last_q is None or not np.array_equal(self._last_q, q):
+            self.set_state(q, v)  # the first period, or a state from elsewhere
         steps = int(round(period / self.timestep))
         if steps < 1 or abs(steps * self.timestep - period) > 1e-12:
             raise ModelError("MuJoCo timestep", f"{self.timestep} s does not divide the control "
@@ -106,5 +108,6 @@ class MujocoPlant:
         q1, v1 = self.state()
         if not (np.all(np.isfinite(q1)) and np.all(np.isfinite(v1))):
             raise NonFiniteError("MuJoCo state", f"theta={q1[self.model.idx_act]}")
+        self._last_q = q1.copy()
         return PeriodOutcome(q1, v1, a_start, self.closure_violation(), float("nan"),
                              d.xpos[self._platform].copy())

@@ -12,6 +12,7 @@ class PDLaw:
 
     def __init__(self, gains: PDGains) -> None:
         self.gains = gains
+        self._kp, self._kd = np.asarray(gains.kp, dtype=float), np.asarray(gains.kd, dtype=float)
         self._derivative: DirtyDerivative | None = None
 
     def reset(self, sample_period: float) -> None:
@@ -21,8 +22,7 @@ class PDLaw:
 
     def __call__(self, theta: np.ndarray, theta_d: np.ndarray) -> np.ndarray:
         r = theta_d - theta
-        kp, kd = np.asarray(self.gains.kp), np.asarray(self.gains.kd)
-        return kp * r + kd * self._derivative.update(r)  # Eq. (19)
+        return self._kp * r + self._kd * self._derivative.update(r)  # Eq. (19)
 
 
 class PDController(Controller):

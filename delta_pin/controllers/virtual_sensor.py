@@ -55,8 +55,11 @@ class CompensatedPD(Controller):
     def update(self, t: float, theta: np.ndarray, theta_d: np.ndarray,
                theta_dot_d: np.ndarray, theta_ddot_d: np.ndarray) -> np.ndarray:
         est = self.estimator
-        before = {k: getattr(est, k).copy() for k in ("x1_hat", "x2_hat")
-                  if getattr(est, k, None) is not None}
+        before = {}
+        for key in ("x1_hat", "x2_hat"):
+            value = getattr(est, key, None)
+            if value is not None:
+                before[key] = value.copy()
         zeta_hat = est.estimate(theta)  # Eq. (16) for the virtual sensor
         k = self.adaptive(theta - theta_d)  # Eq. (18), e = x1 - x1d
         tau = self.pd(theta, theta_d) + self.sign * k * zeta_hat  # Section 5 (errata: sign)

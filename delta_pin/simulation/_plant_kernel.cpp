@@ -33,6 +33,21 @@ struct Closure {
   Eigen::Vector3d p1, p2;  // point in each joint's frame
 };
 
+// The multirate scheme's slow terms at one state (see the scheme below).
+struct Node {
+  Eigen::VectorXd a;  // tree accelerations with no actuation and no friction (nv)
+  Eigen::MatrixXd K;  // tree accelerations per unit actuated torque (nv x 3)
+};
+
+// Buffers of the multirate period, kept so that a period allocates nothing.
+struct Work {
+  Node start, middle, end;
+  Eigen::VectorXd q0, v0, qm, vm, q1, v1, r, dq, vp;
+  Eigen::MatrixXd J, Jp, Ja;
+  Eigen::PartialPivLU<Eigen::MatrixXd> lu;
+  bool lu_valid = false;  // lu holds the passive block of the last assembly
+};
+
 struct Plant {
   pin::Model model;
   pin::Data cd_data;   // for constraintDynamics
@@ -48,7 +63,15 @@ struct Plant {
   double sharp[3];  // the friction's steepest rate constant per joint [s/rad]
   bool stribeck = false;
   Eigen::VectorXd tau_tree;
+  pin::Data::Matrix6x Jj;  // one joint's Jacobian, for closure_terms
   long evaluations = 0;
+  long fine_steps = 0;  // RK4 steps on the reduced state (multirate)
+  // The multirate scheme's last end node, kept for the next period when it starts there.
+  Eigen::VectorXd node_q, node_v;
+  Node node;
+  Eigen::MatrixXd rhs;
+  bool node_valid = false;
+  Work w;
 };
 
 bool add_joint(pin::Model& m, int parent, int type, const double* axis, const pin::SE3& placement,
@@ -68,9 +91,16 @@ bool add_joint(pin::Model& m, int parent, int type, const double* axis, const pi
   return true;
 }
 
+// tanh from one exp (half the cost of std::tanh here); its absolute error is a few ulp of 1,
+// which is what the friction torque needs (its relative error near 0 does not matter).
+inline double tanh_abs(double x) {
+  const double e = std::exp(-2.0 * std::abs(x));
+  return std::copysign((1.0 - e) / (1.0 + e), x);
+}
+
 double friction(const Plant& P, int i, double w) {
-  double t = P.g[3][i] * std::tanh(P.g[4][i] * w) + P.g[5][i] * w;
-  if (P.stribeck) t += P.g[0][i] * (std::tanh(P.g[1][i] * w) - std::tanh(P.g[2][i] * w));
+  double t = P.g[3][i] * tanh_abs(P.g[4][i] * w) + P.g[5][i] * w;
+  if (P.stribeck) t += P.g[0][i] * (tanh_abs(P.g[1][i] * w) - tanh_abs(P.g[2][i] * w));
   return t;
 }
 
@@ -116,7 +146,7 @@ void closure_terms(Plant& P, const Eigen::VectorXd& q, Eigen::VectorXd& r, Eigen
   pin::computeJointJacobians(P.model, P.kin_data, q);
   r.resize(3 * nc);
   J.setZero(3 * nc, P.model.nv);
-  pin::Data::Matrix6x Jj(6, P.model.nv);
+  pin::Data::Matrix6x& Jj = P.Jj;
   for (int c = 0; c < nc; ++c) {
     const Closure& cl = P.closures[c];
     for (int side = 0; side < 2; ++side) {
@@ -133,6 +163,17 @@ void closure_terms(Plant& P, const Eigen::VectorXd& q, Eigen::VectorXd& r, Eigen
       J.middleRows<3>(3 * c) += sign * (Jj.topRows<3>() - skew * Jj.bottomRows<3>());
       if (side == 0) r.segment<3>(3 * c) = x; else r.segment<3>(3 * c) -= x;
     }
+  }
+}
+
+// The closure residual alone (world frame) [m].
+void closure_residual(Plant& P, const Eigen::VectorXd& q, Eigen::VectorXd& r) {
+  const int nc = static_cast<int>(P.closures.size());
+  pin::forwardKinematics(P.model, P.kin_data, q);
+  r.resize(3 * nc);
+  for (int c = 0; c < nc; ++c) {
+    const Closure& cl = P.closures[c];
+    r.segment<3>(3 * c) = P.kin_data.oMi[cl.j1].act(cl.p1) - P.kin_data.oMi[cl.j2].act(cl.p2);
   }
 }
 
@@ -161,6 +202,223 @@ double project(Plant& P, Eigen::VectorXd& qq, Eigen::VectorXd& vv, double* rcond
   const Eigen::VectorXd vp = lu.solve(Ja * wa);
   for (int k = 0; k < np; ++k) vv[P.pas[k]] = -vp[k];
   return before;
+}
+
+// ---- The multirate scheme -----------------------------------------------------------------
+//
+// The actuated joints move by theta_dd = alpha(q, v) + K(q) (tau - f(w)): alpha (the
+// accelerations with no actuation) and K (their response to a unit actuated torque) are the
+// costly, slowly varying part, the friction f(w) the cheap, sharp one. Over each interval
+// alpha and K are evaluated exactly (constraintDynamics, then three solves with its
+// factorisation) at s = 0, 1/2 and 1 along a predicted path and interpolated quadratically
+// in time, while the friction is evaluated at every stage of fine RK4 steps on the six
+// reduced states. The end is assembled on the closures by Newton, so it holds them to
+// round-off. See delta_pin/simulation/multirate.py, the reference implementation.
+
+constexpr double kAssemblyTolerance = 1e-14;  // closure residual Newton stops at [m]
+constexpr int kMaxNewton = 6;
+constexpr int kChordSteps = 3;
+
+void eval_node(Plant& P, const Eigen::VectorXd& q, const Eigen::VectorXd& v, Node& n) {
+  P.tau_tree.setZero();
+  n.a = pin::constraintDynamics(P.model, P.cd_data, q, v, P.tau_tree, P.cms, P.cds, P.prox);
+  ++P.evaluations;
+  const int nc = static_cast<int>(P.cd_data.constraint_chol.constraintDim());
+  const int nv = P.model.nv;
+  P.rhs.setZero(nc + nv, 3);
+  for (int j = 0; j < 3; ++j) P.rhs(nc + P.act[j], j) = 1.0;
+  P.cd_data.constraint_chol.solveInPlace(P.rhs);
+  n.K = P.rhs.bottomRows(nv);
+}
+
+// The actuated rows of alpha and K as polynomials in the interval's normalised time s,
+// through `count` (1, 2 or 3) nodes, in Newton's divided-difference form.
+struct Slow {
+  int count = 0;
+  double s[3] = {0, 0, 0};
+  Eigen::Vector3d alpha[3], da[3];  // node values, then divided differences
+  Eigen::Matrix3d K[3], dK[3];
+
+  void set(int i, double si, const Plant& P, const Node& n) {
+    s[i] = si;
+    for (int r = 0; r < 3; ++r) {
+      alpha[i][r] = n.a[P.act[r]];
+      for (int c = 0; c < 3; ++c) K[i](r, c) = n.K(P.act[r], c);
+    }
+    count = i + 1;
+    da[0] = alpha[0];
+    dK[0] = K[0];
+    if (count > 1) {
+      da[1] = (alpha[1] - alpha[0]) / (s[1] - s[0]);
+      dK[1] = (K[1] - K[0]) / (s[1] - s[0]);
+    }
+    if (count > 2) {
+      da[2] = ((alpha[2] - alpha[1]) / (s[2] - s[1]) - da[1]) / (s[2] - s[0]);
+      dK[2] = ((K[2] - K[1]) / (s[2] - s[1]) - dK[1]) / (s[2] - s[0]);
+    }
+  }
+
+  void at(double x, Eigen::Vector3d& al, Eigen::Matrix3d& k) const {
+    if (count == 1) {
+      al = da[0];
+      k = dK[0];
+    } else if (count == 2) {
+      al = da[0] + (x - s[0]) * da[1];
+      k = dK[0] + (x - s[0]) * dK[1];
+    } else {
+      const double u = x - s[0], w = x - s[1];
+      al = da[0] + u * (da[1] + w * da[2]);
+      k = dK[0] + u * (dK[1] + w * dK[2]);
+    }
+  }
+};
+
+// The reduced state: theta, w and, for the predictor (N = 18), the integrals of
+// g = tau - f(w) the tree predictor needs: P1 = int g dt, P2 = int P1 dt, Q1 = int s g dt,
+// Q2 = int Q1 dt. The corrector (N = 6) carries theta and w only.
+template <int N>
+using Reduced = Eigen::Matrix<double, N, 1>;
+using Aug = Reduced<18>;
+
+template <int N>
+void reduced_rate(const Plant& P, const Slow& c, const double* tau, double s,
+                  const Reduced<N>& y, Reduced<N>& dy) {
+  Eigen::Vector3d al, g;
+  Eigen::Matrix3d k;
+  c.at(s, al, k);
+  for (int i = 0; i < 3; ++i) g[i] = tau[i] - friction(P, i, y[3 + i]);
+  dy.template segment<3>(0) = y.template segment<3>(3);
+  dy.template segment<3>(3) = al + k * g;
+  if constexpr (N == 18) {
+    dy.template segment<3>(6) = g;
+    dy.template segment<3>(9) = y.template segment<3>(6);
+    dy.template segment<3>(12) = s * g;
+    dy.template segment<3>(15) = y.template segment<3>(12);
+  }
+}
+
+// One RK4 step from s0 over ds (of an interval of h seconds); true when a stage rate lies in
+// the friction's sharp band or changes sign (only when band > 0), as rk4() above. `turn`
+// then receives the largest spread of sharp_i * w_i over the stages.
+template <int N>
+bool rk4_reduced(const Plant& P, const Slow& c, const double* tau, double h, double s0,
+                 double ds, Reduced<N>& y, double band, double* turn = nullptr) {
+  const double dt = h * ds;
+  Reduced<N> k1, k2, k3, k4;
+  reduced_rate<N>(P, c, tau, s0, y, k1);
+  const Reduced<N> y2 = y + 0.5 * dt * k1;
+  reduced_rate<N>(P, c, tau, s0 + 0.5 * ds, y2, k2);
+  const Reduced<N> y3 = y + 0.5 * dt * k2;
+  reduced_rate<N>(P, c, tau, s0 + 0.5 * ds, y3, k3);
+  const Reduced<N> y4 = y + dt * k3;
+  reduced_rate<N>(P, c, tau, s0 + ds, y4, k4);
+  const Reduced<N> y5 = y + (dt / 6.0) * (k1 + 2.0 * (k2 + k3) + k4);
+  bool in_band = false;
+  if (band > 0) {
+    for (int i = 0; i < 3; ++i) {
+      const double w[5] = {y[3 + i], y2[3 + i], y3[3 + i], y4[3 + i], y5[3 + i]};
+      double lo = w[0], hi = w[0], near = std::abs(w[0]);
+      for (double x : w) { lo = std::min(lo, x); hi = std::max(hi, x); near = std::min(near, std::abs(x)); }
+      if ((lo < 0 && hi > 0) || near * P.sharp[i] < band) in_band = true;
+      if (turn != nullptr) *turn = std::max(*turn, P.sharp[i] * (hi - lo));
+    }
+  }
+  y = y5;
+  return in_band;
+}
+
+// From s = sa to sb in steps of 1/steps, each redone, when it touches the band and moves
+// some sharp_i * w_i by more than `resolution`, as enough equal steps (up to `refine`) that
+// each moves it by about that much. refine = 1 turns that off. Returns the number of steps
+// redone.
+template <int N>
+long fine_pass(Plant& P, const Slow& c, const double* tau, double h, double sa, double sb,
+               int steps, int refine, double band, double resolution, Reduced<N>& y) {
+  const int n = std::max(1, static_cast<int>(std::lround(steps * (sb - sa))));
+  const double ds = (sb - sa) / n;
+  long refined = 0;
+  for (int i = 0; i < n; ++i) {
+    const double s0 = sa + i * ds;
+    const Reduced<N> start = y;
+    double turn = 0.0;
+    if (rk4_reduced<N>(P, c, tau, h, s0, ds, y, refine > 1 ? band : 0.0, &turn)) {
+      const int nr = std::min(refine, static_cast<int>(std::ceil(turn / resolution)));
+      if (nr > 1) {
+        y = start;
+        for (int r = 0; r < nr; ++r)
+          rk4_reduced<N>(P, c, tau, h, s0 + r * ds / nr, ds / nr, y, 0.0);
+        P.fine_steps += nr;
+        ++refined;
+      }
+    }
+    ++P.fine_steps;
+  }
+  return refined;
+}
+
+// The whole tree's state at s, predicted from the interval's start (q0, v0) with the tree
+// terms a(s) = A.a + aB s and K(s) = A.K + KB s (slope zero when B is null; else the slope
+// through A at 0 and B at 1/2); the actuated rows are then set from the reduced state y.
+void tree_predict(const Plant& P, const Eigen::VectorXd& q0, const Eigen::VectorXd& v0,
+                  const Node& A, const Node* B, double h, double s, const Aug& y,
+                  Eigen::VectorXd& q, Eigen::VectorXd& v) {
+  const double t = s * h;
+  v = v0 + t * A.a;
+  v.noalias() += A.K * y.segment<3>(6);
+  q = q0 + t * v0 + (0.5 * t * t) * A.a;
+  q.noalias() += A.K * y.segment<3>(9);
+  if (B != nullptr) {  // the slopes 2 (B - A) of a and K
+    v += (t * t / h) * (B->a - A.a);
+    v.noalias() += 2.0 * (B->K - A.K) * y.segment<3>(12);
+    q += (t * t * t / (3.0 * h)) * (B->a - A.a);
+    q.noalias() += 2.0 * (B->K - A.K) * y.segment<3>(15);
+  }
+  for (int i = 0; i < 3; ++i) {
+    q[P.act[i]] = y[i];
+    v[P.act[i]] = y[3 + i];
+  }
+}
+
+// Put (q, v) on the closures at the actuated (theta, w) they hold: Newton on the passive
+// coordinates from q's, then the velocity map at the final configuration. Returns the
+// closure residual of the result [m]; rcond receives the passive block's condition estimate.
+double assemble(Plant& P, Eigen::VectorXd& q, Eigen::VectorXd& v, double* rcond) {
+  Work& W = P.w;
+  const int np = static_cast<int>(P.pas.size());
+  // Chord steps with the last assembly's factorised passive block (a period away, so they
+  // gain about three digits each), on the residual alone.
+  if (W.lu_valid) {
+    for (int it = 0; it < kChordSteps; ++it) {
+      closure_residual(P, q, W.r);
+      if (W.r.norm() <= kAssemblyTolerance) break;
+      W.dq = W.lu.solve(W.r);
+      for (int k = 0; k < np; ++k) q[P.pas[k]] -= W.dq[k];
+    }
+  }
+  // Newton at the current configuration until the residual is below the tolerance; the
+  // last factorisation, at the final configuration, gives the velocity map.
+  W.Jp.resize(3 * static_cast<int>(P.closures.size()), np);
+  W.Ja.resize(W.Jp.rows(), 3);
+  double residual = 0.0;
+  for (int it = 0;; ++it) {
+    closure_terms(P, q, W.r, W.J);
+    for (int k = 0; k < np; ++k) W.Jp.col(k) = W.J.col(P.pas[k]);
+    W.lu.compute(W.Jp);
+    residual = W.r.norm();
+    if (residual <= kAssemblyTolerance || it == kMaxNewton || !std::isfinite(residual)) break;
+    W.dq = W.lu.solve(W.r);
+    for (int k = 0; k < np; ++k) q[P.pas[k]] -= W.dq[k];
+  }
+  W.lu_valid = std::isfinite(residual);
+  *rcond = W.lu.rcond();
+  Eigen::Vector3d wa;
+  for (int k = 0; k < 3; ++k) {
+    W.Ja.col(k) = W.J.col(P.act[k]);
+    wa[k] = v[P.act[k]];
+  }
+  W.vp = W.lu.solve(W.Ja * wa);
+  for (int k = 0; k < np; ++k) v[P.pas[k]] = -W.vp[k];
+  return residual;
 }
 
 }  // namespace
@@ -211,6 +469,7 @@ void* dp_plant_create(int njoints, const int* parents, const int* types, const d
       P->sharp[i] = std::max(P->sharp[i], std::max(P->g[1][i], P->g[2][i]));
   }
   P->tau_tree = Eigen::VectorXd::Zero(P->model.nv);
+  P->Jj.setZero(6, P->model.nv);
   P->platform_joint = platform_joint;
   P->platform_point = Eigen::Map<const Eigen::Vector3d>(platform_point);
   return P;
@@ -221,6 +480,8 @@ void dp_plant_destroy(void* handle) { delete static_cast<Plant*>(handle); }
 int dp_plant_nv(void* handle) { return static_cast<Plant*>(handle)->model.nv; }
 
 long dp_plant_evaluations(void* handle) { return static_cast<Plant*>(handle)->evaluations; }
+
+long dp_plant_fine_steps(void* handle) { return static_cast<Plant*>(handle)->fine_steps; }
 
 // Tree accelerations under actuated torques tau (3) minus friction.
 void dp_plant_acceleration(void* handle, const double* q, const double* v, const double* tau,
@@ -271,6 +532,95 @@ int dp_plant_advance(void* handle, double* q, double* v, const double* tau, doub
   return 0;
 }
 
+// One control period by the multirate scheme, in `intervals` intervals of period/intervals
+// with tau held. Per interval: the middle and the end are predicted (fine RK4 steps on the
+// reduced state, unrefined, with the slow terms frozen, then linear) and the slow terms are
+// evaluated there; the corrector integrates the interval again with them quadratic through
+// the three nodes, in `steps` fine steps refined in the friction band (up to `refine`); the
+// end is assembled on the closures and evaluated there, which starts the next interval (and
+// gives the next sample's exact theta_ddot), so an interval costs three constraintDynamics
+// evaluations. Arguments and info as
+// dp_plant_advance, except that info[0] is the closure residual of the assembled end state:
+// the scheme integrates only theta, so there is no drift to project away.
+int dp_plant_advance_multirate(void* handle, double* q, double* v, const double* tau,
+                               double period, int intervals, int steps, int refine, double band,
+                               double resolution, double* a1, double* info) {
+  Plant& P = *static_cast<Plant*>(handle);
+  const int nv = P.model.nv;
+  Eigen::Map<Eigen::VectorXd> Q(q, nv), V(v, nv);
+  Work& W = P.w;
+  Eigen::VectorXd &q0 = W.q0, &v0 = W.v0, &qm = W.qm, &vm = W.vm, &q1 = W.q1, &v1 = W.v1;
+  Node &start = W.start, &middle = W.middle, &end = W.end;
+  q0 = Q;
+  v0 = V;
+  if (P.node_valid && P.node_q == q0 && P.node_v == v0) {
+    start.a = P.node.a;
+    start.K = P.node.K;
+  } else {
+    eval_node(P, q0, v0, start);
+  }
+  Eigen::Vector3d g;
+  for (int i = 0; i < 3; ++i) g[i] = tau[i] - friction(P, i, v0[P.act[i]]);
+  Eigen::Map<Eigen::VectorXd> A1(a1, nv);
+  A1 = start.a;
+  A1.noalias() += start.K * g;
+  const double h = period / intervals;
+  long refined = 0;
+  info[0] = 0.0;
+  for (int k = 0; k < intervals; ++k) {
+    Aug y0 = Aug::Zero();
+    for (int i = 0; i < 3; ++i) {
+      y0[i] = q0[P.act[i]];
+      y0[3 + i] = v0[P.act[i]];
+    }
+    // Predict the middle with the slow terms frozen at the start.
+    Slow slow;
+    slow.set(0, 0.0, P, start);
+    Aug y = y0;
+    fine_pass<18>(P, slow, tau, h, 0.0, 0.5, steps, 1, 0.0, resolution, y);
+    tree_predict(P, q0, v0, start, nullptr, h, 0.5, y, qm, vm);
+    eval_node(P, qm, vm, middle);
+    // Predict the end with them linear through the start and the middle.
+    slow.set(1, 0.5, P, middle);
+    fine_pass<18>(P, slow, tau, h, 0.5, 1.0, steps, 1, 0.0, resolution, y);
+    tree_predict(P, q0, v0, start, &middle, h, 1.0, y, q1, v1);
+    eval_node(P, q1, v1, end);
+    // Correct: the whole interval again with them quadratic through the three nodes.
+    slow.set(2, 1.0, P, end);
+    Reduced<6> x = y0.head<6>();
+    refined += fine_pass<6>(P, slow, tau, h, 0.0, 1.0, steps, refine, band, resolution, x);
+    // The passive guess follows the corrector's theta to first order: at the predicted end
+    // the passive rows of K are S_p times its actuated rows, so S_p = K_p K_a^-1.
+    Eigen::Matrix3d Ka;
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) Ka(i, j) = end.K(P.act[i], j);
+    Eigen::Vector3d dtheta;
+    for (int i = 0; i < 3; ++i) dtheta[i] = x[i] - q1[P.act[i]];
+    const Eigen::Vector3d z = Ka.partialPivLu().solve(dtheta);
+    for (int k = 0; k < static_cast<int>(P.pas.size()); ++k) q1[P.pas[k]] += end.K.row(P.pas[k]).dot(z);
+    for (int i = 0; i < 3; ++i) {
+      q1[P.act[i]] = x[i];
+      v1[P.act[i]] = x[3 + i];
+    }
+    info[0] = std::max(info[0], assemble(P, q1, v1, &info[1]));
+    if (!q1.allFinite() || !v1.allFinite()) return 1;
+    eval_node(P, q1, v1, start);  // the next interval's start, at the assembled state
+    q0 = q1;
+    v0 = v1;
+  }
+  P.node_q = q0;
+  P.node_v = v0;
+  P.node.a = start.a;
+  P.node.K = start.K;
+  P.node_valid = true;
+  info[2] = static_cast<double>(refined);
+  // assemble() left the kinematics at the final configuration.
+  Eigen::Map<Eigen::Vector3d>(info + 3) = P.kin_data.oMi[P.platform_joint].act(P.platform_point);
+  Q = q0;
+  V = v0;
+  return 0;
+}
+
 // Timing in C++, side by side: `n` raw constraintDynamics calls and `n` plant evaluations
 // (constraintDynamics plus friction) at (q, v, tau), interleaved in `rounds` blocks.
 // out[0] and out[1] receive the median seconds per call of each.
@@ -297,6 +647,57 @@ void dp_plant_time(void* handle, const double* q, const double* v, const double*
   std::sort(plant.begin(), plant.end());
   out[0] = raw[raw.size() / 2];
   out[1] = plant[plant.size() / 2];
+}
+
+// Timing of the multirate scheme's parts in C++ at (q, v, tau), median seconds per call over
+// `rounds` blocks of `n`: out[0] one node (constraintDynamics and three solves), out[1] the
+// assembly on the closures from a guess 1e-9 rad off, out[2] one corrector pass of 16
+// unrefined steps with quadratic slow terms, out[3] a raw constraintDynamics call.
+void dp_plant_time_multirate(void* handle, const double* q, const double* v, const double* tau,
+                             int n, int rounds, double* out) {
+  Plant& P = *static_cast<Plant*>(handle);
+  const int nv = P.model.nv;
+  const Eigen::VectorXd Q = Eigen::Map<const Eigen::VectorXd>(q, nv);
+  const Eigen::VectorXd V = Eigen::Map<const Eigen::VectorXd>(v, nv);
+  Node node;
+  eval_node(P, Q, V, node);
+  Slow slow;
+  slow.set(0, 0.0, P, node);
+  slow.set(1, 0.5, P, node);
+  slow.set(2, 1.0, P, node);
+  Aug y0 = Aug::Zero();
+  for (int i = 0; i < 3; ++i) { y0[i] = Q[P.act[i]]; y0[3 + i] = V[P.act[i]]; }
+  std::vector<double> t[4];
+  double rc = 0.0, sink = 0.0;
+  for (int r = 0; r < rounds; ++r) {
+    auto t0 = std::chrono::steady_clock::now();
+    for (int k = 0; k < n; ++k) eval_node(P, Q, V, node);
+    auto t1 = std::chrono::steady_clock::now();
+    for (int k = 0; k < n; ++k) {
+      Eigen::VectorXd qq = Q, vv = V;
+      for (int j = 0; j < static_cast<int>(P.pas.size()); ++j) qq[P.pas[j]] += 1e-9;
+      sink += assemble(P, qq, vv, &rc);
+    }
+    auto t2 = std::chrono::steady_clock::now();
+    for (int k = 0; k < n; ++k) {
+      Reduced<6> y = y0.head<6>();
+      fine_pass<6>(P, slow, tau, 1e-3, 0.0, 1.0, 16, 1, 0.0, 1.0, y);
+      sink += y[0];
+    }
+    auto t3 = std::chrono::steady_clock::now();
+    for (int k = 0; k < n; ++k)
+      node.a = pin::constraintDynamics(P.model, P.cd_data, Q, V, P.tau_tree, P.cms, P.cds, P.prox);
+    auto t4 = std::chrono::steady_clock::now();
+    t[0].push_back(std::chrono::duration<double>(t1 - t0).count() / n);
+    t[1].push_back(std::chrono::duration<double>(t2 - t1).count() / n);
+    t[2].push_back(std::chrono::duration<double>(t3 - t2).count() / n);
+    t[3].push_back(std::chrono::duration<double>(t4 - t3).count() / n);
+  }
+  for (int i = 0; i < 4; ++i) {
+    std::sort(t[i].begin(), t[i].end());
+    out[i] = t[i][t[i].size() / 2];
+  }
+  if (sink == 12345.678) out[0] = sink;  // keep the work from being optimised away
 }
 
 }  // extern "C"

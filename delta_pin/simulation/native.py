@@ -134,10 +134,15 @@ def load_kernel() -> ctypes.CDLL | None:
     lib.dp_plant_nv.argtypes = [p]
     lib.dp_plant_evaluations.argtypes = [p]
     lib.dp_plant_evaluations.restype = lg
+    lib.dp_plant_fine_steps.argtypes = [p]
+    lib.dp_plant_fine_steps.restype = lg
     lib.dp_plant_acceleration.argtypes = [p, dp, dp, dp, dp]
     lib.dp_plant_advance.argtypes = [p, dp, dp, dp, d, i, i, d, dp, dp]
     lib.dp_plant_advance.restype = i
+    lib.dp_plant_advance_multirate.argtypes = [p, dp, dp, dp, d, i, i, i, d, d, dp, dp]
+    lib.dp_plant_advance_multirate.restype = i
     lib.dp_plant_time.argtypes = [p, dp, dp, dp, i, i, dp]
+    lib.dp_plant_time_multirate.argtypes = [p, dp, dp, dp, i, i, dp]
     _kernel = lib
     return lib
 
@@ -215,8 +220,13 @@ class NativePlant:
             raise KernelUnavailable("the kernel refused the model")
         self._lib, self._handle = lib, handle
         self._nv = m.nv
+        # Buffers the kernel reads and writes, with their pointers made once (a ctypes
+        # pointer costs microseconds, as much as a fifth of a period's work).
+        self._q, self._v, self._a1 = np.zeros(m.nv), np.zeros(m.nv), np.zeros(m.nv)
         self._tau = np.zeros(3)
         self._info = np.zeros(6)
+        self._ptrs = tuple(_ptr(a, ctypes.c_double) for a in (self._q, self._v, self._tau,
+                                                                self._a1, self._info))
         self.refined_steps = 0
 
     def __del__(self) -> None:
@@ -229,6 +239,11 @@ class NativePlant:
     def evaluations(self) -> int:
         """Number of constraintDynamics calls made so far."""
         return int(self._lib.dp_plant_evaluations(self._handle))
+
+    @property
+    def fine_steps(self) -> int:
+        """Number of RK4 steps on the reduced state (multirate scheme) made so far."""
+        return int(self._lib.dp_plant_fine_steps(self._handle))
 
     def time_in_cpp(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, n: int = 2000,
                     rounds: int = 7) -> tuple[float, float]:
@@ -245,6 +260,18 @@ class NativePlant:
                                 _ptr(out, ctypes.c_double))
         return float(out[0]), float(out[1])
 
+    def time_multirate_parts(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
+                             n: int = 2000, rounds: int = 7) -> dict[str, float]:
+        """Median seconds per call of the multirate scheme's parts, timed in C++."""
+        q, v = np.ascontiguousarray(q, float), np.ascontiguousarray(v, float)
+        tau = np.ascontiguousarray(tau, float)
+        out = np.zeros(4)
+        self._lib.dp_plant_time_multirate(self._handle, _ptr(q, ctypes.c_double),
+                                          _ptr(v, ctypes.c_double), _ptr(tau, ctypes.c_double),
+                                          n, rounds, _ptr(out, ctypes.c_double))
+        return {"node_s": float(out[0]), "assembly_s": float(out[1]),
+                "fine_pass_16_steps_s": float(out[2]), "constraint_dynamics_s": float(out[3])}
+
     def acceleration(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Tree accelerations under actuated torques ``tau`` minus friction."""
         q, v = np.ascontiguousarray(q, float), np.ascontiguousarray(v, float)
@@ -258,17 +285,27 @@ class NativePlant:
     def advance(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, period: float,
                 substeps: int, refine: int = 1, band: float = 3.0) -> PeriodOutcome:
         """One control period, as :meth:`ClosedChainPlant.advance` (same scheme, in C++)."""
-        q = np.array(q, dtype=float)
-        v = np.array(v, dtype=float)
-        self._tau[:] = tau
-        a1 = np.empty(self._nv)
-        status = self._lib.dp_plant_advance(self._handle, _ptr(q, ctypes.c_double),
-                                            _ptr(v, ctypes.c_double),
-                                            _ptr(self._tau, ctypes.c_double), period, substeps,
-                                            refine, band, _ptr(a1, ctypes.c_double),
-                                            _ptr(self._info, ctypes.c_double))
-        self.refined_steps += int(self._info[2])
+        self._q[:], self._v[:], self._tau[:] = q, v, tau
+        pq, pv, ptau, pa1, pinfo = self._ptrs
+        status = self._lib.dp_plant_advance(self._handle, pq, pv, ptau, period, substeps,
+                                            refine, band, pa1, pinfo)
+        return self._outcome(status)
+
+    def advance_multirate(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, period: float,
+                          intervals: int = 1, steps: int = 4, refine: int = 16,
+                          band: float = 3.0, resolution: float = 0.5) -> PeriodOutcome:
+        """One control period by the multirate scheme (:mod:`.multirate`), in C++."""
+        self._q[:], self._v[:], self._tau[:] = q, v, tau
+        pq, pv, ptau, pa1, pinfo = self._ptrs
+        status = self._lib.dp_plant_advance_multirate(self._handle, pq, pv, ptau, period,
+                                                      intervals, steps, refine, band,
+                                                      resolution, pa1, pinfo)
+        return self._outcome(status)
+
+    def _outcome(self, status: int) -> PeriodOutcome:
+        info = self._info
+        self.refined_steps += int(info[2])
         if status != 0:
-            raise NonFiniteError("plant state", f"theta={q[self.model.idx_act]}")
-        return PeriodOutcome(q, v, a1, float(self._info[0]), float(self._info[1]),
-                             self._info[3:6].copy())
+            raise NonFiniteError("plant state", f"theta={self._q[self.model.idx_act]}")
+        return PeriodOutcome(self._q.copy(), self._v.copy(), self._a1.copy(), float(info[0]),
+                             float(info[1]), info[3:6].copy())

@@ -20,7 +20,6 @@ same scheme in C++ and the tests hold the two to round-off.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
@@ -28,27 +27,10 @@ import pinocchio as pin
 from ..exceptions import NonFiniteError
 from ..model import DeltaModel
 from ..parameters import FrictionParameters
+from .multirate import MultirateScheme
+from .outcome import PeriodOutcome
 
-
-@dataclass(frozen=True)
-class PeriodOutcome:
-    """What one control period of the plant returns.
-
-    Attributes:
-        q, v: the projected state at the end of the period.
-        a_start: tree accelerations at the start (the sample's true theta_ddot).
-        residual_before: closure residual before the projection [m] (the integrator's drift).
-        rcond: reciprocal condition estimate of the passive block (NaN where not computed).
-        platform: platform point at the projected configuration [m].
-
-    """
-
-    q: np.ndarray
-    v: np.ndarray
-    a_start: np.ndarray
-    residual_before: float
-    rcond: float
-    platform: np.ndarray
+__all__ = ["ClosedChainPlant", "PeriodOutcome", "RK4Plant", "sharp_rates"]
 
 
 def sharp_rates(friction: FrictionParameters) -> np.ndarray:
@@ -146,8 +128,11 @@ class RK4Plant:
         return PeriodOutcome(q, v, a1, worst, math.nan, self.platform_position(q))
 
 
-class ClosedChainPlant(RK4Plant):
+class ClosedChainPlant(RK4Plant, MultirateScheme):
     """Forward dynamics and integration of a :class:`DeltaModel` with joint friction.
+
+    ``advance`` runs the RK4 scheme above, ``advance_multirate`` the multirate scheme of
+    :mod:`delta_pin.simulation.multirate`.
 
     Args:
         model: the robot (its closures, masses and armature).
@@ -172,6 +157,11 @@ class ClosedChainPlant(RK4Plant):
         self._tau[self._act] = tau - self.friction_torque(v[self._act])
         return pin.constraintDynamics(self._pin_model, self._data, q, v, self._tau, self._cms,
                                       self._cds, self._prox)
+
+    def closure_terms(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The closure residual (9) [m] and its Jacobian d phi / dv (9, nv) at ``q``."""
+        jac = self.model._closure_jacobian(q)
+        return self.model._residual_from_data(), jac
 
     def closure_residual(self, q: np.ndarray) -> float:
         """Norm of the closure residual at ``q`` [m]."""

@@ -2,12 +2,14 @@
 
 At each sample t_k = k T: the controller is given t_k, theta(t_k) plus seeded Gaussian
 noise, and the reference at t_k; its torque is held over [t_k, t_k+1) while the plant is
-integrated by RK4 in ``substeps`` steps of T / substeps (refined where the friction turns
-over, see :mod:`delta_pin.simulation.plant`) and then projected onto the closures. The
-true zeta at the sample is I theta_ddot(t_k) - tau_k, with theta_ddot the plant's own
-acceleration under tau_k (the first RK4 stage). The plant runs in the compiled
-kernel when it can be built (``delta_pin.simulation.native``), else in Python; the run's
-``config["plant_backend"]`` says which.
+integrated, by default with the multirate scheme (:mod:`delta_pin.simulation.multirate`:
+exact constrained dynamics at three nodes per interval, the friction resolved by fine
+steps, the end assembled on the closures), or by RK4 on the whole tree projected onto the
+closures after every step (:mod:`delta_pin.simulation.plant`). The true zeta at the sample
+is I theta_ddot(t_k) - tau_k, with theta_ddot the plant's own acceleration under tau_k.
+The plant runs in the compiled kernel when it can be built (``delta_pin.simulation.native``),
+else in Python; the run's ``config["plant_backend"]`` says which, and
+``config["integration"]`` the scheme and its steps.
 """
 
 from __future__ import annotations
@@ -35,6 +37,9 @@ from .plant import ClosedChainPlant
 from .result import SimulationResult
 
 BACKENDS = ("auto", "native", "python")
+SCHEMES = ("multirate", "rk4")
+SCHEME_DEFAULTS = {"multirate": {"substeps": 1, "friction_refine": 16},
+                   "rk4": {"substeps": 4, "friction_refine": 4}}
 
 
 def make_plant(model: DeltaModel, friction: FrictionParameters, backend: str = "auto"
@@ -68,13 +73,23 @@ class SimulationSettings:
     Attributes:
         duration: simulated time [s] (reading-the-paper.md: 5 s).
         sample_period: T, the controller's period [s] (Section 6: 1 ms).
-        substeps: RK4 steps of the plant per sample (4: 0.25 ms), each followed by the
-            projection onto the closures; the drift before a projection stays below
-            1e-10 m on every run of the reproduction (3e-11 m at worst).
-        friction_refine: a step whose rates touch the friction's sharp band is redone as
-            this many steps (4: 62.5 us); 1 turns the refinement off. Halving both steps
-            changes theta at the end of the noisy 5 s PD run by 6.7e-7 rad (README).
+        scheme: how the plant is integrated over a sample: ``multirate`` (the default; the
+            slow terms exact at three nodes per interval, the friction at every fine stage,
+            the passive joints assembled on the closures; :mod:`.multirate`) or ``rk4``
+            (RK4 on the whole tree with a projection after every step; :mod:`.plant`).
+            Both converge to the same motion; halving ``substeps`` is the test (README).
+        substeps: multirate: intervals per sample (None: 1), three constraintDynamics
+            evaluations each; rk4: steps per sample (None: 4, 0.25 ms), each followed by
+            the projection onto the closures.
+        friction_steps: multirate: fine RK4 steps on the reduced state per interval (4:
+            250 us); an even number.
+        friction_refine: rk4: a step whose rates touch the friction's sharp band is redone
+            as this many steps (None: 4, 62.5 us); multirate: as up to this many, enough
+            that each moves g5 w by about 0.25 (None: 16, down to 15.6 us). 1 turns the
+            refinement off.
         friction_band: the band is |w| < friction_band / g5 (3: where tanh is 0.995).
+        friction_resolution: multirate: a refined step moves g5 w by about this at most
+            (0.5), within the cap ``friction_refine``.
         backend: ``auto`` (the compiled kernel when it can be built, else Python),
             ``native`` or ``python``; both run the same scheme.
         noise_variance: variance of the Gaussian noise on each measured angle [rad^2]
@@ -89,9 +104,12 @@ class SimulationSettings:
 
     duration: float = 5.0
     sample_period: float = 1e-3
-    substeps: int = 4
-    friction_refine: int = 4
+    scheme: str = "multirate"
+    substeps: int | None = None
+    friction_steps: int = 4
+    friction_refine: int | None = None
     friction_band: float = 3.0
+    friction_resolution: float = 0.5
     backend: str = "auto"
     noise_variance: float = 1e-3
     seed: int = 0
@@ -105,10 +123,20 @@ class SimulationSettings:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ParameterError(name, value, "a positive finite number")
-        for name in ("substeps", "friction_refine", "check_every"):
+        if self.scheme not in SCHEMES:
+            raise ParameterError("scheme", self.scheme, f"one of {SCHEMES}")
+        for name in ("substeps", "friction_steps", "friction_refine", "check_every"):
             value = getattr(self, name)
-            if not (isinstance(value, int) and value >= 1):
+            if value is None and name in ("substeps", "friction_refine"):
+                continue
+            if not (isinstance(value, int) and not isinstance(value, bool) and value >= 1):
                 raise ParameterError(name, value, "an integer >= 1")
+        if self.friction_steps % 2:
+            raise ParameterError("friction_steps", self.friction_steps,
+                                 "an even number (the middle node splits each interval)")
+        if not (math.isfinite(self.friction_resolution) and self.friction_resolution > 0):
+            raise ParameterError("friction_resolution", self.friction_resolution,
+                                 "a positive number")
         if not (math.isfinite(self.friction_band) and self.friction_band >= 0):
             raise ParameterError("friction_band", self.friction_band, "a non-negative number")
         if self.backend not in BACKENDS:
@@ -119,6 +147,21 @@ class SimulationSettings:
         if self.initial_theta is not None:
             object.__setattr__(self, "initial_theta",
                                tuple(float(x) for x in self.initial_theta))
+
+    def integration(self, scheme: str | None = None) -> dict:
+        """The scheme and step counts a run uses; None counts take the scheme's defaults.
+
+        ``scheme`` overrides ``self.scheme`` (the simulator passes ``rk4`` for a plant that
+        has only that scheme, such as the serial arm's).
+        """
+        scheme = scheme or self.scheme
+        defaults = SCHEME_DEFAULTS[scheme]
+        return {"scheme": scheme,
+                "substeps": self.substeps or defaults["substeps"],
+                "friction_steps": self.friction_steps,
+                "friction_refine": self.friction_refine or defaults["friction_refine"],
+                "friction_band": self.friction_band,
+                "friction_resolution": self.friction_resolution}
 
     @property
     def samples(self) -> int:
@@ -219,6 +262,9 @@ def simulate(plant_model: DeltaModel, controller: Controller,
         plant, backend = make_plant(plant_model, friction, settings.backend)
     else:
         backend = type(plant).__name__
+    # MuJoCo's plant and the serial arm's have one scheme of their own.
+    multirate = settings.scheme == "multirate" and hasattr(plant, "advance_multirate")
+    plan = settings.integration(None if multirate else "rk4")
     inertia = np.diag(plant_model.known_inertia if known_inertia is None
                       else np.asarray(known_inertia, dtype=float))
     traj_info = (trajectory.describe() if isinstance(trajectory, CartesianTrajectory)
@@ -236,6 +282,7 @@ def simulate(plant_model: DeltaModel, controller: Controller,
         "known_inertia_kg_m2": inertia.tolist(),
         "versions": versions(),
         "plant_backend": backend,
+        "integration": plan,
     }
     out = SimulationResult.empty(len(t), config, n_joints)
     noise = np.random.default_rng(settings.seed).normal(
@@ -262,19 +309,24 @@ def simulate(plant_model: DeltaModel, controller: Controller,
             measured = theta + noise[k]
             tau = np.asarray(controller.update(t[k], measured, ref.theta[k], ref.theta_dot[k],
                                                ref.theta_ddot[k]), dtype=float)
-            if tau.shape != (n_joints,) or not np.all(np.isfinite(tau)):
+            if tau.shape != (n_joints,) or not np.isfinite(tau).all():
                 raise SimulationError(t[k], f"controller {controller.name!r} returned "
                                             f"torque {tau!r}; expected {n_joints} finite "
                                             "values")
-            step = plant.advance(q, v, tau, period, settings.substeps,
-                                 settings.friction_refine, settings.friction_band)
+            if multirate:
+                step = plant.advance_multirate(q, v, tau, period, plan["substeps"],
+                                               plan["friction_steps"], plan["friction_refine"],
+                                               plan["friction_band"],
+                                               plan["friction_resolution"])
+            else:
+                step = plant.advance(q, v, tau, period, plan["substeps"],
+                                     plan["friction_refine"], plan["friction_band"])
             acc = step.a_start[act]
             out.t[k] = t[k]
             out.theta[k], out.theta_dot[k], out.theta_ddot[k] = theta, theta_dot, acc
             out.theta_measured[k] = measured
             out.theta_ref[k], out.theta_dot_ref[k] = ref.theta[k], ref.theta_dot[k]
             out.tau[k] = tau
-            out.friction[k] = friction.torque(theta_dot)
             out.zeta[k] = inertia * acc - tau  # Eq. (4) fixed (reading-the-paper.md): I th_dd - tau
             tel = controller.telemetry
             for name in ("zeta_hat", "x1_hat", "x2_hat", "gain"):
@@ -289,7 +341,7 @@ def simulate(plant_model: DeltaModel, controller: Controller,
             if residual > settings.closure_bound:
                 raise SimulationError(t[k] + period, f"closure residual {residual:.3g} m "
                                                      f"exceeds {settings.closure_bound:.3g} m")
-            if np.max(np.abs(theta_next)) > settings.max_joint_angle:
+            if np.abs(theta_next).max() > settings.max_joint_angle:
                 raise SimulationError(t[k] + period, f"theta = {theta_next} rad left the "
                                                      f"workspace |theta_i| <= "
                                                      f"{settings.max_joint_angle} rad")
@@ -301,9 +353,17 @@ def simulate(plant_model: DeltaModel, controller: Controller,
                 geometry.jacobian(theta_next, platform)
             bar.update(k + 1)
     except SimulationError as exc:
-        exc.partial = out.truncated(logged, str(exc))
+        exc.partial = _with_friction(out, friction, logged).truncated(logged, str(exc))
         raise
     except DeltaPinError as exc:
         raise SimulationError(t[k], f"{type(exc).__name__}: {exc}",
-                              out.truncated(logged, str(exc))) from exc
+                              _with_friction(out, friction, logged).truncated(logged, str(exc))
+                              ) from exc
+    return _with_friction(out, friction, logged)
+
+
+def _with_friction(out: SimulationResult, friction: FrictionParameters, n: int
+                   ) -> SimulationResult:
+    """Fill the friction log of the first ``n`` samples from their rates (one array call)."""
+    out.friction[:n] = friction.torque(out.theta_dot[:n])
     return out

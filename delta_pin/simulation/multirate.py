@@ -1,0 +1,211 @@
+"""The multirate scheme: exact slow terms at three nodes, friction at every fine stage.
+
+The actuated joints of the closed chain move by
+
+    theta_dd = alpha(q, v) + K(q) (tau - f(theta_dot)),
+
+where alpha (the accelerations with no actuation and no friction) and K (their response to
+a unit actuated torque, the inverse of the reduced mass matrix) come from Pinocchio's
+``constraintDynamics`` and three solves with the factorisation it leaves, and f is the
+friction law of Section 6. alpha and K are costly (a constrained-dynamics call) and vary
+slowly; f is cheap and sharp (its Coulomb term turns over within |w| < 1/g5, and under the
+paper's noise the rates cross zero hundreds of times a second). So each interval of the
+control period is integrated as:
+
+1. predict the middle (s = 1/2) with alpha and K frozen at the start; evaluate them there;
+2. predict the end with them linear through the start and middle; evaluate them there;
+3. integrate the whole interval again with them quadratic in time through the three nodes;
+4. assemble the end state on the closures (Newton on the passive joints at the new theta,
+   then the velocity map) and evaluate alpha and K there: that node starts the next
+   interval and gives the next sample's theta_ddot (the logged true zeta) exactly. An
+   interval costs three constraintDynamics evaluations. (Reusing the predicted end node
+   instead saves one and integrates as well, but the logged theta_ddot would then be that
+   of the predicted state, 1e-4 N m off in zeta: not a ground truth.)
+
+Every pass is fixed-step RK4 on the six reduced states (theta, theta_dot) with the friction
+evaluated at every stage. In the corrector, a step that touches the friction band (as in
+the RK4 scheme of :mod:`delta_pin.simulation.plant`) and moves some g5 w by more than
+``resolution`` is redone as enough equal steps, up to ``refine``, that each moves it by about
+that much; the predictor is not refined,
+since its path only places the nodes and its error enters at second order. The tree's
+passive joints are not integrated at all, so the closures hold to the Newton tolerance
+(1e-14 m) by construction. Halving the interval (``SimulationSettings.substeps``) is the
+convergence test.
+
+Measured on the noisy 5 s PD run against RK4 at 7.8 us steps (README): theta differs by
+3e-8 rad, and halving the interval moves theta(5 s) by 4e-8 rad.
+
+This is the reference implementation; the compiled kernel (``_plant_kernel.cpp``,
+``dp_plant_advance_multirate``) runs the same steps and the tests hold the two to
+round-off.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from ..exceptions import NonFiniteError
+from .outcome import PeriodOutcome
+
+ASSEMBLY_TOLERANCE = 1e-14  # closure residual at which Newton stops [m]
+MAX_NEWTON = 6
+
+
+@dataclass(frozen=True)
+class Node:
+    """The slow terms at one state.
+
+    Attributes:
+        a: tree accelerations with no actuation and no friction (nv,) [rad/s^2, m/s^2].
+        K: tree accelerations per unit actuated torque (nv, 3).
+
+    """
+
+    a: np.ndarray
+    K: np.ndarray
+
+
+class MultirateScheme:
+    """The multirate period for a plant with constraintDynamics and friction.
+
+    The host class provides ``_pin_model``, ``_data``, ``_cms``, ``_cds``, ``_prox``,
+    ``_act``, ``_pas``, ``_sharp``, ``friction_torque``, ``closure_terms`` (residual and
+    Jacobian) and ``platform_position``.
+    """
+
+    _node_cache: tuple[np.ndarray, np.ndarray, Node] | None = None
+
+    def node(self, q: np.ndarray, v: np.ndarray) -> Node:
+        """The node at (q, v), exactly: one constraintDynamics and its factorisation."""
+        nv = self._pin_model.nv
+        a = pin.constraintDynamics(self._pin_model, self._data, q, v, np.zeros(nv), self._cms,
+                                   self._cds, self._prox).copy()
+        chol = self._data.constraint_chol
+        nc = chol.constraintDim()
+        rhs = np.zeros((nc + nv, 3))
+        rhs[nc + self._act, np.arange(3)] = 1.0
+        return Node(a, chol.solve(rhs)[nc:].copy())
+
+    def _rate(self, slow: list[tuple[float, np.ndarray, np.ndarray]], tau: np.ndarray,
+              s: float, y: np.ndarray) -> np.ndarray:
+        weights = [math.prod((s - sj) / (si - sj) for sj, _, _ in slow if sj != si)
+                   for si, _, _ in slow]
+        alpha = sum(w * a for w, (_, a, _) in zip(weights, slow, strict=True))
+        k = sum(w * kk for w, (_, _, kk) in zip(weights, slow, strict=True))
+        g = tau - self.friction_torque(y[3:6])
+        return np.concatenate([y[3:6], alpha + k @ g, g, y[6:9], s * g, y[12:15]])
+
+    def _rk4(self, slow, tau, h, s0, ds, y, band):
+        """One RK4 step of the reduced state.
+
+        Returns y, whether a stage rate touched the band, and the largest spread of
+        sharp_i * w_i over the stages.
+        """
+        dt = h * ds
+        k1 = self._rate(slow, tau, s0, y)
+        y2 = y + 0.5 * dt * k1
+        k2 = self._rate(slow, tau, s0 + 0.5 * ds, y2)
+        y3 = y + 0.5 * dt * k2
+        k3 = self._rate(slow, tau, s0 + 0.5 * ds, y3)
+        y4 = y + dt * k3
+        k4 = self._rate(slow, tau, s0 + ds, y4)
+        y5 = y + (dt / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+        in_band, turn = False, 0.0
+        if band > 0:
+            w = np.array([y[3:6], y2[3:6], y3[3:6], y4[3:6], y5[3:6]])
+            crosses = (w.min(axis=0) < 0) & (w.max(axis=0) > 0)
+            near = np.min(np.abs(w), axis=0) * self._sharp < band
+            in_band = bool(np.any(crosses | near))
+            turn = float(np.max(self._sharp * (w.max(axis=0) - w.min(axis=0))))
+        return y5, in_band, turn
+
+    def _fine_pass(self, slow, tau, h, sa, sb, steps, refine, band, resolution, y):
+        n = max(1, round(steps * (sb - sa)))
+        ds = (sb - sa) / n
+        refined = 0
+        for i in range(n):
+            s0 = sa + i * ds
+            y1, in_band, turn = self._rk4(slow, tau, h, s0, ds, y, band if refine > 1 else 0.0)
+            nr = min(refine, math.ceil(turn / resolution)) if in_band else 1
+            if nr > 1:
+                y1 = y
+                for r in range(nr):
+                    y1, _, _ = self._rk4(slow, tau, h, s0 + r * ds / nr, ds / nr, y1, 0.0)
+                refined += 1
+            y = y1
+        return y, refined
+
+    def _tree_predict(self, q0, v0, start: Node, middle: Node | None, h, s, y):
+        t = s * h
+        v = v0 + t * start.a + start.K @ y[6:9]
+        q = q0 + t * v0 + (0.5 * t * t) * start.a + start.K @ y[9:12]
+        if middle is not None:
+            a_slope = 2.0 * (middle.a - start.a)
+            k_slope = 2.0 * (middle.K - start.K)
+            v = v + (t * t / (2.0 * h)) * a_slope + k_slope @ y[12:15]
+            q = q + (t * t * t / (6.0 * h)) * a_slope + k_slope @ y[15:18]
+        q[self._act] = y[0:3]
+        v[self._act] = y[3:6]
+        return q, v
+
+    def assemble(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+        """(q, v) on the closures at the actuated (theta, theta_dot) they hold.
+
+        Newton on the passive coordinates from q's, until the residual is below
+        ``ASSEMBLY_TOLERANCE`` (at most ``MAX_NEWTON`` steps), then the velocity map at the
+        final configuration. Returns q, v and the closure residual of the result [m].
+        """
+        q, v = q.copy(), v.copy()
+        pas, act = self._pas, self._act
+        for it in range(MAX_NEWTON + 1):
+            r, jac = self.closure_terms(q)
+            residual = float(np.linalg.norm(r))
+            if residual <= ASSEMBLY_TOLERANCE or it == MAX_NEWTON or not math.isfinite(residual):
+                break
+            q[pas] -= np.linalg.solve(jac[:, pas], r)
+        v[pas] = -np.linalg.solve(jac[:, pas], jac[:, act] @ v[act])
+        return q, v, residual
+
+    def advance_multirate(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, period: float,
+                          intervals: int = 1, steps: int = 4, refine: int = 16,
+                          band: float = 3.0, resolution: float = 0.5) -> PeriodOutcome:
+        """One control period with ``tau`` held, in ``intervals`` intervals (module doc).
+
+        The residual returned is the closure residual of the assembled end state [m].
+        """
+        tau = np.asarray(tau, dtype=float)
+        cache = self._node_cache
+        if cache is not None and np.array_equal(cache[0], q) and np.array_equal(cache[1], v):
+            start = cache[2]
+        else:
+            start = self.node(q, v)
+        act = self._act
+        a_start = start.a + start.K @ (tau - self.friction_torque(v[act]))
+        h = period / intervals
+        worst = 0.0
+        refined = 0
+        for _ in range(intervals):
+            y0 = np.concatenate([q[act], v[act], np.zeros(12)])
+            slow = [(0.0, start.a[act], start.K[act])]
+            y, _ = self._fine_pass(slow, tau, h, 0.0, 0.5, steps, 1, 0.0, resolution, y0)
+            middle = self.node(*self._tree_predict(q, v, start, None, h, 0.5, y))
+            slow.append((0.5, middle.a[act], middle.K[act]))
+            y, _ = self._fine_pass(slow, tau, h, 0.5, 1.0, steps, 1, 0.0, resolution, y)
+            q1, v1 = self._tree_predict(q, v, start, middle, h, 1.0, y)
+            end = self.node(q1, v1)
+            slow.append((1.0, end.a[act], end.K[act]))
+            y, n = self._fine_pass(slow, tau, h, 0.0, 1.0, steps, refine, band, resolution, y0)
+            q1[act], v1[act] = y[0:3], y[3:6]
+            q, v, residual = self.assemble(q1, v1)
+            if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+                raise NonFiniteError("plant state", f"theta={q[act]}")
+            worst = max(worst, residual)
+            refined += n
+            start = self.node(q, v)
+        self._node_cache = (q.copy(), v.copy(), start)
+        self.refined_steps += refined
+        return PeriodOutcome(q, v, a_start, worst, math.nan, self.platform_position(q))

@@ -1,0 +1,129 @@
+"""The multirate scheme against independent references: its parts, one period, a run."""
+
+import dataclasses
+import os
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from delta_pin import FrictionParameters, ParameterError
+from delta_pin.controllers import PDController
+from delta_pin.simulation.multirate import ASSEMBLY_TOLERANCE
+from delta_pin.simulation.plant import ClosedChainPlant
+from delta_pin.simulation.simulator import SimulationSettings, simulate
+
+LINEARITY = 1e-12  # K from the factorisation against differences of constraintDynamics
+ONE_PERIOD_RAD = 1e-9  # one period against RK4 at 2 us steps, theta
+ONE_PERIOD_RATE = 1e-6  # the same, theta_dot [rad/s]: set by friction_resolution 0.5
+KERNEL_AGREES = 1e-13  # compiled kernel against the Python reference, relative
+CLOSURE_M = 1e-13  # the state's closure residual: assembled to the Newton tolerance
+
+
+def _kernel_plant(model, friction=None):
+    from delta_pin.simulation.native import NativePlant, kernel_status
+
+    if os.environ.get("DELTA_PIN_NO_NATIVE"):
+        pytest.skip("compiled kernel disabled by DELTA_PIN_NO_NATIVE")
+    assert kernel_status() == "available", kernel_status()
+    return NativePlant(model, friction)
+
+
+@pytest.fixture
+def state(distributed):
+    return distributed.full_state(np.array([0.1, 0.2, -0.1]), np.array([0.5, -0.004, 0.2]))
+
+
+def test_node_is_the_linear_response_of_constraint_dynamics(distributed, state):
+    """alpha and K from one call and its factorisation equal tau = 0 and unit-torque calls."""
+    plant = ClosedChainPlant(distributed, FrictionParameters.none())
+    node = plant.node(state.q, state.v)
+    nv = distributed.model.nv
+
+    def cd(tau_act):
+        tau = np.zeros(nv)
+        tau[distributed.idx_act] = tau_act
+        return pin.constraintDynamics(distributed.model, distributed.constraint_data_tree,
+                                      state.q, state.v, tau, distributed.constraint_models,
+                                      distributed.constraint_datas,
+                                      distributed.proximal_settings).copy()
+
+    a0 = cd(np.zeros(3))
+    np.testing.assert_allclose(node.a, a0, rtol=0, atol=LINEARITY)
+    for j in range(3):
+        np.testing.assert_allclose(node.K[:, j], cd(np.eye(3)[j]) - a0, rtol=0,
+                                   atol=LINEARITY * 100)
+    # The actuated block is the inverse of the reduced mass matrix of the model.
+    mass = distributed.dynamics(state.theta, state.theta_dot)[0]
+    np.testing.assert_allclose(node.K[distributed.idx_act] @ mass, np.eye(3), rtol=0, atol=1e-10)
+
+
+@pytest.mark.parametrize("rates", [[0.5, -0.004, 0.2], [0.0, 0.0, 0.0], [-1.0, 0.8, 0.02]])
+def test_one_period_matches_fine_rk4_on_the_tree(distributed, rates):
+    """One period with the rates in and out of the friction band, against the other scheme
+    at a step 125 times finer."""
+    plant = ClosedChainPlant(distributed)
+    s = distributed.full_state(np.array([0.1, 0.2, -0.1]), np.array(rates))
+    tau = np.array([3.0, -2.0, 1.0])
+    a = plant.advance_multirate(s.q, s.v, tau, 1e-3)
+    b = plant.advance(s.q, s.v, tau, 1e-3, 500)
+    act = distributed.idx_act
+    np.testing.assert_allclose(a.q[act], b.q[act], rtol=0, atol=ONE_PERIOD_RAD)
+    np.testing.assert_allclose(a.v[act], b.v[act], rtol=0, atol=ONE_PERIOD_RATE)
+    np.testing.assert_allclose(a.a_start, b.a_start, rtol=0, atol=1e-10)
+    assert a.residual_before < CLOSURE_M
+    assert plant.closure_residual(a.q) < CLOSURE_M
+    # v is on the closures' tangent space at the assembled q: J v = 0.
+    r, jac = plant.closure_terms(a.q)
+    assert np.linalg.norm(jac @ a.v) < 1e-12
+
+
+def test_assembly_reaches_the_tolerance_from_a_rough_guess(distributed, state):
+    plant = ClosedChainPlant(distributed)
+    q = state.q.copy()
+    q[distributed.idx_pas] += 1e-4
+    q2, v2, residual = plant.assemble(q, state.v)
+    assert residual <= ASSEMBLY_TOLERANCE
+    np.testing.assert_allclose(q2, state.q, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(v2, state.v, rtol=0, atol=1e-12)
+
+
+def test_kernel_matches_the_python_reference(distributed, state):
+    plant_c, plant_py = _kernel_plant(distributed), ClosedChainPlant(distributed)
+    tau = np.array([3.0, -2.0, 1.0])
+    q, v, qc, vc = state.q, state.v, state.q, state.v
+    for k in range(3):  # the second and third periods start from the cached node
+        a = plant_py.advance_multirate(q, v, tau * (-1) ** k, 1e-3, 1, 4, 16, 3.0, 0.5)
+        b = plant_c.advance_multirate(qc, vc, tau * (-1) ** k, 1e-3, 1, 4, 16, 3.0, 0.5)
+        for x, y in ((a.q, b.q), (a.v, b.v), (a.a_start, b.a_start), (a.platform, b.platform)):
+            np.testing.assert_allclose(x, y, rtol=KERNEL_AGREES, atol=KERNEL_AGREES)
+        q, v, qc, vc = a.q, a.v, b.q, b.v
+    assert plant_c.evaluations == 3 * 3 + 1  # three per period, one first start
+    assert 0 < b.rcond <= 1
+
+
+def test_the_logged_acceleration_is_exact_at_the_logged_state(distributed):
+    """theta_ddot of every sample (the true zeta) comes from a node at the assembled state."""
+    r = simulate(distributed, PDController(), settings=SimulationSettings(duration=0.2))
+    plant = ClosedChainPlant(distributed)
+    worst = 0.0
+    for k in range(0, r.n, 37):
+        s = distributed.full_state(r.theta[k], r.theta_dot[k])
+        a = plant.acceleration(s.q, s.v, r.tau[k])[distributed.idx_act]
+        worst = max(worst, float(np.max(np.abs(a - r.theta_ddot[k]))))
+    assert worst < 1e-9
+
+
+def test_settings_validate_and_resolve_the_scheme():
+    s = SimulationSettings()
+    assert s.integration() == {"scheme": "multirate", "substeps": 1, "friction_steps": 4,
+                               "friction_refine": 16, "friction_band": 3.0,
+                               "friction_resolution": 0.5}
+    assert s.integration("rk4")["substeps"] == 4
+    assert dataclasses.replace(s, substeps=3).integration("rk4")["substeps"] == 3
+    with pytest.raises(ParameterError, match="friction_steps"):
+        SimulationSettings(friction_steps=5)
+    with pytest.raises(ParameterError, match="scheme"):
+        SimulationSettings(scheme="euler")
+    with pytest.raises(ParameterError, match="friction_resolution"):
+        SimulationSettings(friction_resolution=0.0)
