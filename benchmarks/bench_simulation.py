@@ -1,9 +1,9 @@
 """Real-time factor of the 5 s paper scenario, beside the plant's raw constraintDynamics.
 
 Run: python benchmarks/bench_simulation.py. Prints, measured in one process: the wall time
-of the PD-only and virtual-sensor runs (default plant: 0.5 ms RK4 refined to 62.5 us in the
-friction band), of PD with the refinement off, their real-time factors, and the cost of
-one Python-plant RK4 step against raw pin.constraintDynamics calls.
+of the PD-only and virtual-sensor runs (default plant: the multirate scheme), of PD on the
+RK4 scheme, their real-time factors, and the cost of one Python-plant RK4 step against raw
+pin.constraintDynamics calls.
 """
 
 from __future__ import annotations
@@ -30,8 +30,8 @@ def main(rounds: int = 3) -> None:
     state = model.full_state(np.array([0.1, 0.2, -0.1]), np.array([0.5, -0.3, 0.2]))
     tau = np.array([0.1, 0.2, 0.3])
     tau_tree = np.zeros(model.model.nv)
-    coarse = dataclasses.replace(settings, friction_refine=1)
-    rows: dict[str, list[float]] = {"pd_only": [], "virtual_sensor": [], "pd_only_unrefined": [],
+    coarse = dataclasses.replace(settings, scheme="rk4")
+    rows: dict[str, list[float]] = {"pd_only": [], "virtual_sensor": [], "pd_only_rk4": [],
                                     "rk4_step": [], "constraintDynamics": []}
     for _ in range(rounds):
         def sensor():
@@ -43,7 +43,7 @@ def main(rounds: int = 3) -> None:
             rows[name].append(time.perf_counter() - start)
         start = time.perf_counter()
         simulate(model, PDController(), ref, coarse)
-        rows["pd_only_unrefined"].append(time.perf_counter() - start)
+        rows["pd_only_rk4"].append(time.perf_counter() - start)
         start = time.perf_counter()
         for _ in range(2000):
             plant.step(state.q, state.v, tau, 5e-4)
@@ -57,7 +57,7 @@ def main(rounds: int = 3) -> None:
     med = {k: statistics.median(v) for k, v in rows.items()}
     backend = simulate(model, PDController(), ref, settings).config["plant_backend"]
     print(f"plant backend: {backend}")
-    for name in ("pd_only", "virtual_sensor", "pd_only_unrefined"):
+    for name in ("pd_only", "virtual_sensor", "pd_only_rk4"):
         print(f"{name:<16} {med[name]:6.2f} s for {settings.duration:g} s simulated: "
               f"real-time factor {settings.duration / med[name]:5.1f}")
     print(f"RK4 step {med['rk4_step'] * 1e6:6.1f} us = "

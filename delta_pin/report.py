@@ -207,13 +207,24 @@ FIGURES = [
 ]
 
 
+def _integration(s) -> str:
+    plan = s.integration()
+    if plan["scheme"] == "rk4":
+        return (f"plant: RK4 on the whole tree, {plan['substeps']} steps per sample "
+                f"(refined {plan['friction_refine']}-fold in the friction band), projected "
+                "onto the closures after every step.")
+    return (f"plant: the multirate scheme, {plan['substeps']} interval(s) per sample with the "
+            "constrained dynamics exact at three nodes each, the friction resolved by "
+            f"{plan['friction_steps']} RK4 steps on the reduced state (refined up to "
+            f"{plan['friction_refine']}-fold in the band), the end assembled on the closures.")
+
+
 def _choices(rep) -> list[str]:
     s = rep.settings
     return [
         "Plant: the distributed (ground-truth) Pinocchio model with Table I friction; "
         "ζ = Iθ̈ − τ with the plant's true θ̈ (reading-the-paper.md, errata Eq. (4)).",
-        f"Sampling T = {s.sample_period * 1e3:g} ms, zero-order hold; plant RK4 with "
-        f"{s.substeps} steps per sample, projected onto the closures every sample.",
+        f"Sampling T = {s.sample_period * 1e3:g} ms, zero-order hold; " + _integration(s),
         f"Noise: Gaussian, variance {s.noise_variance:g} rad² per sample on each measured "
         f"angle (seed {s.seed}); the *_noiseless runs have none.",
         "Reference: circle of radius 50 mm about the z axis at the θ = 0 height, period 2 s, "

@@ -70,12 +70,13 @@ def run_bench(rounds: int = 5, full: bool = False, mujoco: bool = True) -> dict:
     settings = SimulationSettings()
     ref = joint_reference(Circle(), model.geometry, settings.times())
     loose = dataclasses.replace(settings, closure_bound=0.1)
-    coarse = dataclasses.replace(settings, friction_refine=1)
+    rk4 = dataclasses.replace(settings, scheme="rk4")
     rows: dict[str, list[float]] = {k: [] for k in (
         "constraint_dynamics_s", "plant_eval_s", "constraint_dynamics_cpp_s", "plant_eval_cpp_s",
+        "multirate_node_cpp_s", "multirate_assembly_cpp_s", "multirate_fine_pass_16_cpp_s",
         "dynamics_s", "paper_run_ours_s",
-        "paper_run_ours_unrefined_s", "paper_run_mujoco_1ms_s", "paper_run_mujoco_05ms_s")}
-    violations = {}
+        "paper_run_ours_rk4_s", "paper_run_mujoco_1ms_s", "paper_run_mujoco_05ms_s")}
+    violations, counts = {}, {}
     for _ in range(rounds):
         rows["constraint_dynamics_s"].append(per_call(pin.constraintDynamics, raw, 200))
         if native is not None:
@@ -84,23 +85,33 @@ def run_bench(rounds: int = 5, full: bool = False, mujoco: bool = True) -> dict:
             raw_cpp, plant_cpp = native.time_in_cpp(s0.q, s0.v, tau0)
             rows["constraint_dynamics_cpp_s"].append(raw_cpp)
             rows["plant_eval_cpp_s"].append(plant_cpp)
+            parts = native.time_multirate_parts(s0.q, s0.v, tau0)
+            rows["multirate_node_cpp_s"].append(parts["node_s"])
+            rows["multirate_assembly_cpp_s"].append(parts["assembly_s"])
+            rows["multirate_fine_pass_16_cpp_s"].append(parts["fine_pass_16_steps_s"])
         rows["dynamics_s"].append(per_call(model.dynamics, warm, 3))
         for key, plant_kw, s in (("paper_run_ours_s", None, settings),
-                                 ("paper_run_ours_unrefined_s", None, coarse),
+                                 ("paper_run_ours_rk4_s", None, rk4),
                                  ("paper_run_mujoco_1ms_s", 1e-3, loose),
                                  ("paper_run_mujoco_05ms_s", 5e-4, loose)):
             if plant_kw is not None and not mujoco:
                 continue
-            plant = None
+            from ..simulation.simulator import make_plant
+
             if plant_kw is not None:
                 from .mujoco_plant import MujocoPlant
 
                 plant = MujocoPlant(model, friction, timestep=plant_kw)
+            else:  # made here so that its evaluations can be counted
+                plant, _ = make_plant(model, friction, s.backend)
             start = time.perf_counter()
             r = simulate(model, VirtualSensorController(model.known_inertia), ref, s, friction,
                          plant=plant)
             rows[key].append(time.perf_counter() - start)
             violations[key] = float(np.max(r.closure_residual))
+            if hasattr(plant, "evaluations"):
+                counts[key] = {"constraint_dynamics_per_sample": plant.evaluations / r.n,
+                               "fine_steps_per_sample": getattr(plant, "fine_steps", 0) / r.n}
     out: dict = {"date": date.today().isoformat(), "machine": platform.platform(),
                  "python": sys.version.split()[0], "pin": pin.__version__,
                  "kernel": kernel_status(), "rounds": rounds,
@@ -115,9 +126,15 @@ def run_bench(rounds: int = 5, full: bool = False, mujoco: bool = True) -> dict:
     out["plant_eval_over_constraint_dynamics_from_python"] = (
         med["plant_eval_s"] / med["constraint_dynamics_s"] if "plant_eval_s" in med else None)
     out["dynamics_over_constraint_dynamics"] = med["dynamics_s"] / med["constraint_dynamics_s"]
+    if "multirate_node_cpp_s" in med:  # the multirate period's parts, in constraintDynamics
+        for part in ("node", "assembly", "fine_pass_16"):
+            out[f"multirate_{part}_over_constraint_dynamics"] = (
+                med[f"multirate_{part}_cpp_s"] / med["constraint_dynamics_cpp_s"])
     out["rtf_ours"] = duration / med["paper_run_ours_s"]
-    out["rtf_ours_unrefined"] = duration / med["paper_run_ours_unrefined_s"]
+    out["rtf_ours_rk4"] = duration / med["paper_run_ours_rk4_s"]
     out["closure_violation_ours_m"] = violations["paper_run_ours_s"]
+    out["closure_violation_ours_rk4_m"] = violations["paper_run_ours_rk4_s"]
+    out["work_per_sample"] = counts
     if mujoco:
         out["rtf_mujoco"] = duration / med["paper_run_mujoco_1ms_s"]
         out["rtf_mujoco_05ms"] = duration / med["paper_run_mujoco_05ms_s"]
@@ -163,13 +180,19 @@ def print_bench(result: dict) -> None:
               f"(spread {fig['spread'] * scale:.2f})")
     for key in ("plant_eval_over_constraint_dynamics",
                 "plant_eval_over_constraint_dynamics_from_python",
+                "multirate_node_over_constraint_dynamics",
+                "multirate_assembly_over_constraint_dynamics",
+                "multirate_fine_pass_16_over_constraint_dynamics",
                 "dynamics_over_constraint_dynamics",
-                "rtf_ours", "rtf_ours_unrefined", "rtf_mujoco", "rtf_mujoco_05ms",
+                "rtf_ours", "rtf_ours_rk4", "rtf_mujoco", "rtf_mujoco_05ms",
                 "rtf_ours_over_mujoco", "closure_violation_ours_m",
-                "closure_violation_mujoco_m", "peak_memory_one_run_mb", "reproduce_s",
-                "quick_study_speedup"):
+                "closure_violation_ours_rk4_m", "closure_violation_mujoco_m",
+                "peak_memory_one_run_mb", "reproduce_s", "quick_study_speedup"):
         if result.get(key) is not None:
-            print(f"  {key:<38} {result[key]:.4g}")
+            print(f"  {key:<46} {result[key]:.4g}")
+    for key, work in result.get("work_per_sample", {}).items():
+        print(f"  {key}: {work['constraint_dynamics_per_sample']:.2f} constraintDynamics and "
+              f"{work['fine_steps_per_sample']:.1f} reduced RK4 steps per sample")
     if "cross_check" in result:
         cc = result["cross_check"]
         print(f"  open-loop replay, 1 s: MuJoCo ({cc['mujoco_timestep']} s) within "
