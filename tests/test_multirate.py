@@ -121,9 +121,26 @@ def test_settings_validate_and_resolve_the_scheme():
                                "friction_resolution": 0.5}
     assert s.integration("rk4")["substeps"] == 4
     assert dataclasses.replace(s, substeps=3).integration("rk4")["substeps"] == 3
+    slow = SimulationSettings(sample_period=5e-3)  # the plant step stays at 1 ms / 0.25 ms
+    assert (slow.integration()["substeps"], slow.integration("rk4")["substeps"]) == (5, 20)
+    fast = SimulationSettings(sample_period=5e-4)
+    assert (fast.integration()["substeps"], fast.integration("rk4")["substeps"]) == (1, 2)
     with pytest.raises(ParameterError, match="friction_steps"):
         SimulationSettings(friction_steps=5)
     with pytest.raises(ParameterError, match="scheme"):
         SimulationSettings(scheme="euler")
     with pytest.raises(ParameterError, match="friction_resolution"):
         SimulationSettings(friction_resolution=0.0)
+
+
+def test_kernel_assembles_a_state_far_from_the_last_one(distributed, state):
+    """The assembly's chord steps reuse the last factorisation; from a far state they must
+    not spoil Newton."""
+    plant = _kernel_plant(distributed)
+    plant.advance_multirate(state.q, state.v, np.zeros(3), 1e-3)
+    far = distributed.full_state(np.array([-0.6, 0.7, 0.3]), np.array([2.0, -1.5, 0.5]))
+    out = plant.advance_multirate(far.q, far.v, np.array([5.0, -5.0, 2.0]), 1e-3)
+    assert out.residual_before < CLOSURE_M
+    reference = ClosedChainPlant(distributed).advance_multirate(
+        far.q, far.v, np.array([5.0, -5.0, 2.0]), 1e-3)
+    np.testing.assert_allclose(out.q, reference.q, rtol=0, atol=1e-12)

@@ -387,12 +387,20 @@ double assemble(Plant& P, Eigen::VectorXd& q, Eigen::VectorXd& v, double* rcond)
   const int np = static_cast<int>(P.pas.size());
   // Chord steps with the last assembly's factorised passive block (a period away, so they
   // gain about three digits each), on the residual alone.
+  // A step that does not shrink the residual (a state far from the last one) is undone.
   if (W.lu_valid) {
-    for (int it = 0; it < kChordSteps; ++it) {
-      closure_residual(P, q, W.r);
-      if (W.r.norm() <= kAssemblyTolerance) break;
+    closure_residual(P, q, W.r);
+    double norm = W.r.norm();
+    for (int it = 0; it < kChordSteps && norm > kAssemblyTolerance; ++it) {
       W.dq = W.lu.solve(W.r);
       for (int k = 0; k < np; ++k) q[P.pas[k]] -= W.dq[k];
+      closure_residual(P, q, W.r);
+      const double next = W.r.norm();
+      if (!(next < norm)) {
+        for (int k = 0; k < np; ++k) q[P.pas[k]] += W.dq[k];
+        break;
+      }
+      norm = next;
     }
   }
   // Newton at the current configuration until the residual is below the tolerance; the

@@ -1,8 +1,10 @@
 """The compiled plant kernel: built on first use against the installed Pinocchio.
 
-``_plant_kernel.cpp`` runs a whole control period (RK4 steps on ``constraintDynamics``
-with friction, then the projection onto the closures) in C++, so that the fine step the
-friction needs costs no Python call per stage. It is compiled with the system C++ compiler
+``_plant_kernel.cpp`` runs a whole control period in C++, by either scheme: the multirate
+one (:mod:`delta_pin.simulation.multirate`: three ``constraintDynamics`` nodes, the friction
+on the reduced state, the assembly on the closures) or RK4 on ``constraintDynamics`` with a
+projection after every step (:mod:`delta_pin.simulation.plant`). The fine steps the
+friction needs then cost no Python call. It is compiled with the system C++ compiler
 (``$CXX``, else ``g++``) against the headers of the installed ``pin`` and ``cmeel-eigen``
 wheels, cached under ``$DELTA_PIN_CACHE`` (default ``~/.cache/delta-pin``) by a hash of
 the source, the Pinocchio version and the flags, and loaded with ctypes after
@@ -163,6 +165,9 @@ def _se3(m: pin.SE3) -> np.ndarray:
 class NativePlant:
     """The compiled twin of :class:`~delta_pin.simulation.plant.ClosedChainPlant`.
 
+    ``advance`` runs the RK4 scheme and ``advance_multirate`` the multirate one; the
+    outcomes' arrays are copies, so the plant's buffers can be reused.
+
     Raises:
         KernelUnavailable: when the kernel cannot be built or a joint type is unsupported.
 
@@ -303,9 +308,9 @@ class NativePlant:
         return self._outcome(status)
 
     def _outcome(self, status: int) -> PeriodOutcome:
-        info = self._info
-        self.refined_steps += int(info[2])
         if status != 0:
             raise NonFiniteError("plant state", f"theta={self._q[self.model.idx_act]}")
-        return PeriodOutcome(self._q.copy(), self._v.copy(), self._a1.copy(), float(info[0]),
-                             float(info[1]), info[3:6].copy())
+        residual, rcond, refined, x, y, z = self._info.tolist()  # one conversion, not six
+        self.refined_steps += int(refined)
+        return PeriodOutcome(self._q.copy(), self._v.copy(), self._a1.copy(), residual, rcond,
+                             np.array((x, y, z)))

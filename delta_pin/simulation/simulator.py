@@ -38,8 +38,9 @@ from .result import SimulationResult
 
 BACKENDS = ("auto", "native", "python")
 SCHEMES = ("multirate", "rk4")
-SCHEME_DEFAULTS = {"multirate": {"substeps": 1, "friction_refine": 16},
-                   "rk4": {"substeps": 4, "friction_refine": 4}}
+# When substeps is None, the plant step is at most max_step [s], whatever the sampling.
+SCHEME_DEFAULTS = {"multirate": {"max_step": 1e-3, "friction_refine": 16},
+                   "rk4": {"max_step": 2.5e-4, "friction_refine": 4}}
 
 
 def make_plant(model: DeltaModel, friction: FrictionParameters, backend: str = "auto"
@@ -78,9 +79,11 @@ class SimulationSettings:
             the passive joints assembled on the closures; :mod:`.multirate`) or ``rk4``
             (RK4 on the whole tree with a projection after every step; :mod:`.plant`).
             Both converge to the same motion; halving ``substeps`` is the test (README).
-        substeps: multirate: intervals per sample (None: 1), three constraintDynamics
-            evaluations each; rk4: steps per sample (None: 4, 0.25 ms), each followed by
-            the projection onto the closures.
+        substeps: multirate: intervals per sample, three constraintDynamics evaluations
+            each; rk4: steps per sample, each followed by the projection onto the closures.
+            None: as many as keep the step at most 1 ms (multirate; 1 at T = 1 ms) or
+            0.25 ms (rk4; 4 at T = 1 ms). Slower sampling does not coarsen the plant: at
+            T = 5 ms the rk4 scheme with 4 steps breaks the 1e-8 m closure guard.
         friction_steps: multirate: fine RK4 steps on the reduced state per interval (4:
             250 us); an even number.
         friction_refine: rk4: a step whose rates touch the friction's sharp band is redone
@@ -156,8 +159,10 @@ class SimulationSettings:
         """
         scheme = scheme or self.scheme
         defaults = SCHEME_DEFAULTS[scheme]
+        substeps = self.substeps or max(1, math.ceil(self.sample_period / defaults["max_step"]
+                                                     - 1e-9))
         return {"scheme": scheme,
-                "substeps": self.substeps or defaults["substeps"],
+                "substeps": substeps,
                 "friction_steps": self.friction_steps,
                 "friction_refine": self.friction_refine or defaults["friction_refine"],
                 "friction_band": self.friction_band,
@@ -265,6 +270,9 @@ def simulate(plant_model: DeltaModel, controller: Controller,
     # MuJoCo's plant and the serial arm's have one scheme of their own.
     multirate = settings.scheme == "multirate" and hasattr(plant, "advance_multirate")
     plan = settings.integration(None if multirate else "rk4")
+    steps = ((plan["substeps"], plan["friction_steps"], plan["friction_refine"],
+              plan["friction_band"], plan["friction_resolution"]) if multirate
+             else (plan["substeps"], plan["friction_refine"], plan["friction_band"]))
     inertia = np.diag(plant_model.known_inertia if known_inertia is None
                       else np.asarray(known_inertia, dtype=float))
     traj_info = (trajectory.describe() if isinstance(trajectory, CartesianTrajectory)
@@ -314,13 +322,9 @@ def simulate(plant_model: DeltaModel, controller: Controller,
                                             f"torque {tau!r}; expected {n_joints} finite "
                                             "values")
             if multirate:
-                step = plant.advance_multirate(q, v, tau, period, plan["substeps"],
-                                               plan["friction_steps"], plan["friction_refine"],
-                                               plan["friction_band"],
-                                               plan["friction_resolution"])
+                step = plant.advance_multirate(q, v, tau, period, *steps)
             else:
-                step = plant.advance(q, v, tau, period, plan["substeps"],
-                                     plan["friction_refine"], plan["friction_band"])
+                step = plant.advance(q, v, tau, period, *steps)
             acc = step.a_start[act]
             out.t[k] = t[k]
             out.theta[k], out.theta_dot[k], out.theta_ddot[k] = theta, theta_dot, acc
