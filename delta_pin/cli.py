@@ -41,7 +41,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
     start = time.perf_counter()
     rep = run_reproduction(duration=args.duration, seed=args.seed, noise_variance=args.noise,
-                           progress=not args.quiet)
+                           progress=not args.quiet, scheme=args.scheme)
     paths = write_reproduction(rep, args.out)
     print(f"wrote {len(paths)} files to {args.out} in {time.perf_counter() - start:.1f} s")
     for name, rec in rep.runs.items():
@@ -251,6 +251,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="noise seed (0)")
     p.add_argument("--noise", type=float, default=1e-3,
                    help="noise variance on the measured angles [rad^2] (1e-3)")
+    p.add_argument("--scheme", choices=("multirate", "rk4"), default="multirate",
+                   help="the plant's integration scheme (multirate)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=_cmd_reproduce)
 

@@ -103,12 +103,17 @@ class Reproduction:
 
 
 def run_reproduction(duration: float = 5.0, seed: int = 0, noise_variance: float = 1e-3,
-                     progress: bool = True, only: list[str] | None = None) -> Reproduction:
-    """Run the paper's scenario (every run of :func:`paper_runs`, or those in ``only``)."""
+                     progress: bool = True, only: list[str] | None = None,
+                     scheme: str = "multirate") -> Reproduction:
+    """Run the paper's scenario (every run of :func:`paper_runs`, or those in ``only``).
+
+    ``scheme`` is the plant's integration scheme (``SimulationSettings.scheme``).
+    """
     params = DeltaParameters()
     plant = DeltaModel.from_parameters(params, "distributed")
     friction = FrictionParameters()
-    noisy = SimulationSettings(duration=duration, seed=seed, noise_variance=noise_variance)
+    noisy = SimulationSettings(duration=duration, seed=seed, noise_variance=noise_variance,
+                               scheme=scheme)
     quiet = dataclasses.replace(noisy, noise_variance=0.0)
     reference = joint_reference(Circle(), plant.geometry, noisy.times())
     runs = {}

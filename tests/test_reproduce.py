@@ -23,3 +23,11 @@ def test_reproduce_writes_figures_metrics_and_reports(tmp_path):
     assert "## Claims" in report and "holds" in report
     page = (tmp_path / "report.html").read_text()
     assert page.count("data:image/png;base64,") == 6
+
+
+def test_reproduce_runs_on_either_scheme():
+    from delta_pin.reproduction import run_reproduction
+
+    for scheme in ("multirate", "rk4"):
+        rep = run_reproduction(duration=0.1, progress=False, only=["pd_only"], scheme=scheme)
+        assert rep.runs["pd_only"].result.config["integration"]["scheme"] == scheme

@@ -32,6 +32,7 @@ def _tiny(**study):
     (lambda d: d["sweep"][0]["levels"].append(-1.0), "sweep[0].levels[2]"),
     (lambda d: d["sweep"][0].update(kind="wind"), "sweep[0].kind"),
     (lambda d: d["nominal"].update(noise_variance=-1.0), "nominal.noise_variance"),
+    (lambda d: d["nominal"].update(scheme="euler"), "nominal.scheme"),
     (lambda d: d["study"].update(replicates=2.5), "study.replicates"),
     (lambda d: d.pop("study"), "study"),
     (lambda d: d.update(extra={}), "extra"),
@@ -48,6 +49,19 @@ def test_committed_studies_load():
     for name in ("quick", "mismatch"):
         config = load_config(f"studies/{name}.toml")
         assert len(expand(config)) > 0
+
+
+def test_the_plant_scheme_reaches_every_run():
+    data = json.loads(json.dumps(TINY))
+    data["nominal"]["scheme"] = "rk4"
+    data["study"]["duration"] = 0.05
+    config = parse_config(data)
+    task = expand(config)[0]
+    assert task.scheme == "rk4" and _tiny().scheme == "multirate"
+    from delta_pin.study.grid import execute
+
+    record = execute(task)
+    assert record["error"] is None and record["task"]["scheme"] == "rk4"
 
 
 def test_common_random_numbers_across_controllers():

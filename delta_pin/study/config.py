@@ -14,6 +14,7 @@ Example (``studies/quick.toml``)::
     noise_variance = 1e-3
     sample_period = 1e-3
     trajectory = "circle"
+    scheme = "multirate"      # the plant's integration scheme: multirate or rk4
 
     [[sweep]]
     kind = "payload"          # see SWEEP_KINDS
@@ -31,6 +32,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..exceptions import DeltaPinError
+from ..simulation.simulator import SCHEMES
 
 #: Sweep kinds, what their level means, and the range it may take.
 SWEEP_KINDS: dict[str, tuple[str, float, float]] = {
@@ -98,12 +100,13 @@ class StudyConfig:
     sample_period: float
     trajectory: str
     sweeps: tuple[Sweep, ...]
+    scheme: str = "multirate"
     source: str = ""
     raw: dict = field(default_factory=dict, compare=False)
 
 
 _STUDY_KEYS = {"name", "duration", "replicates", "seed", "tolerance_mm", "controllers"}
-_NOMINAL_KEYS = {"noise_variance", "sample_period", "trajectory"}
+_NOMINAL_KEYS = {"noise_variance", "sample_period", "trajectory", "scheme"}
 _SWEEP_KEYS = {"kind", "levels", "jitter"}
 
 
@@ -148,6 +151,9 @@ def parse_config(data: dict, source: str = "") -> StudyConfig:
     if trajectory not in TRAJECTORY_NAMES:
         raise ConfigError("nominal.trajectory", f"{trajectory!r}; expected one of "
                                                 f"{TRAJECTORY_NAMES}")
+    scheme = nominal.get("scheme", "multirate")
+    if scheme not in SCHEMES:
+        raise ConfigError("nominal.scheme", f"{scheme!r}; expected one of {SCHEMES}")
     sweeps = []
     raw_sweeps = data.get("sweep", [])
     if not isinstance(raw_sweeps, list) or not raw_sweeps:
@@ -183,6 +189,7 @@ def parse_config(data: dict, source: str = "") -> StudyConfig:
                                     nominal.get("sample_period", 1e-3), 1e-4, 2e-2)),
         trajectory=trajectory,
         sweeps=tuple(sweeps),
+        scheme=scheme,
         source=source,
         raw=data,
     )

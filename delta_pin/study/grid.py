@@ -66,6 +66,7 @@ class RunTask:
     friction_factor: float
     mass_factors: tuple[float, float, float, float]
     inertia_factors: tuple[float, float, float]
+    scheme: str = "multirate"
 
 
 def _seed(base: int, *parts: object) -> int:
@@ -88,7 +89,8 @@ def expand(config: StudyConfig) -> list[RunTask]:
                         "inertia_factors": (1.0, 1.0, 1.0),
                         "noise_variance": config.noise_variance,
                         "sample_period": config.sample_period,
-                        "trajectory": config.trajectory}
+                        "trajectory": config.trajectory,
+                        "scheme": config.scheme}
                 if sweep.kind == "payload":
                     base["payload"] = level
                 elif sweep.kind == "mass":
@@ -164,7 +166,8 @@ def execute(task: RunTask) -> dict:
         plant = DeltaModel.from_parameters(DeltaParameters(payload_mass=task.payload))
         friction = FrictionParameters().scaled(task.friction_factor)
         settings = SimulationSettings(duration=task.duration, sample_period=task.sample_period,
-                                      noise_variance=task.noise_variance, seed=task.seed)
+                                      noise_variance=task.noise_variance, seed=task.seed,
+                                      scheme=task.scheme)
         reference = _reference(task.trajectory, task.duration, task.sample_period)
         controller = _controller(task, plant, friction)
         try:
