@@ -57,3 +57,16 @@ def test_bench_reports_the_required_keys(tmp_path):
                 "closure_violation_ours_m", "closure_violation_mujoco_m"):
         assert isinstance(data[key], float) and data[key] > 0, key
     assert data["closure_violation_ours_m"] < 1e-10
+
+
+def test_a_mujoco_run_records_mujocos_integrator(distributed):
+    import dataclasses
+
+    from delta_pin.controllers import PDController
+    from delta_pin.simulation.simulator import SimulationSettings, simulate
+
+    settings = dataclasses.replace(SimulationSettings(duration=0.05), closure_bound=0.1)
+    r = simulate(distributed, PDController(), None, settings,
+                 plant=MujocoPlant(distributed, timestep=5e-4))
+    assert r.config["integration"]["scheme"] == "mujoco"
+    assert r.config["integration"]["timestep"] == 5e-4

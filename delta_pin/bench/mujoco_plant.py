@@ -67,6 +67,11 @@ class MujocoPlant:
         self._last_q: np.ndarray | None = None
         self.refined_steps = 0
 
+    def integration_info(self) -> dict:
+        """How this plant integrates, for the run's record (the settings' steps are unused)."""
+        return {"scheme": "mujoco", "timestep": self.timestep,
+                "integrator": self._mj.mjtIntegrator(self.mj_model.opt.integrator).name}
+
     def set_state(self, q: np.ndarray, v: np.ndarray) -> None:
         """Put the MuJoCo state at Pinocchio's (q, v)."""
         d = self.mj_data

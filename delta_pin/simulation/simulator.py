@@ -290,7 +290,9 @@ def simulate(plant_model: DeltaModel, controller: Controller,
         "known_inertia_kg_m2": inertia.tolist(),
         "versions": versions(),
         "plant_backend": backend,
-        "integration": plan,
+        # A plant with an integrator of its own (MuJoCo's) describes it; ours follow plan.
+        "integration": (plant.integration_info() if hasattr(plant, "integration_info")
+                        else plan),
     }
     out = SimulationResult.empty(len(t), config, n_joints)
     noise = np.random.default_rng(settings.seed).normal(
