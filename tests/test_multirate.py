@@ -144,3 +144,51 @@ def test_kernel_assembles_a_state_far_from_the_last_one(distributed, state):
     reference = ClosedChainPlant(distributed).advance_multirate(
         far.q, far.v, np.array([5.0, -5.0, 2.0]), 1e-3)
     np.testing.assert_allclose(out.q, reference.q, rtol=0, atol=1e-12)
+
+
+REDUCED_TERMS_REL = 1e-12  # compiled M and C w + G against DeltaModel.dynamics, relative
+
+
+def test_compiled_reduced_terms_match_the_model(params):
+    from delta_pin import DeltaModel
+    from delta_pin.simulation.native import ReducedTerms
+
+    model = DeltaModel.from_parameters(params.replace(payload_mass=0.3), "distributed")
+    _kernel_plant(model)  # skips without the kernel
+    terms = ReducedTerms(model)
+    rng = np.random.default_rng(1)
+    theta = np.array([0.1, 0.2, -0.1])
+    for k in range(50):
+        theta = theta + rng.normal(0.0, 0.003, 3)
+        if k == 25:
+            theta = np.array([0.6, -0.5, 0.4])  # a jump: the warm start must recover
+        w = rng.normal(0.0, 1.0, 3)
+        mass, h = terms(theta, w)
+        m2, c2, g2 = model.dynamics(theta, w)
+        assert np.max(np.abs(mass - m2)) < REDUCED_TERMS_REL * np.max(np.abs(m2))
+        assert np.max(np.abs(h - (c2 + g2))) < REDUCED_TERMS_REL * np.max(np.abs(c2 + g2))
+
+
+def test_computed_torque_gives_the_same_torque_compiled_or_not(distributed, lumped):
+    from delta_pin.controllers import ComputedTorqueController
+
+    _kernel_plant(distributed)
+    for model, compiled in ((distributed, True), (lumped, False)):  # lumped: massless links
+        ctl = ComputedTorqueController(model, FrictionParameters())
+        ctl.reset(1e-3)
+        assert (ctl._terms is not None) == compiled
+        args = (0.0, np.array([0.1, 0.2, -0.1]), np.array([0.11, 0.19, -0.1]),
+                np.array([0.2, 0.0, -0.1]), np.zeros(3))
+        tau = ctl.update(*args)
+        ctl.reset(1e-3)
+        ctl._terms = None  # the Python path
+        np.testing.assert_allclose(ctl.update(*args), tau, rtol=1e-12, atol=1e-12)
+
+
+def test_a_plant_with_massless_links_is_refused_clearly(lumped):
+    from delta_pin import ModelError
+
+    with pytest.raises(ModelError, match="distributed mass model"):
+        ClosedChainPlant(lumped)
+    with pytest.raises(ModelError, match="singular"):
+        simulate(lumped, PDController(), settings=SimulationSettings(duration=0.01))

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ..controllers import VirtualSensorController
+from ..controllers import ComputedTorqueController, VirtualSensorController
 from ..model import DeltaModel
 from ..model_check import random_states
 from ..parameters import FrictionParameters
@@ -74,7 +74,7 @@ def run_bench(rounds: int = 5, full: bool = False, mujoco: bool = True) -> dict:
     rows: dict[str, list[float]] = {k: [] for k in (
         "constraint_dynamics_s", "plant_eval_s", "constraint_dynamics_cpp_s", "plant_eval_cpp_s",
         "multirate_node_cpp_s", "multirate_assembly_cpp_s", "multirate_fine_pass_16_cpp_s",
-        "dynamics_s", "paper_run_ours_s",
+        "dynamics_s", "reduced_terms_s", "paper_run_ours_s", "paper_run_ct_s",
         "paper_run_ours_rk4_s", "paper_run_mujoco_1ms_s", "paper_run_mujoco_05ms_s")}
     violations, counts = {}, {}
     for _ in range(rounds):
@@ -90,6 +90,13 @@ def run_bench(rounds: int = 5, full: bool = False, mujoco: bool = True) -> dict:
             rows["multirate_assembly_cpp_s"].append(parts["assembly_s"])
             rows["multirate_fine_pass_16_cpp_s"].append(parts["fine_pass_16_steps_s"])
         rows["dynamics_s"].append(per_call(model.dynamics, warm, 3))
+        if native is not None:
+            from ..simulation.native import ReducedTerms
+
+            rows["reduced_terms_s"].append(per_call(ReducedTerms(model), warm, 30))
+        start = time.perf_counter()  # computed torque with the exact model, on our plant
+        simulate(model, ComputedTorqueController(model, friction), ref, settings, friction)
+        rows["paper_run_ct_s"].append(time.perf_counter() - start)
         for key, plant_kw, s in (("paper_run_ours_s", None, settings),
                                  ("paper_run_ours_rk4_s", None, rk4),
                                  ("paper_run_mujoco_1ms_s", 1e-3, loose),
@@ -130,6 +137,9 @@ def run_bench(rounds: int = 5, full: bool = False, mujoco: bool = True) -> dict:
         for part in ("node", "assembly", "fine_pass_16"):
             out[f"multirate_{part}_over_constraint_dynamics"] = (
                 med[f"multirate_{part}_cpp_s"] / med["constraint_dynamics_cpp_s"])
+    out["reduced_terms_over_dynamics"] = (med["reduced_terms_s"] / med["dynamics_s"]
+                                          if "reduced_terms_s" in med else None)
+    out["rtf_computed_torque"] = duration / med["paper_run_ct_s"]
     out["rtf_ours"] = duration / med["paper_run_ours_s"]
     out["rtf_ours_rk4"] = duration / med["paper_run_ours_rk4_s"]
     out["closure_violation_ours_m"] = violations["paper_run_ours_s"]
@@ -183,8 +193,8 @@ def print_bench(result: dict) -> None:
                 "multirate_node_over_constraint_dynamics",
                 "multirate_assembly_over_constraint_dynamics",
                 "multirate_fine_pass_16_over_constraint_dynamics",
-                "dynamics_over_constraint_dynamics",
-                "rtf_ours", "rtf_ours_rk4", "rtf_mujoco", "rtf_mujoco_05ms",
+                "dynamics_over_constraint_dynamics", "reduced_terms_over_dynamics",
+                "rtf_computed_torque", "rtf_ours", "rtf_ours_rk4", "rtf_mujoco", "rtf_mujoco_05ms",
                 "rtf_ours_over_mujoco", "closure_violation_ours_m",
                 "closure_violation_ours_rk4_m", "closure_violation_mujoco_m",
                 "peak_memory_one_run_mb", "reproduce_s", "quick_study_speedup"):

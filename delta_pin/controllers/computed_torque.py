@@ -18,6 +18,22 @@ from ..parameters import FrictionParameters
 from .base import Controller, DirtyDerivative, PDGains, gains_dict
 
 
+def _compiled_terms(model: DeltaModel):
+    """The kernel's reduced terms for ``model``, or None (then DeltaModel.dynamics is used)."""
+    import os
+
+    from ..simulation.native import KernelUnavailable, ReducedTerms, kernel_status
+    from ..simulation.plant import tree_is_regular
+
+    if (not isinstance(model, DeltaModel) or os.environ.get("DELTA_PIN_NO_NATIVE")
+            or kernel_status() != "available" or not tree_is_regular(model)):
+        return None  # a serial arm, no kernel, or massless links (the lumped model)
+    try:
+        return ReducedTerms(model)
+    except KernelUnavailable:
+        return None
+
+
 class ComputedTorqueController(Controller):
     """Feedback linearisation with ``model`` and ``friction`` as the controller's model.
 
@@ -44,16 +60,25 @@ class ComputedTorqueController(Controller):
         self.kp = np.asarray(self.pd.kp) / diag
         self.kd = np.asarray(self.pd.kd) / diag
         self._rate: DirtyDerivative | None = None
+        self._terms = None
 
     def reset(self, sample_period: float) -> None:
         self._rate = DirtyDerivative(self.pd.n, sample_period, self.pd.discretisation)
+        self._terms = _compiled_terms(self.model)  # fresh: no warm start carries between runs
+
+    def model_terms(self, theta: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The model's M and C w + G at (theta, w): compiled when the kernel is there."""
+        if self._terms is not None:
+            return self._terms(theta, w)
+        mass, coriolis, grav = self.model.dynamics(theta, w)
+        return mass, coriolis + grav
 
     def update(self, t: float, theta: np.ndarray, theta_d: np.ndarray,
                theta_dot_d: np.ndarray, theta_ddot_d: np.ndarray) -> np.ndarray:
         w = self._rate.update(theta)
-        mass, coriolis, grav = self.model.dynamics(theta, w)
+        mass, h = self.model_terms(theta, w)
         a_cmd = theta_ddot_d + self.kd * (theta_dot_d - w) + self.kp * (theta_d - theta)
-        tau = mass @ a_cmd + coriolis + grav
+        tau = mass @ a_cmd + h
         if self.friction is not None:
             tau = tau + self.friction.torque(w)
         self.telemetry = {"theta_dot_hat": w.copy()}

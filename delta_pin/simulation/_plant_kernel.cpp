@@ -629,6 +629,41 @@ int dp_plant_advance_multirate(void* handle, double* q, double* v, const double*
   return 0;
 }
 
+// The reduced dynamics' terms for a controller's model: M (3x3, row-major) and
+// h = C(theta, w) w + G(theta) (3) at (theta, w), from one node at the tree assembled on
+// the closures: M = K_a^-1 and h = -M alpha_a. q (nv) is the guess for the passive joints
+// and receives the assembled configuration (the next call's warm start). Returns 0, or 2
+// when the assembly does not close to 1e-10 m (far from the guess or near a singularity).
+int dp_plant_reduced_terms(void* handle, double* q, const double* theta, const double* w,
+                           double* M, double* h, double* rcond) {
+  Plant& P = *static_cast<Plant*>(handle);
+  const int nv = P.model.nv;
+  Work& W = P.w;
+  W.q1 = Eigen::Map<Eigen::VectorXd>(q, nv);
+  W.v1.setZero(nv);
+  for (int i = 0; i < 3; ++i) {
+    W.q1[P.act[i]] = theta[i];
+    W.v1[P.act[i]] = w[i];
+  }
+  const double residual = assemble(P, W.q1, W.v1, rcond);
+  if (!(residual <= 1e-10)) return 2;
+  eval_node(P, W.q1, W.v1, W.end);
+  Eigen::Matrix3d Ka;
+  Eigen::Vector3d alpha;
+  for (int i = 0; i < 3; ++i) {
+    alpha[i] = W.end.a[P.act[i]];
+    for (int j = 0; j < 3; ++j) Ka(i, j) = W.end.K(P.act[i], j);
+  }
+  const Eigen::Matrix3d mass = Ka.inverse();
+  Eigen::Map<RowMat3> mass_out(M);
+  Eigen::Map<Eigen::Vector3d> h_out(h);
+  Eigen::Map<Eigen::VectorXd> q_out(q, nv);
+  mass_out = mass;
+  h_out = -(mass * alpha);
+  q_out = W.q1;
+  return 0;
+}
+
 // Timing in C++, side by side: `n` raw constraintDynamics calls and `n` plant evaluations
 // (constraintDynamics plus friction) at (q, v, tau), interleaved in `rounds` blocks.
 // out[0] and out[1] receive the median seconds per call of each.

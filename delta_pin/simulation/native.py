@@ -31,7 +31,7 @@ import pinocchio as pin
 from ..exceptions import DeltaPinError, NonFiniteError
 from ..model import DeltaModel
 from ..parameters import FrictionParameters
-from .plant import PeriodOutcome
+from .plant import PeriodOutcome, require_regular_tree
 
 SOURCE = Path(__file__).with_name("_plant_kernel.cpp")
 _DEFINES = ["-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
@@ -144,6 +144,8 @@ def load_kernel() -> ctypes.CDLL | None:
     lib.dp_plant_advance_multirate.argtypes = [p, dp, dp, dp, d, i, i, i, d, d, dp, dp]
     lib.dp_plant_advance_multirate.restype = i
     lib.dp_plant_time.argtypes = [p, dp, dp, dp, i, i, dp]
+    lib.dp_plant_reduced_terms.argtypes = [p, dp, dp, dp, dp, dp, dp]
+    lib.dp_plant_reduced_terms.restype = i
     lib.dp_plant_time_multirate.argtypes = [p, dp, dp, dp, i, i, dp]
     _kernel = lib
     return lib
@@ -177,6 +179,7 @@ class NativePlant:
         lib = load_kernel()
         if lib is None:
             raise KernelUnavailable(_kernel_error or "unknown reason")
+        require_regular_tree(model)
         self.model = model
         self.friction = friction or FrictionParameters()
         m = model.model
@@ -314,3 +317,48 @@ class NativePlant:
         self.refined_steps += int(refined)
         return PeriodOutcome(self._q.copy(), self._v.copy(), self._a1.copy(), residual, rcond,
                              np.array((x, y, z)))
+
+
+class ReducedTerms:
+    """M(theta) and C(theta, w) w + G(theta) of a :class:`DeltaModel`, in the compiled kernel.
+
+    The same quantities as :meth:`DeltaModel.dynamics` (M and the sum of the other two),
+    from one ``constraintDynamics`` node at the tree assembled on the closures, about 30
+    times faster; the last assembly is the next call's warm start. For controllers that
+    hold a model (computed torque).
+
+    Raises:
+        KernelUnavailable: when the kernel cannot be built.
+
+    """
+
+    def __init__(self, model: DeltaModel) -> None:
+        self._plant = NativePlant(model, FrictionParameters.none())
+        self.model = model
+        self._started = False
+        self._q = np.zeros(model.model.nv)
+        self._theta, self._w = np.zeros(3), np.zeros(3)
+        self._mass, self._h, self._rcond = np.zeros((3, 3)), np.zeros(3), np.zeros(1)
+        self._ptrs = tuple(_ptr(a, ctypes.c_double) for a in (
+            self._q, self._theta, self._w, self._mass, self._h, self._rcond))
+
+    def _call(self) -> int:
+        return self._plant._lib.dp_plant_reduced_terms(self._plant._handle, *self._ptrs)
+
+    def __call__(self, theta: np.ndarray, theta_dot: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray]:
+        """M (3, 3) [kg m^2] and C theta_dot + G (3,) [N m] at (theta, theta_dot).
+
+        Raises:
+            UnreachableError, AssemblyError: from the model, when theta has no assembly.
+
+        """
+        self._theta[:], self._w[:] = theta, theta_dot
+        if not self._started:  # the first call assembles in Python, with its checks
+            self._q[:] = self.model.full_state(theta).q
+            self._started = True
+        if self._call() != 0:  # far from the last configuration: assemble afresh
+            self._q[:] = self.model.full_state(theta).q
+            if self._call() != 0:
+                raise NonFiniteError("reduced dynamics", f"no closed assembly at theta={theta}")
+        return self._mass.copy(), self._h.copy()
