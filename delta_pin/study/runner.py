@@ -47,13 +47,23 @@ def _store(out: Path, record: dict) -> None:
     os.replace(tmp, path)  # a record is either whole or absent
 
 
+def _context() -> multiprocessing.context.BaseContext:
+    """Fork on Linux, where it is safe and cheap; spawn elsewhere.
+
+    Forked workers start in milliseconds with Pinocchio and the package already imported.
+    Spawning costs about two seconds each, a tenth of the quick study's work.
+    """
+    if sys.platform.startswith("linux"):
+        return multiprocessing.get_context("fork")
+    return multiprocessing.get_context("spawn")
+
+
 def _local(tasks: list[RunTask], workers: int) -> Iterator[dict]:
     if workers <= 1:
         for task in tasks:
             yield execute(task)
         return
-    ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+    with ProcessPoolExecutor(max_workers=workers, mp_context=_context()) as pool:
         futures = [pool.submit(execute, task) for task in tasks]
         for future in as_completed(futures):
             yield future.result()
