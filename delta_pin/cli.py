@@ -222,6 +222,8 @@ def _add_gain_options(p: argparse.ArgumentParser) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``delta-pin``."""
+    from .simulation.simulator import SCHEMES
+
     parser = argparse.ArgumentParser(
         prog="delta-pin",
         description="Exact Delta robot dynamics through Pinocchio, and controller studies.")
@@ -251,7 +253,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="noise seed (0)")
     p.add_argument("--noise", type=float, default=1e-3,
                    help="noise variance on the measured angles [rad^2] (1e-3)")
-    p.add_argument("--scheme", choices=("multirate", "rk4"), default="multirate",
+    p.add_argument("--scheme", choices=SCHEMES, default="multirate",
                    help="the plant's integration scheme (multirate)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=_cmd_reproduce)

@@ -23,7 +23,7 @@ from ..controllers import ComputedTorqueController, VirtualSensorController
 from ..model import DeltaModel
 from ..model_check import random_states
 from ..parameters import FrictionParameters
-from ..simulation.simulator import SimulationSettings, simulate
+from ..simulation.simulator import SimulationSettings, make_plant, simulate
 from ..trajectories import Circle, joint_reference
 
 
@@ -103,8 +103,6 @@ def run_bench(rounds: int = 5, full: bool = False, mujoco: bool = True) -> dict:
                                  ("paper_run_mujoco_05ms_s", 5e-4, loose)):
             if plant_kw is not None and not mujoco:
                 continue
-            from ..simulation.simulator import make_plant
-
             if plant_kw is not None:
                 from .mujoco_plant import MujocoPlant
 

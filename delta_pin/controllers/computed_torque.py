@@ -13,24 +13,25 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..exceptions import ModelError
 from ..model import DeltaModel
 from ..parameters import FrictionParameters
 from .base import Controller, DirtyDerivative, PDGains, gains_dict
 
 
 def _compiled_terms(model: DeltaModel):
-    """The kernel's reduced terms for ``model``, or None (then DeltaModel.dynamics is used)."""
-    import os
+    """The kernel's reduced terms for ``model``, or None (then DeltaModel.dynamics is used).
 
-    from ..simulation.native import KernelUnavailable, ReducedTerms, kernel_status
-    from ..simulation.plant import tree_is_regular
+    None for a serial arm, without the kernel (or with ``DELTA_PIN_NO_NATIVE``), and for a
+    tree with massless links (the lumped model), which ``ReducedTerms`` refuses.
+    """
+    from ..simulation.native import KernelUnavailable, ReducedTerms
 
-    if (not isinstance(model, DeltaModel) or os.environ.get("DELTA_PIN_NO_NATIVE")
-            or kernel_status() != "available" or not tree_is_regular(model)):
-        return None  # a serial arm, no kernel, or massless links (the lumped model)
+    if not isinstance(model, DeltaModel):
+        return None
     try:
         return ReducedTerms(model)
-    except KernelUnavailable:
+    except (KernelUnavailable, ModelError):
         return None
 
 

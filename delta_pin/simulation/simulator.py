@@ -88,8 +88,8 @@ class SimulationSettings:
             250 us); an even number.
         friction_refine: rk4: a step whose rates touch the friction's sharp band is redone
             as this many steps (None: 4, 62.5 us); multirate: as up to this many, enough
-            that each moves g5 w by about 0.25 (None: 16, down to 15.6 us). 1 turns the
-            refinement off.
+            that each moves g5 w by about ``friction_resolution`` (None: 16, down to
+            15.6 us). 1 turns the refinement off.
         friction_band: the band is |w| < friction_band / g5 (3: where tanh is 0.995).
         friction_resolution: multirate: a refined step moves g5 w by about this at most
             (0.5), within the cap ``friction_refine``.
