@@ -4,9 +4,9 @@ Run: python benchmarks/step_convergence.py [NOISE_VARIANCE] [SCHEME]
 (defaults 1e-3 and multirate; NOISE_VARIANCE 0 for none, SCHEME rk4 for the other scheme).
 Prints, for each plant step (multirate: 1, 2, 4 and 8 intervals per 1 ms sample, the fine
 friction steps halving with them; rk4: 2, 4, 8 and 16 steps, each refined 4-fold in the
-friction band), the largest closure residual the run logged, the constraintDynamics
-evaluations per sample, and the change of theta at the end against the previous (twice
-coarser) plant.
+friction band), the largest closure residual the run logged, the dynamics evaluations
+per sample (multirate: nodes; rk4: constraintDynamics calls), and the change of theta at
+the end against the previous (twice coarser) plant.
 """
 
 import dataclasses
@@ -32,6 +32,6 @@ for substeps in ((1, 2, 4, 8) if scheme == "multirate" else (2, 4, 8, 16)):
     change = "-" if previous is None else f"{np.max(np.abs(r.theta[-1] - previous)):.2e} rad"
     per_sample = getattr(plant, "evaluations", 0) / r.n
     print(f"{scheme} substeps {substeps:2d} (h = {1e3 * 1e-3 / substeps:.4f} ms): closure "
-          f"residual {np.max(r.closure_residual):.2e} m, {per_sample:.1f} constraintDynamics "
-          f"per sample, change of final theta {change}")
+          f"residual {np.max(r.closure_residual):.2e} m, {per_sample:.1f} dynamics "
+          f"evaluations per sample, change of final theta {change}")
     previous = r.theta[-1]

@@ -5,6 +5,8 @@ The public names (docs: conventions.md) are stable::
     from delta_pin import DeltaParameters, FrictionParameters, DeltaModel
 """
 
+from importlib import metadata as _metadata
+
 from .codourey import CodoureyModel
 from .exceptions import (
     AssemblyError,
@@ -23,7 +25,10 @@ from .parameters import DeltaParameters, FrictionParameters
 from .serial import SerialModel
 from .validation import validate
 
-__version__ = "0.1.0"
+try:  # the version lives once, in pyproject.toml
+    __version__ = _metadata.version("delta-pin")
+except _metadata.PackageNotFoundError:  # pragma: no cover - run from a source tree
+    __version__ = "unknown"
 
 __all__ = [
     "AssemblyError",

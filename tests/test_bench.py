@@ -54,7 +54,9 @@ def test_bench_reports_the_required_keys(tmp_path):
     assert main(["bench", "--rounds", "1", "--json", str(out)]) == 0
     data = json.loads(out.read_text())
     for key in ("plant_eval_over_constraint_dynamics", "rtf_ours", "rtf_mujoco",
-                "closure_violation_ours_m", "closure_violation_mujoco_m"):
+                "closure_violation_ours_m", "closure_violation_mujoco_m",
+                "multirate_node_over_constraint_dynamics", "plant_period_mujoco_over_ours",
+                "mj_step_over_plant_period_ours"):
         assert isinstance(data[key], float) and data[key] > 0, key
     assert data["closure_violation_ours_m"] < 1e-10
 

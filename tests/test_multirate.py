@@ -17,6 +17,7 @@ LINEARITY = 1e-12  # K from the factorisation against differences of constraintD
 ONE_PERIOD_RAD = 1e-9  # one period against RK4 at 2 us steps, theta
 ONE_PERIOD_RATE = 1e-6  # the same, theta_dot [rad/s]: set by friction_resolution 0.5
 KERNEL_AGREES = 1e-13  # compiled kernel against the Python reference, relative
+NODE_AGREES = 1e-12  # the kernel's null-space node against constraintDynamics, relative
 CLOSURE_M = 1e-13  # the state's closure residual: assembled to the Newton tolerance
 
 
@@ -88,6 +89,29 @@ def test_assembly_reaches_the_tolerance_from_a_rough_guess(distributed, state):
     np.testing.assert_allclose(v2, state.v, rtol=0, atol=1e-12)
 
 
+@pytest.mark.parametrize("off", [0.0, 1e-6])
+def test_null_space_node_equals_the_constraint_dynamics_node(distributed, state, off):
+    """The kernel's node (world-frame RNEA and CRBA projected on the closures' null space)
+    equals constraintDynamics and its factorisation, on the closures and off them (the
+    predicted nodes are off by the predictor's error, here exaggerated to 1e-6 rad)."""
+    plant = _kernel_plant(distributed, FrictionParameters.none())
+    rng = np.random.default_rng(3)
+    reference = ClosedChainPlant(distributed, FrictionParameters.none())
+    for _ in range(5):
+        theta, w = rng.uniform(-0.4, 0.4, 3), rng.uniform(-3.0, 3.0, 3)
+        s = distributed.full_state(theta, w)
+        q, v = s.q.copy(), s.v.copy()
+        q[distributed.idx_pas] += off * rng.standard_normal(len(distributed.idx_pas))
+        v[distributed.idx_pas] += off * rng.standard_normal(len(distributed.idx_pas))
+        a, k = plant.node(q, v)
+        a_cd, k_cd = plant.node(q, v, "constraint_dynamics")
+        py = reference.node(q, v)
+        for x, y in ((a, a_cd), (k, k_cd), (a, py.a), (k, py.K)):
+            np.testing.assert_allclose(x, y, rtol=0, atol=NODE_AGREES * np.abs(y).max())
+    with pytest.raises(ParameterError, match="null_space or constraint_dynamics"):
+        plant.node(q, v, "aba")
+
+
 def test_kernel_matches_the_python_reference(distributed, state):
     plant_c, plant_py = _kernel_plant(distributed), ClosedChainPlant(distributed)
     tau = np.array([3.0, -2.0, 1.0])
@@ -100,6 +124,10 @@ def test_kernel_matches_the_python_reference(distributed, state):
         q, v, qc, vc = a.q, a.v, b.q, b.v
     assert plant_c.evaluations == 3 * 3 + 1  # three per period, one first start
     assert 0 < b.rcond <= 1
+    # The step counts reach the kernel as doubles: anything but a positive integer is refused.
+    for bad in ({"intervals": 1.5}, {"steps": 0}, {"refine": "16"}):
+        with pytest.raises(ParameterError, match=next(iter(bad))):
+            plant_c.advance_multirate(q, v, tau, 1e-3, **bad)
 
 
 def test_the_logged_acceleration_is_exact_at_the_logged_state(distributed):

@@ -41,6 +41,59 @@ def per_call(fn, args_list, repeat: int) -> float:
     return (time.perf_counter() - start) / (repeat * len(args_list))
 
 
+class TimedPlant:
+    """A plant whose ``advance`` and ``advance_multirate`` calls are timed.
+
+    The rest is passed through. It measures the plant alone inside a closed-loop run, the
+    call as the simulator makes it: the MuJoCo figure includes its Python glue (friction per
+    step, state mapping, closure gaps), ours the ctypes call.
+    """
+
+    def __init__(self, plant: object) -> None:
+        self.plant = plant
+        self.seconds = 0.0
+        self.calls = 0
+
+    def __getattr__(self, name: str):
+        attr = getattr(self.plant, name)
+        if name not in ("advance", "advance_multirate"):
+            return attr
+
+        def timed(*args, **kwargs):
+            start = time.perf_counter()
+            out = attr(*args, **kwargs)
+            self.seconds += time.perf_counter() - start
+            self.calls += 1
+            return out
+
+        return timed
+
+    @property
+    def per_call(self) -> float:
+        """Mean seconds per period."""
+        return self.seconds / max(self.calls, 1)
+
+
+def mj_step_cost(plant, n: int = 2000, block: int = 50) -> float:
+    """Seconds per bare ``mujoco.mj_step`` of a :class:`MujocoPlant`, its glue left out.
+
+    From the plant's current state with its last torques held, restarted there every
+    ``block`` steps (50 ms; much longer, the robot falls away from the run's states). Only
+    the steps are timed.
+    """
+    mj, model, data = plant._mj, plant.mj_model, plant.mj_data
+    qpos, qvel, act_time = data.qpos.copy(), data.qvel.copy(), data.time
+    total = 0.0
+    for _ in range(max(1, n // block)):
+        data.qpos[:], data.qvel[:], data.time = qpos, qvel, act_time
+        mj.mj_forward(model, data)
+        start = time.perf_counter()
+        for _ in range(block):
+            mj.mj_step(model, data)
+        total += time.perf_counter() - start
+    return total / (max(1, n // block) * block)
+
+
 _MEMORY_SCRIPT = """
 import resource
 from delta_pin import DeltaModel
@@ -73,7 +126,9 @@ def run_bench(rounds: int = 5, full: bool = False, mujoco: bool = True) -> dict:
     rk4 = dataclasses.replace(settings, scheme="rk4")
     rows: dict[str, list[float]] = {k: [] for k in (
         "constraint_dynamics_s", "plant_eval_s", "constraint_dynamics_cpp_s", "plant_eval_cpp_s",
-        "multirate_node_cpp_s", "multirate_assembly_cpp_s", "multirate_fine_pass_16_cpp_s",
+        "multirate_node_cpp_s", "multirate_node_cd_cpp_s", "multirate_assembly_cpp_s",
+        "multirate_fine_pass_16_cpp_s", "plant_period_ours_s", "plant_period_mujoco_s",
+        "mj_step_s",
         "dynamics_s", "reduced_terms_s", "paper_run_ours_s", "paper_run_ct_s",
         "paper_run_ours_rk4_s", "paper_run_mujoco_1ms_s", "paper_run_mujoco_05ms_s")}
     violations, counts = {}, {}
@@ -87,6 +142,7 @@ def run_bench(rounds: int = 5, full: bool = False, mujoco: bool = True) -> dict:
             rows["plant_eval_cpp_s"].append(plant_cpp)
             parts = native.time_multirate_parts(s0.q, s0.v, tau0)
             rows["multirate_node_cpp_s"].append(parts["node_s"])
+            rows["multirate_node_cd_cpp_s"].append(parts["node_by_constraint_dynamics_s"])
             rows["multirate_assembly_cpp_s"].append(parts["assembly_s"])
             rows["multirate_fine_pass_16_cpp_s"].append(parts["fine_pass_16_steps_s"])
         rows["dynamics_s"].append(per_call(model.dynamics, warm, 3))
@@ -115,8 +171,23 @@ def run_bench(rounds: int = 5, full: bool = False, mujoco: bool = True) -> dict:
             rows[key].append(time.perf_counter() - start)
             violations[key] = float(np.max(r.closure_residual))
             if hasattr(plant, "evaluations"):
-                counts[key] = {"constraint_dynamics_per_sample": plant.evaluations / r.n,
+                counts[key] = {"dynamics_evaluations_per_sample": plant.evaluations / r.n,
                                "fine_steps_per_sample": getattr(plant, "fine_steps", 0) / r.n}
+        # The plants alone inside the same closed loop, and MuJoCo's bare engine step.
+        for key, timestep in (("plant_period_ours_s", None), ("plant_period_mujoco_s", 1e-3)):
+            if timestep is not None and not mujoco:
+                continue
+            if timestep is None:
+                timed = TimedPlant(make_plant(model, friction, settings.backend)[0])
+            else:
+                from .mujoco_plant import MujocoPlant
+
+                timed = TimedPlant(MujocoPlant(model, friction, timestep=timestep))
+            simulate(model, VirtualSensorController(model.known_inertia), ref, loose, friction,
+                     plant=timed)
+            rows[key].append(timed.per_call)
+            if timestep is not None:
+                rows["mj_step_s"].append(mj_step_cost(timed.plant))
     out: dict = {"date": date.today().isoformat(), "machine": platform.platform(),
                  "python": sys.version.split()[0], "pin": pin.__version__,
                  "kernel": kernel_status(), "rounds": rounds,
@@ -132,7 +203,7 @@ def run_bench(rounds: int = 5, full: bool = False, mujoco: bool = True) -> dict:
         med["plant_eval_s"] / med["constraint_dynamics_s"] if "plant_eval_s" in med else None)
     out["dynamics_over_constraint_dynamics"] = med["dynamics_s"] / med["constraint_dynamics_s"]
     if "multirate_node_cpp_s" in med:  # the multirate period's parts, in constraintDynamics
-        for part in ("node", "assembly", "fine_pass_16"):
+        for part in ("node", "node_cd", "assembly", "fine_pass_16"):
             out[f"multirate_{part}_over_constraint_dynamics"] = (
                 med[f"multirate_{part}_cpp_s"] / med["constraint_dynamics_cpp_s"])
     out["reduced_terms_over_dynamics"] = (med["reduced_terms_s"] / med["dynamics_s"]
@@ -148,6 +219,10 @@ def run_bench(rounds: int = 5, full: bool = False, mujoco: bool = True) -> dict:
         out["rtf_mujoco_05ms"] = duration / med["paper_run_mujoco_05ms_s"]
         out["closure_violation_mujoco_m"] = violations["paper_run_mujoco_1ms_s"]
         out["rtf_ours_over_mujoco"] = out["rtf_ours"] / out["rtf_mujoco"]
+        # The plants alone, per 1 ms period, and MuJoCo's engine step without its glue.
+        out["plant_period_mujoco_over_ours"] = (med["plant_period_mujoco_s"]
+                                                / med["plant_period_ours_s"])
+        out["mj_step_over_plant_period_ours"] = med["mj_step_s"] / med["plant_period_ours_s"]
         from .crosscheck import cross_check
 
         out["cross_check"] = dataclasses.asdict(cross_check())
@@ -189,18 +264,21 @@ def print_bench(result: dict) -> None:
     for key in ("plant_eval_over_constraint_dynamics",
                 "plant_eval_over_constraint_dynamics_from_python",
                 "multirate_node_over_constraint_dynamics",
+                "multirate_node_cd_over_constraint_dynamics",
                 "multirate_assembly_over_constraint_dynamics",
                 "multirate_fine_pass_16_over_constraint_dynamics",
                 "dynamics_over_constraint_dynamics", "reduced_terms_over_dynamics",
                 "rtf_computed_torque", "rtf_ours", "rtf_ours_rk4", "rtf_mujoco", "rtf_mujoco_05ms",
-                "rtf_ours_over_mujoco", "closure_violation_ours_m",
+                "rtf_ours_over_mujoco", "plant_period_mujoco_over_ours",
+                "mj_step_over_plant_period_ours", "closure_violation_ours_m",
                 "closure_violation_ours_rk4_m", "closure_violation_mujoco_m",
                 "peak_memory_one_run_mb", "reproduce_s", "quick_study_speedup"):
         if result.get(key) is not None:
             print(f"  {key:<46} {result[key]:.4g}")
     for key, work in result.get("work_per_sample", {}).items():
-        print(f"  {key}: {work['constraint_dynamics_per_sample']:.2f} constraintDynamics and "
-              f"{work['fine_steps_per_sample']:.1f} reduced RK4 steps per sample")
+        print(f"  {key}: {work['dynamics_evaluations_per_sample']:.2f} dynamics evaluations "
+              f"(nodes or constraintDynamics) and {work['fine_steps_per_sample']:.1f} reduced "
+              "RK4 steps per sample")
     if "cross_check" in result:
         cc = result["cross_check"]
         print(f"  open-loop replay, 1 s: MuJoCo ({cc['mujoco_timestep']} s) within "

@@ -1,7 +1,9 @@
-// The plant's inner loop in C++: RK4 on pinocchio::constraintDynamics with joint friction,
-// and the projection onto the loop closures. Built at first use by delta_pin/simulation/
-// native.py against the installed Pinocchio, loaded through ctypes; the Python plant in
-// plant.py is the reference it is tested against.
+// The plant's inner loop in C++: the multirate scheme (nodes of the dynamics projected on
+// the closures' null space, fine friction steps, the assembly on the closures), and RK4 on
+// pinocchio::constraintDynamics with joint friction and the projection onto the closures.
+// Built at first use by delta_pin/simulation/native.py against the installed Pinocchio and
+// loaded through ctypes; the Python plants (plant.py, multirate.py) are the references it
+// is tested against.
 //
 // The tree is rebuilt here joint by joint from what the Python model holds (parents, joint
 // types, placements, inertias, armature), so both sides run the same algorithms on the same
@@ -12,6 +14,7 @@
 #include <pinocchio/algorithm/jacobian.hpp>
 #include <pinocchio/algorithm/kinematics.hpp>
 
+#include <Eigen/Cholesky>
 #include <Eigen/LU>
 #include <algorithm>
 #include <chrono>
@@ -39,11 +42,27 @@ struct Node {
   Eigen::MatrixXd K;  // tree accelerations per unit actuated torque (nv x 3)
 };
 
+// Buffers of the null-space node (eval_node), kept so that a node allocates nothing.
+struct NodeWork {
+  pin::Data data;  // its oMi only
+  pin::container::aligned_vector<pin::Motion> S, vel, acc;  // per joint, world frame
+  pin::container::aligned_vector<pin::Force> F;
+  pin::container::aligned_vector<pin::Inertia> Io, Ic;  // body, then composite (world)
+  std::vector<Eigen::Vector3d> axis;  // each joint's axis in its frame
+  std::vector<bool> revolute;
+  Eigen::VectorXd a0, bias, r;  // r: the closure gaps x1 - x2 at the node's q [m]
+  Eigen::MatrixXd M;        // the tree's mass matrix (nv x nv)
+  Eigen::MatrixXd J;        // closure Jacobian d(x1 - x2)/dv (3 nc x nv)
+  Eigen::MatrixXd Jp, rhs, X;  // its passive block; [J_a | gamma]; J_p^-1 of that
+  Eigen::MatrixXd S_, MS;   // dv/dtheta_dot on the closures (nv x 3) and M S
+  Eigen::PartialPivLU<Eigen::MatrixXd> lu;
+};
+
 // Buffers of the multirate period, kept so that a period allocates nothing.
 struct Work {
   Node start, middle, end;
   Eigen::VectorXd q0, v0, qm, vm, q1, v1, r, dq, vp;
-  Eigen::MatrixXd J, Jp, Ja;
+  Eigen::MatrixXd Ja;
   Eigen::PartialPivLU<Eigen::MatrixXd> lu;
   bool lu_valid = false;  // lu holds the passive block of the last assembly
 };
@@ -72,6 +91,7 @@ struct Plant {
   Eigen::MatrixXd rhs;
   bool node_valid = false;
   Work w;
+  NodeWork nw;
 };
 
 bool add_joint(pin::Model& m, int parent, int type, const double* axis, const pin::SE3& placement,
@@ -93,8 +113,12 @@ bool add_joint(pin::Model& m, int parent, int type, const double* axis, const pi
 
 // tanh from one exp (half the cost of std::tanh here); its absolute error is a few ulp of 1,
 // which is what the friction torque needs (its relative error near 0 does not matter).
+// Beyond |x| = 19 the quotient rounds to exactly +-1 (exp(-38) is below half an ulp of 1),
+// so the exp is skipped there with the same result to the bit.
 inline double tanh_abs(double x) {
-  const double e = std::exp(-2.0 * std::abs(x));
+  const double ax = std::abs(x);
+  if (ax > 19.0) return std::copysign(1.0, x);
+  const double e = std::exp(-2.0 * ax);
   return std::copysign((1.0 - e) / (1.0 + e), x);
 }
 
@@ -209,17 +233,19 @@ double project(Plant& P, Eigen::VectorXd& qq, Eigen::VectorXd& vv, double* rcond
 // The actuated joints move by theta_dd = alpha(q, v) + K(q) (tau - f(w)): alpha (the
 // accelerations with no actuation) and K (their response to a unit actuated torque) are the
 // costly, slowly varying part, the friction f(w) the cheap, sharp one. Over each interval
-// alpha and K are evaluated exactly (constraintDynamics, then three solves with its
-// factorisation) at s = 0, 1/2 and 1 along a predicted path and interpolated quadratically
-// in time, while the friction is evaluated at every stage of fine RK4 steps on the six
-// reduced states. The end is assembled on the closures by Newton, so it holds them to
-// round-off. See delta_pin/simulation/multirate.py, the reference implementation.
+// alpha and K are evaluated exactly (eval_node) at s = 0, 1/2 and 1 along a predicted path
+// and interpolated quadratically in time, while the friction is evaluated at every stage of
+// fine RK4 steps on the six reduced states. The end is assembled on the closures by Newton,
+// so it holds them to round-off. See delta_pin/simulation/multirate.py, the reference
+// implementation.
 
 constexpr double kAssemblyTolerance = 1e-14;  // closure residual Newton stops at [m]
 constexpr int kMaxNewton = 6;
 constexpr int kChordSteps = 3;
 
-void eval_node(Plant& P, const Eigen::VectorXd& q, const Eigen::VectorXd& v, Node& n) {
+// The node by constraintDynamics: the tau = 0 call, then three solves with the factorisation
+// it leaves. The reference the null-space node below is tested against (dp_plant_node).
+void eval_node_cd(Plant& P, const Eigen::VectorXd& q, const Eigen::VectorXd& v, Node& n) {
   P.tau_tree.setZero();
   n.a = pin::constraintDynamics(P.model, P.cd_data, q, v, P.tau_tree, P.cms, P.cds, P.prox);
   ++P.evaluations;
@@ -229,6 +255,124 @@ void eval_node(Plant& P, const Eigen::VectorXd& q, const Eigen::VectorXd& v, Nod
   for (int j = 0; j < 3; ++j) P.rhs(nc + P.act[j], j) = 1.0;
   P.cd_data.constraint_chol.solveInPlace(P.rhs);
   n.K = P.rhs.bottomRows(nv);
+}
+
+// The node in the null space of the closures, the scheme's (a little over half the cost of
+// eval_node_cd, equal to it to round-off; tests/test_multirate.py). With e(q) = x1 - x2 the
+// closure gaps (world frame), J = de/dq and gamma = d2e/dt2 at zero joint acceleration,
+// every motion that keeps e'' = 0 is a = S theta_dd + a0, with S = [I; -J_p^-1 J_a] and
+// a0 = [0; -J_p^-1 gamma]. Projecting the tree's dynamics M a + h = B tau + J^T lambda on S
+// (S^T J^T = 0 removes the closure forces, S^T B = I):
+//   (S^T M S) theta_dd = tau - S^T (M a0 + h).
+// M and h = C v + g come from one pass over the tree in the world frame (every joint has one
+// degree of freedom; its motion subspace S_j is fixed in its body, so dS_j/dt = v_j x S_j):
+// velocities v_j = v_p + S_j w_j, accelerations at zero joint acceleration
+// c_j = c_p + v_p x S_j w_j, body forces f_j = I_j (c_j - g) + v_j x* I_j v_j summed over
+// subtrees (h_j = S_j . F_j), and M_ij = S_i . (I^c_j S_j) over the composite inertias.
+//
+// node_kinematics does what depends on q alone (the assembly's Newton uses it too, so the
+// node at an assembled state only adds node_dynamics); eval_node does both.
+void node_kinematics(Plant& P, const Eigen::VectorXd& q) {
+  NodeWork& N = P.nw;
+  const pin::Model& m = P.model;
+  pin::Data& d = N.data;
+  const int nv = m.nv, nj = m.njoints, np = static_cast<int>(P.pas.size());
+  const int nc = static_cast<int>(P.closures.size());
+  pin::forwardKinematics(m, d, q);
+  for (int j = 1; j < nj; ++j) {
+    const pin::SE3& oMi = d.oMi[j];
+    const Eigen::Vector3d u = oMi.rotation() * N.axis[j];
+    if (N.revolute[j]) N.S[j] = pin::Motion(oMi.translation().cross(u), u);
+    else N.S[j] = pin::Motion(u, Eigen::Vector3d::Zero());
+    N.Io[j] = oMi.act(m.inertias[j]);
+  }
+  N.J.setZero(3 * nc, nv);
+  N.r.resize(3 * nc);
+  for (int c = 0; c < nc; ++c) {
+    const Closure& cl = P.closures[c];
+    for (int side = 0; side < 2; ++side) {
+      const int j = side == 0 ? cl.j1 : cl.j2;
+      const double sign = side == 0 ? 1.0 : -1.0;
+      const Eigen::Vector3d x = d.oMi[j].act(side == 0 ? cl.p1 : cl.p2);
+      if (side == 0) N.r.segment<3>(3 * c) = x; else N.r.segment<3>(3 * c) -= x;
+      for (int k = j; k > 0; k = m.parents[k])
+        N.J.block<3, 1>(3 * c, m.idx_vs[k]) +=
+            sign * (N.S[k].linear() + N.S[k].angular().cross(x));
+    }
+  }
+  N.Jp.resize(3 * nc, np);
+  for (int k = 0; k < np; ++k) N.Jp.col(k) = N.J.col(P.pas[k]);
+  N.lu.compute(N.Jp);
+}
+
+// The node at the q of the last node_kinematics call and the rates v.
+void node_dynamics(Plant& P, const Eigen::VectorXd& v, Node& n) {
+  NodeWork& N = P.nw;
+  const pin::Model& m = P.model;
+  const pin::Data& d = N.data;
+  const int nv = m.nv, nj = m.njoints, np = static_cast<int>(P.pas.size());
+  const int nc = static_cast<int>(P.closures.size());
+  for (int j = 1; j < nj; ++j) {
+    const int p = m.parents[j];
+    const pin::Motion sw = N.S[j] * v[m.idx_vs[j]];
+    N.vel[j] = N.vel[p] + sw;
+    N.acc[j] = N.acc[p] + N.vel[p].cross(sw);
+    N.F[j] = N.Io[j] * (N.acc[j] - m.gravity) + N.vel[j].cross(N.Io[j] * N.vel[j]);
+    N.Ic[j] = N.Io[j];
+  }
+  for (int j = nj - 1; j >= 1; --j) {  // children come after their parents
+    const int jv = m.idx_vs[j], p = m.parents[j];
+    N.bias[jv] = N.S[j].dot(N.F[j]);
+    const pin::Force f = N.Ic[j] * N.S[j];
+    for (int i = j; i > 0; i = m.parents[i]) {
+      const double mij = N.S[i].dot(f);
+      N.M(m.idx_vs[i], jv) = mij;
+      N.M(jv, m.idx_vs[i]) = mij;
+    }
+    N.M(jv, jv) += m.armature[jv];
+    if (p > 0) {
+      N.F[p] += N.F[j];
+      N.Ic[p] += N.Ic[j];
+    }
+  }
+  N.rhs.resize(3 * nc, 4);
+  for (int k = 0; k < 3; ++k) N.rhs.col(k) = N.J.col(P.act[k]);
+  for (int c = 0; c < nc; ++c) {  // gamma: the gaps' acceleration at zero joint acceleration
+    const Closure& cl = P.closures[c];
+    Eigen::Vector3d g = Eigen::Vector3d::Zero();
+    for (int side = 0; side < 2; ++side) {
+      const int j = side == 0 ? cl.j1 : cl.j2;
+      const Eigen::Vector3d x = d.oMi[j].act(side == 0 ? cl.p1 : cl.p2);
+      const Eigen::Vector3d w = N.vel[j].angular();
+      const Eigen::Vector3d xd = N.vel[j].linear() + w.cross(x);
+      const Eigen::Vector3d acc = N.acc[j].linear() + N.acc[j].angular().cross(x) + w.cross(xd);
+      if (side == 0) g = acc; else g -= acc;
+    }
+    N.rhs.block<3, 1>(3 * c, 3) = g;
+  }
+  N.X.noalias() = N.lu.solve(N.rhs);
+  N.S_.setZero(nv, 3);
+  N.a0.setZero(nv);
+  for (int k = 0; k < 3; ++k) N.S_(P.act[k], k) = 1.0;
+  for (int k = 0; k < np; ++k) {
+    N.S_.row(P.pas[k]) = -N.X.block<1, 3>(k, 0);
+    N.a0[P.pas[k]] = -N.X(k, 3);
+  }
+  N.bias.noalias() += N.M * N.a0;  // M a0 + h
+  N.MS.noalias() = N.M.lazyProduct(N.S_);
+  const Eigen::Matrix3d Mr = N.S_.transpose().lazyProduct(N.MS);
+  const Eigen::Vector3d b = N.S_.transpose() * N.bias;
+  const Eigen::Matrix3d Kr = Eigen::LLT<Eigen::Matrix3d>(Mr).solve(Eigen::Matrix3d::Identity());
+  n.K.resize(nv, 3);
+  n.K.noalias() = N.S_.lazyProduct(Kr);
+  n.a = N.a0;
+  n.a.noalias() -= n.K * b;
+  ++P.evaluations;
+}
+
+void eval_node(Plant& P, const Eigen::VectorXd& q, const Eigen::VectorXd& v, Node& n) {
+  node_kinematics(P, q);
+  node_dynamics(P, v, n);
 }
 
 // The actuated rows of alpha and K as polynomials in the interval's normalised time s,
@@ -382,8 +526,10 @@ void tree_predict(const Plant& P, const Eigen::VectorXd& q0, const Eigen::Vector
 // Put (q, v) on the closures at the actuated (theta, w) they hold: Newton on the passive
 // coordinates from q's, then the velocity map at the final configuration. Returns the
 // closure residual of the result [m]; rcond receives the passive block's condition estimate.
+// It leaves node_kinematics at the result, so the node there needs only node_dynamics.
 double assemble(Plant& P, Eigen::VectorXd& q, Eigen::VectorXd& v, double* rcond) {
   Work& W = P.w;
+  NodeWork& N = P.nw;
   const int np = static_cast<int>(P.pas.size());
   // Chord steps with the last assembly's factorised passive block (a period away, so they
   // gain about three digits each), on the residual alone.
@@ -405,26 +551,24 @@ double assemble(Plant& P, Eigen::VectorXd& q, Eigen::VectorXd& v, double* rcond)
   }
   // Newton at the current configuration until the residual is below the tolerance; the
   // last factorisation, at the final configuration, gives the velocity map.
-  W.Jp.resize(3 * static_cast<int>(P.closures.size()), np);
-  W.Ja.resize(W.Jp.rows(), 3);
   double residual = 0.0;
   for (int it = 0;; ++it) {
-    closure_terms(P, q, W.r, W.J);
-    for (int k = 0; k < np; ++k) W.Jp.col(k) = W.J.col(P.pas[k]);
-    W.lu.compute(W.Jp);
-    residual = W.r.norm();
+    node_kinematics(P, q);
+    residual = N.r.norm();
     if (residual <= kAssemblyTolerance || it == kMaxNewton || !std::isfinite(residual)) break;
-    W.dq = W.lu.solve(W.r);
+    W.dq = N.lu.solve(N.r);
     for (int k = 0; k < np; ++k) q[P.pas[k]] -= W.dq[k];
   }
+  W.lu = N.lu;  // the next assembly's chord steps
   W.lu_valid = std::isfinite(residual);
-  *rcond = W.lu.rcond();
+  *rcond = N.lu.rcond();
+  W.Ja.resize(N.J.rows(), 3);
   Eigen::Vector3d wa;
   for (int k = 0; k < 3; ++k) {
-    W.Ja.col(k) = W.J.col(P.act[k]);
+    W.Ja.col(k) = N.J.col(P.act[k]);
     wa[k] = v[P.act[k]];
   }
-  W.vp = W.lu.solve(W.Ja * wa);
+  W.vp = N.lu.solve(W.Ja * wa);
   for (int k = 0; k < np; ++k) v[P.pas[k]] = -W.vp[k];
   return residual;
 }
@@ -456,6 +600,27 @@ void* dp_plant_create(int njoints, const int* parents, const int* types, const d
   for (int i = 0; i < P->model.nv; ++i) P->model.armature[i] = armature[i];
   P->cd_data = pin::Data(P->model);
   P->kin_data = pin::Data(P->model);
+  {
+    NodeWork& N = P->nw;
+    const int nj1 = P->model.njoints;
+    N.data = pin::Data(P->model);
+    N.S.assign(nj1, pin::Motion::Zero());
+    N.vel.assign(nj1, pin::Motion::Zero());
+    N.acc.assign(nj1, pin::Motion::Zero());
+    N.F.assign(nj1, pin::Force::Zero());
+    N.Io.assign(nj1, pin::Inertia::Zero());
+    N.Ic.assign(nj1, pin::Inertia::Zero());
+    N.axis.assign(nj1, Eigen::Vector3d::Zero());
+    N.revolute.assign(nj1, false);
+    for (int j = 1; j < nj1; ++j) {  // the joint types add_joint accepted
+      const int t = types[j];
+      N.revolute[j] = t <= 2 || t == 6;
+      if (t <= 5) N.axis[j][t % 3] = 1.0;
+      else N.axis[j] = Eigen::Map<const Eigen::Vector3d>(axes + 3 * j);
+    }
+    N.bias.setZero(P->model.nv);
+    N.M.setZero(P->model.nv, P->model.nv);
+  }
   for (int c = 0; c < nclosures; ++c) {
     const pin::SE3 m1 = se3_from(p1 + 12 * c), m2 = se3_from(p2 + 12 * c);
     P->cms.push_back(pin::RigidConstraintModel(pin::CONTACT_3D, P->model, j1[c], m1, j2[c], m2,
@@ -546,13 +711,16 @@ int dp_plant_advance(void* handle, double* q, double* v, const double* tau, doub
 // evaluated there; the corrector integrates the interval again with them quadratic through
 // the three nodes, in `steps` fine steps refined in the friction band (up to `refine`); the
 // end is assembled on the closures and evaluated there, which starts the next interval (and
-// gives the next sample's exact theta_ddot), so an interval costs three constraintDynamics
-// evaluations. Arguments and info as
-// dp_plant_advance, except that info[0] is the closure residual of the assembled end state:
-// the scheme integrates only theta, so there is no drift to project away.
+// gives the next sample's exact theta_ddot), so an interval costs three node evaluations.
+// Arguments and info as dp_plant_advance, except that info[0] is the closure residual of the
+// assembled end state (the scheme integrates only theta, so there is no drift to project
+// away), and that the scalars come in one array, params = (period, intervals, steps,
+// refine, band, resolution): one pointer for the Python side instead of six conversions.
 int dp_plant_advance_multirate(void* handle, double* q, double* v, const double* tau,
-                               double period, int intervals, int steps, int refine, double band,
-                               double resolution, double* a1, double* info) {
+                               const double* params, double* a1, double* info) {
+  const double period = params[0], band = params[4], resolution = params[5];
+  const int intervals = static_cast<int>(params[1]), steps = static_cast<int>(params[2]);
+  const int refine = static_cast<int>(params[3]);
   Plant& P = *static_cast<Plant*>(handle);
   const int nv = P.model.nv;
   Eigen::Map<Eigen::VectorXd> Q(q, nv), V(v, nv);
@@ -612,7 +780,7 @@ int dp_plant_advance_multirate(void* handle, double* q, double* v, const double*
     }
     info[0] = std::max(info[0], assemble(P, q1, v1, &info[1]));
     if (!q1.allFinite() || !v1.allFinite()) return 1;
-    eval_node(P, q1, v1, start);  // the next interval's start, at the assembled state
+    node_dynamics(P, v1, start);  // the next interval's start, at the assembled state
     q0 = q1;
     v0 = v1;
   }
@@ -622,11 +790,25 @@ int dp_plant_advance_multirate(void* handle, double* q, double* v, const double*
   P.node.K = start.K;
   P.node_valid = true;
   info[2] = static_cast<double>(refined);
-  // assemble() left the kinematics at the final configuration.
-  Eigen::Map<Eigen::Vector3d>(info + 3) = P.kin_data.oMi[P.platform_joint].act(P.platform_point);
+  // assemble() left the node's kinematics at the final configuration.
+  Eigen::Map<Eigen::Vector3d>(info + 3) = P.nw.data.oMi[P.platform_joint].act(P.platform_point);
   Q = q0;
   V = v0;
   return 0;
+}
+
+// The node at (q, v): a (nv) and K (nv x 3, row-major), by the null-space formula
+// (method 0, the scheme's) or by constraintDynamics (method 1, the reference).
+void dp_plant_node(void* handle, const double* q, const double* v, int method, double* a,
+                   double* K) {
+  Plant& P = *static_cast<Plant*>(handle);
+  const int nv = P.model.nv;
+  const Eigen::VectorXd Q = Eigen::Map<const Eigen::VectorXd>(q, nv);
+  const Eigen::VectorXd V = Eigen::Map<const Eigen::VectorXd>(v, nv);
+  Node n;
+  if (method == 0) eval_node(P, Q, V, n); else eval_node_cd(P, Q, V, n);
+  Eigen::Map<Eigen::VectorXd>(a, nv) = n.a;
+  Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>>(K, nv, 3) = n.K;
 }
 
 // The reduced dynamics' terms for a controller's model: M (3x3, row-major) and
@@ -647,7 +829,7 @@ int dp_plant_reduced_terms(void* handle, double* q, const double* theta, const d
   }
   const double residual = assemble(P, W.q1, W.v1, rcond);
   if (!(residual <= 1e-10)) return 2;
-  eval_node(P, W.q1, W.v1, W.end);
+  node_dynamics(P, W.v1, W.end);
   Eigen::Matrix3d Ka;
   Eigen::Vector3d alpha;
   for (int i = 0; i < 3; ++i) {
@@ -693,9 +875,10 @@ void dp_plant_time(void* handle, const double* q, const double* v, const double*
 }
 
 // Timing of the multirate scheme's parts in C++ at (q, v, tau), median seconds per call over
-// `rounds` blocks of `n`: out[0] one node (constraintDynamics and three solves), out[1] the
+// `rounds` blocks of `n`: out[0] one node (eval_node, the scheme's), out[1] the
 // assembly on the closures from a guess 1e-9 rad off, out[2] one corrector pass of 16
-// unrefined steps with quadratic slow terms, out[3] a raw constraintDynamics call.
+// unrefined steps with quadratic slow terms, out[3] a raw constraintDynamics call, out[4] the
+// node by constraintDynamics and three solves (what the null-space node replaced).
 void dp_plant_time_multirate(void* handle, const double* q, const double* v, const double* tau,
                              int n, int rounds, double* out) {
   Plant& P = *static_cast<Plant*>(handle);
@@ -710,7 +893,7 @@ void dp_plant_time_multirate(void* handle, const double* q, const double* v, con
   slow.set(2, 1.0, P, node);
   Aug y0 = Aug::Zero();
   for (int i = 0; i < 3; ++i) { y0[i] = Q[P.act[i]]; y0[3 + i] = V[P.act[i]]; }
-  std::vector<double> t[4];
+  std::vector<double> t[5];
   double rc = 0.0, sink = 0.0;
   for (int r = 0; r < rounds; ++r) {
     auto t0 = std::chrono::steady_clock::now();
@@ -731,12 +914,15 @@ void dp_plant_time_multirate(void* handle, const double* q, const double* v, con
     for (int k = 0; k < n; ++k)
       node.a = pin::constraintDynamics(P.model, P.cd_data, Q, V, P.tau_tree, P.cms, P.cds, P.prox);
     auto t4 = std::chrono::steady_clock::now();
+    for (int k = 0; k < n; ++k) eval_node_cd(P, Q, V, node);
+    auto t5 = std::chrono::steady_clock::now();
+    t[4].push_back(std::chrono::duration<double>(t5 - t4).count() / n);
     t[0].push_back(std::chrono::duration<double>(t1 - t0).count() / n);
     t[1].push_back(std::chrono::duration<double>(t2 - t1).count() / n);
     t[2].push_back(std::chrono::duration<double>(t3 - t2).count() / n);
     t[3].push_back(std::chrono::duration<double>(t4 - t3).count() / n);
   }
-  for (int i = 0; i < 4; ++i) {
+  for (int i = 0; i < 5; ++i) {
     std::sort(t[i].begin(), t[i].end());
     out[i] = t[i][t[i].size() / 2];
   }

@@ -5,9 +5,12 @@ The actuated joints of the closed chain move by
     theta_dd = alpha(q, v) + K(q) (tau - f(theta_dot)),
 
 where alpha (the accelerations with no actuation and no friction) and K (their response to
-a unit actuated torque, the inverse of the reduced mass matrix) come from Pinocchio's
-``constraintDynamics`` and three solves with the factorisation it leaves, and f is the
-friction law of Section 6. alpha and K are costly (a constrained-dynamics call) and vary
+a unit actuated torque, the inverse of the reduced mass matrix) are the node at (q, v),
+and f is the friction law of Section 6. Here the node comes from Pinocchio's
+``constraintDynamics`` and three solves with the factorisation it leaves; the compiled
+kernel computes the same node in the closures' null space (the tree's mass matrix and bias
+forces from one world-frame pass, projected on dq/dtheta), at 0.6 of a constraintDynamics
+call, and the tests hold the two to 1e-12 relative. alpha and K are costly and vary
 slowly; f is cheap and sharp (its Coulomb term turns over within |w| < 1/g5, and under the
 paper's noise the rates cross zero hundreds of times a second). So each interval of the
 control period is integrated as:
@@ -18,7 +21,7 @@ control period is integrated as:
 4. assemble the end state on the closures (Newton on the passive joints at the new theta,
    then the velocity map) and evaluate alpha and K there: that node starts the next
    interval and gives the next sample's theta_ddot (the logged true zeta) exactly. An
-   interval costs three constraintDynamics evaluations. (Reusing the predicted end node
+   interval costs three node evaluations. (Reusing the predicted end node
    instead saves one and integrates as well, but the logged theta_ddot would then be that
    of the predicted state, 1e-4 N m off in zeta: not a ground truth.)
 
@@ -70,7 +73,7 @@ class Node:
 
 
 class MultirateScheme:
-    """The multirate period for a plant with constraintDynamics and friction.
+    """The multirate period for a plant with constrained dynamics and friction.
 
     The host class provides ``_pin_model``, ``_data``, ``_cms``, ``_cds``, ``_prox``,
     ``_act``, ``_pas``, ``_sharp``, ``friction_torque``, ``closure_terms`` (residual and

@@ -1,9 +1,10 @@
 """The compiled plant kernel: built on first use against the installed Pinocchio.
 
 ``_plant_kernel.cpp`` runs a whole control period in C++, by either scheme: the multirate
-one (:mod:`delta_pin.simulation.multirate`: three ``constraintDynamics`` nodes, the friction
-on the reduced state, the assembly on the closures) or RK4 on ``constraintDynamics`` with a
-projection after every step (:mod:`delta_pin.simulation.plant`). The fine steps the
+one (:mod:`delta_pin.simulation.multirate`: three nodes, each the tree's dynamics projected
+on the closures' null space, the friction on the reduced state, the assembly on the
+closures) or RK4 on ``constraintDynamics`` with a projection after every step
+(:mod:`delta_pin.simulation.plant`). The fine steps the
 friction needs then cost no Python call. It is compiled with the system C++ compiler
 (``$CXX``, else ``g++``) against the headers of the installed ``pin`` and ``cmeel-eigen``
 wheels, cached under ``$DELTA_PIN_CACHE`` (default ``~/.cache/delta-pin``) by a hash of
@@ -28,7 +29,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ..exceptions import DeltaPinError, NonFiniteError
+from ..exceptions import DeltaPinError, NonFiniteError, ParameterError
 from ..model import DeltaModel
 from ..parameters import FrictionParameters
 from .plant import PeriodOutcome, require_regular_tree
@@ -141,12 +142,13 @@ def load_kernel() -> ctypes.CDLL | None:
     lib.dp_plant_acceleration.argtypes = [p, dp, dp, dp, dp]
     lib.dp_plant_advance.argtypes = [p, dp, dp, dp, d, i, i, d, dp, dp]
     lib.dp_plant_advance.restype = i
-    lib.dp_plant_advance_multirate.argtypes = [p, dp, dp, dp, d, i, i, i, d, d, dp, dp]
+    lib.dp_plant_advance_multirate.argtypes = [p, dp, dp, dp, dp, dp, dp]
     lib.dp_plant_advance_multirate.restype = i
     lib.dp_plant_time.argtypes = [p, dp, dp, dp, i, i, dp]
     lib.dp_plant_reduced_terms.argtypes = [p, dp, dp, dp, dp, dp, dp]
     lib.dp_plant_reduced_terms.restype = i
     lib.dp_plant_time_multirate.argtypes = [p, dp, dp, dp, i, i, dp]
+    lib.dp_plant_node.argtypes = [p, dp, dp, i, dp, dp]
     _kernel = lib
     return lib
 
@@ -233,8 +235,10 @@ class NativePlant:
         self._q, self._v, self._a1 = np.zeros(m.nv), np.zeros(m.nv), np.zeros(m.nv)
         self._tau = np.zeros(3)
         self._info = np.zeros(6)
+        self._params, self._params_key = np.zeros(6), None  # the multirate call's scalars
         self._ptrs = tuple(_ptr(a, ctypes.c_double) for a in (self._q, self._v, self._tau,
                                                                 self._a1, self._info))
+        self._params_ptr = _ptr(self._params, ctypes.c_double)
         self.refined_steps = 0
 
     def __del__(self) -> None:
@@ -245,7 +249,11 @@ class NativePlant:
 
     @property
     def evaluations(self) -> int:
-        """Number of constraintDynamics calls made so far."""
+        """Number of dynamics evaluations made so far.
+
+        They are the multirate nodes (either method) and the constraintDynamics calls (the
+        rk4 scheme, ``acceleration``).
+        """
         return int(self._lib.dp_plant_evaluations(self._handle))
 
     @property
@@ -273,12 +281,29 @@ class NativePlant:
         """Median seconds per call of the multirate scheme's parts, timed in C++."""
         q, v = np.ascontiguousarray(q, float), np.ascontiguousarray(v, float)
         tau = np.ascontiguousarray(tau, float)
-        out = np.zeros(4)
+        out = np.zeros(5)
         self._lib.dp_plant_time_multirate(self._handle, _ptr(q, ctypes.c_double),
                                           _ptr(v, ctypes.c_double), _ptr(tau, ctypes.c_double),
                                           n, rounds, _ptr(out, ctypes.c_double))
         return {"node_s": float(out[0]), "assembly_s": float(out[1]),
-                "fine_pass_16_steps_s": float(out[2]), "constraint_dynamics_s": float(out[3])}
+                "fine_pass_16_steps_s": float(out[2]), "constraint_dynamics_s": float(out[3]),
+                "node_by_constraint_dynamics_s": float(out[4])}
+
+    def node(self, q: np.ndarray, v: np.ndarray, method: str = "null_space"
+             ) -> tuple[np.ndarray, np.ndarray]:
+        """The multirate node at (q, v): a (nv,) and K (nv, 3), as :class:`.multirate.Node`.
+
+        ``method`` is ``null_space`` (the scheme's: forward kinematics, CRBA and RNEA) or
+        ``constraint_dynamics`` (constraintDynamics and three solves, the reference).
+        """
+        if method not in ("null_space", "constraint_dynamics"):
+            raise ParameterError("method", method, "null_space or constraint_dynamics")
+        q, v = np.ascontiguousarray(q, float), np.ascontiguousarray(v, float)
+        a, k = np.empty(self._nv), np.empty((self._nv, 3))
+        self._lib.dp_plant_node(self._handle, _ptr(q, ctypes.c_double), _ptr(v, ctypes.c_double),
+                                0 if method == "null_space" else 1, _ptr(a, ctypes.c_double),
+                                _ptr(k, ctypes.c_double))
+        return a, k
 
     def acceleration(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Tree accelerations under actuated torques ``tau`` minus friction."""
@@ -304,10 +329,16 @@ class NativePlant:
                           band: float = 3.0, resolution: float = 0.5) -> PeriodOutcome:
         """One control period by the multirate scheme (:mod:`.multirate`), in C++."""
         self._q[:], self._v[:], self._tau[:] = q, v, tau
+        key = (period, intervals, steps, refine, band, resolution)
+        if key != self._params_key:  # a run passes the same scalars every period
+            for name, value in (("intervals", intervals), ("steps", steps), ("refine", refine)):
+                if not (isinstance(value, int | np.integer) and value >= 1):
+                    raise ParameterError(name, value, "an integer >= 1")
+            self._params[:] = key
+            self._params_key = key
         pq, pv, ptau, pa1, pinfo = self._ptrs
-        status = self._lib.dp_plant_advance_multirate(self._handle, pq, pv, ptau, period,
-                                                      intervals, steps, refine, band,
-                                                      resolution, pa1, pinfo)
+        status = self._lib.dp_plant_advance_multirate(self._handle, pq, pv, ptau,
+                                                      self._params_ptr, pa1, pinfo)
         return self._outcome(status)
 
     def _outcome(self, status: int) -> PeriodOutcome:
@@ -323,9 +354,9 @@ class ReducedTerms:
     """M(theta) and C(theta, w) w + G(theta) of a :class:`DeltaModel`, in the compiled kernel.
 
     The same quantities as :meth:`DeltaModel.dynamics` (M and the sum of the other two),
-    from one ``constraintDynamics`` node at the tree assembled on the closures, about 30
-    times faster; the last assembly is the next call's warm start. For controllers that
-    hold a model (computed torque).
+    from one multirate node at the tree assembled on the closures, about 40 times faster;
+    the last assembly is the next call's warm start. For controllers that hold a model
+    (computed torque).
 
     Raises:
         KernelUnavailable: when the kernel cannot be built.

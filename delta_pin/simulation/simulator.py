@@ -3,10 +3,11 @@
 At each sample t_k = k T: the controller is given t_k, theta(t_k) plus seeded Gaussian
 noise, and the reference at t_k; its torque is held over [t_k, t_k+1) while the plant is
 integrated, by default with the multirate scheme (:mod:`delta_pin.simulation.multirate`:
-exact constrained dynamics at three nodes per interval, the friction resolved by fine
-steps, the end assembled on the closures), or by RK4 on the whole tree projected onto the
-closures after every step (:mod:`delta_pin.simulation.plant`). The true zeta at the sample
-is I theta_ddot(t_k) - tau_k, with theta_ddot the plant's own acceleration under tau_k.
+the exact constrained dynamics' slow terms at three nodes per interval, the friction
+resolved by fine steps, the end assembled on the closures), or by RK4 on the whole tree
+projected onto the closures after every step (:mod:`delta_pin.simulation.plant`). The true
+zeta at the sample is I theta_ddot(t_k) - tau_k, with theta_ddot the plant's own
+acceleration under tau_k.
 The plant runs in the compiled kernel when it can be built (``delta_pin.simulation.native``),
 else in Python; the run's ``config["plant_backend"]`` says which, and
 ``config["integration"]`` the scheme and its steps.
@@ -79,8 +80,9 @@ class SimulationSettings:
             the passive joints assembled on the closures; :mod:`.multirate`) or ``rk4``
             (RK4 on the whole tree with a projection after every step; :mod:`.plant`).
             Both converge to the same motion; halving ``substeps`` is the test (README).
-        substeps: multirate: intervals per sample, three constraintDynamics evaluations
-            each; rk4: steps per sample, each followed by the projection onto the closures.
+        substeps: multirate: intervals per sample, three node evaluations (the
+            constrained dynamics' slow terms) each; rk4: steps per sample, each followed
+            by the projection onto the closures.
             None: as many as keep the step at most 1 ms (multirate; 1 at T = 1 ms) or
             0.25 ms (rk4; 4 at T = 1 ms). Slower sampling does not coarsen the plant: at
             T = 5 ms the rk4 scheme with 4 steps breaks the 1e-8 m closure guard.
@@ -312,6 +314,10 @@ def simulate(plant_model: DeltaModel, controller: Controller,
     rcond_bound = 1.0 / SINGULARITY_CONDITION_BOUND
     geometry = getattr(plant_model, "geometry", None)
     controller.reset(period)
+
+    def finish(n: int) -> SimulationResult:
+        return _finish(out, n, t, ref, noise, inertia, friction)
+
     k = logged = 0
     try:
         for k in range(len(t)):
@@ -327,18 +333,15 @@ def simulate(plant_model: DeltaModel, controller: Controller,
                 step = plant.advance_multirate(q, v, tau, period, *steps)
             else:
                 step = plant.advance(q, v, tau, period, *steps)
-            acc = step.a_start[act]
-            out.t[k] = t[k]
-            out.theta[k], out.theta_dot[k], out.theta_ddot[k] = theta, theta_dot, acc
-            out.theta_measured[k] = measured
-            out.theta_ref[k], out.theta_dot_ref[k] = ref.theta[k], ref.theta_dot[k]
+            # What is known before the run (times, references, noise) and what follows from
+            # the logged rows (zeta) is filled for all samples at once by _finish.
+            out.theta[k], out.theta_dot[k], out.theta_ddot[k] = theta, theta_dot, step.a_start[act]
             out.tau[k] = tau
-            out.zeta[k] = inertia * acc - tau  # Eq. (4) fixed (reading-the-paper.md): I th_dd - tau
             tel = controller.telemetry
             for name in ("zeta_hat", "x1_hat", "x2_hat", "gain"):
                 if name in tel:
                     getattr(out, name)[k] = tel[name]
-            out.platform[k], out.platform_ref[k] = platform, ref.p[k]
+            out.platform[k] = platform
             out.closure_residual[k] = residual
             logged = k + 1
 
@@ -359,17 +362,28 @@ def simulate(plant_model: DeltaModel, controller: Controller,
                 geometry.jacobian(theta_next, platform)
             bar.update(k + 1)
     except SimulationError as exc:
-        exc.partial = _with_friction(out, friction, logged).truncated(logged, str(exc))
+        exc.partial = finish(logged).truncated(logged, str(exc))
         raise
     except DeltaPinError as exc:
         raise SimulationError(t[k], f"{type(exc).__name__}: {exc}",
-                              _with_friction(out, friction, logged).truncated(logged, str(exc))
-                              ) from exc
-    return _with_friction(out, friction, logged)
+                              finish(logged).truncated(logged, str(exc))) from exc
+    return finish(logged)
 
 
-def _with_friction(out: SimulationResult, friction: FrictionParameters, n: int
-                   ) -> SimulationResult:
-    """Fill the friction log of the first ``n`` samples from their rates (one array call)."""
+def _finish(out: SimulationResult, n: int, t: np.ndarray, ref: JointReference,
+            noise: np.ndarray, inertia: np.ndarray, friction: FrictionParameters
+            ) -> SimulationResult:
+    """Fill the first ``n`` samples' columns that the loop does not write, in array calls.
+
+    They are the sample times, the references, the measurements (the true angles plus the
+    same noise the controller was given), the true zeta and the friction torque; each
+    equals, to the bit, what the loop would have computed sample by sample.
+    """
+    out.t[:n] = t[:n]
+    out.theta_ref[:n], out.theta_dot_ref[:n], out.platform_ref[:n] = (
+        ref.theta[:n], ref.theta_dot[:n], ref.p[:n])
+    out.theta_measured[:n] = out.theta[:n] + noise[:n]
+    # Eq. (4) fixed (reading-the-paper.md): zeta = I theta_ddot - tau.
+    out.zeta[:n] = inertia * out.theta_ddot[:n] - out.tau[:n]
     out.friction[:n] = friction.torque(out.theta_dot[:n])
     return out
