@@ -158,6 +158,7 @@ class FrictionParameters:
     gamma5: tuple[float, ...] = (50.0, 100.0, 10.0)
     gamma6: tuple[float, ...] = (0.9, 0.9, 0.9)
     _arrays: tuple[np.ndarray, ...] = field(init=False, repr=False, compare=False)
+    _stribeck: bool = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for name in ("gamma1", "gamma2", "gamma3", "gamma4", "gamma5", "gamma6"):
@@ -169,6 +170,8 @@ class FrictionParameters:
                                  "the same number of values (one per joint) in each")
         arrays = tuple(np.array(getattr(self, f"gamma{k}")) for k in range(1, 7))
         object.__setattr__(self, "_arrays", arrays)
+        g1, g2, g3 = arrays[:3]  # the Stribeck term is identically zero when False
+        object.__setattr__(self, "_stribeck", bool(np.any((g1 != 0) & (g2 != g3))))
 
     @classmethod
     def none(cls, n_joints: int = 3) -> FrictionParameters:
@@ -219,6 +222,8 @@ class FrictionParameters:
         """
         g1, g2, g3, g4, g5, g6 = self._arrays
         w = np.asarray(theta_dot, dtype=float)
+        if not self._stribeck:  # g2 = g3 (Table I) or g1 = 0: the same result, to the bit
+            return g4 * np.tanh(g5 * w) + g6 * w
         return g1 * (np.tanh(g2 * w) - np.tanh(g3 * w)) + g4 * np.tanh(g5 * w) + g6 * w
 
     def as_dict(self) -> dict[str, list[float]]:

@@ -53,6 +53,14 @@ def test_friction_matches_the_printed_law(rng):
     np.testing.assert_allclose(fr.torque(w), expected, rtol=1e-15)
     # Table I has gamma2 = gamma3: the Stribeck term vanishes (reading-the-paper.md).
     np.testing.assert_allclose(fr.torque(w), g[3] * np.tanh(g[4] * w) + g[5] * w, rtol=1e-15)
+    # Skipping the vanishing term changes nothing, to the bit; a live one is evaluated.
+    np.testing.assert_array_equal(fr.torque(w), expected)
+    live = fr.replace(gamma3=(5.0, 10.0, 10.0))
+    g2 = [np.array(getattr(live, f"gamma{k}")) for k in range(1, 7)]
+    np.testing.assert_array_equal(live.torque(w), g2[0] * (np.tanh(g2[1] * w) - np.tanh(
+        g2[2] * w)) + g2[3] * np.tanh(g2[4] * w) + g2[5] * w)
+    slow = np.array([0.05, -0.02, 0.1])  # where tanh(5 w) and tanh(10 w) differ
+    assert abs(live.torque(slow)[0] - fr.torque(slow)[0]) > 0.1
 
 
 def test_friction_opposes_motion_and_none_is_zero(rng):

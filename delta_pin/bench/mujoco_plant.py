@@ -77,11 +77,12 @@ class MujocoPlant:
         d = self.mj_data
         d.qpos[self._q_map] = q
         d.qvel[self._v_map] = v
+        d.qfrc_applied[:] = 0.0  # advance() then writes only the motors' entries
         self._mj.mj_forward(self.mj_model, d)
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         """MuJoCo's state in Pinocchio's order."""
-        return self.mj_data.qpos[self._q_map].copy(), self.mj_data.qvel[self._v_map].copy()
+        return self.mj_data.qpos[self._q_map], self.mj_data.qvel[self._v_map]  # copies
 
     def closure_violation(self) -> float:
         """Norm of the three ball-joint gaps at the current state [m]."""
@@ -105,7 +106,6 @@ class MujocoPlant:
         d.ctrl[:] = tau
         a_start = None
         for _ in range(steps):
-            d.qfrc_applied[:] = 0.0
             d.qfrc_applied[self._act_dofs] = -self.friction.torque(d.qvel[self._act_dofs])
             mj.mj_step(self.mj_model, d)
             if a_start is None:

@@ -127,7 +127,8 @@ def run_bench(rounds: int = 5, full: bool = False, mujoco: bool = True) -> dict:
     rows: dict[str, list[float]] = {k: [] for k in (
         "constraint_dynamics_s", "plant_eval_s", "constraint_dynamics_cpp_s", "plant_eval_cpp_s",
         "multirate_node_cpp_s", "multirate_node_cd_cpp_s", "multirate_assembly_cpp_s",
-        "multirate_fine_pass_16_cpp_s", "plant_period_ours_s", "plant_period_mujoco_s",
+        "multirate_fine_pass_16_cpp_s", "plant_period_ours_s", "plant_period_ours_kernel_s",
+        "plant_period_mujoco_s",
         "mj_step_s",
         "dynamics_s", "reduced_terms_s", "paper_run_ours_s", "paper_run_ct_s",
         "paper_run_ours_rk4_s", "paper_run_mujoco_1ms_s", "paper_run_mujoco_05ms_s")}
@@ -153,9 +154,10 @@ def run_bench(rounds: int = 5, full: bool = False, mujoco: bool = True) -> dict:
         start = time.perf_counter()  # computed torque with the exact model, on our plant
         simulate(model, ComputedTorqueController(model, friction), ref, settings, friction)
         rows["paper_run_ct_s"].append(time.perf_counter() - start)
+        # Ours and MuJoCo at 1 ms back to back, so that each round's pair sees the same host.
         for key, plant_kw, s in (("paper_run_ours_s", None, settings),
-                                 ("paper_run_ours_rk4_s", None, rk4),
                                  ("paper_run_mujoco_1ms_s", 1e-3, loose),
+                                 ("paper_run_ours_rk4_s", None, rk4),
                                  ("paper_run_mujoco_05ms_s", 5e-4, loose)):
             if plant_kw is not None and not mujoco:
                 continue
@@ -186,6 +188,9 @@ def run_bench(rounds: int = 5, full: bool = False, mujoco: bool = True) -> dict:
             simulate(model, VirtualSensorController(model.known_inertia), ref, loose, friction,
                      plant=timed)
             rows[key].append(timed.per_call)
+            if hasattr(timed.plant, "kernel_seconds"):  # its share inside the C++ call
+                rows["plant_period_ours_kernel_s"].append(timed.plant.kernel_seconds
+                                                          / max(timed.calls, 1))
             if timestep is not None:
                 rows["mj_step_s"].append(mj_step_cost(timed.plant))
     out: dict = {"date": date.today().isoformat(), "machine": platform.platform(),
@@ -218,7 +223,12 @@ def run_bench(rounds: int = 5, full: bool = False, mujoco: bool = True) -> dict:
         out["rtf_mujoco"] = duration / med["paper_run_mujoco_1ms_s"]
         out["rtf_mujoco_05ms"] = duration / med["paper_run_mujoco_05ms_s"]
         out["closure_violation_mujoco_m"] = violations["paper_run_mujoco_1ms_s"]
-        out["rtf_ours_over_mujoco"] = out["rtf_ours"] / out["rtf_mujoco"]
+        # The median over rounds of each round's ratio (its two runs back to back), which a
+        # host slowing down for a few seconds moves less than a ratio of medians.
+        out["rtf_ours_over_mujoco"] = statistics.median(
+            m / o for m, o in zip(rows["paper_run_mujoco_1ms_s"], rows["paper_run_ours_s"],
+                                  strict=True))
+        out["rtf_ours_over_mujoco_of_medians"] = out["rtf_ours"] / out["rtf_mujoco"]
         # The plants alone, per 1 ms period, and MuJoCo's engine step without its glue.
         out["plant_period_mujoco_over_ours"] = (med["plant_period_mujoco_s"]
                                                 / med["plant_period_ours_s"])
@@ -269,7 +279,8 @@ def print_bench(result: dict) -> None:
                 "multirate_fine_pass_16_over_constraint_dynamics",
                 "dynamics_over_constraint_dynamics", "reduced_terms_over_dynamics",
                 "rtf_computed_torque", "rtf_ours", "rtf_ours_rk4", "rtf_mujoco", "rtf_mujoco_05ms",
-                "rtf_ours_over_mujoco", "plant_period_mujoco_over_ours",
+                "rtf_ours_over_mujoco", "rtf_ours_over_mujoco_of_medians",
+                "plant_period_mujoco_over_ours",
                 "mj_step_over_plant_period_ours", "closure_violation_ours_m",
                 "closure_violation_ours_rk4_m", "closure_violation_mujoco_m",
                 "peak_memory_one_run_mb", "reproduce_s", "quick_study_speedup"):

@@ -85,6 +85,7 @@ struct Plant {
   pin::Data::Matrix6x Jj;  // one joint's Jacobian, for closure_terms
   long evaluations = 0;
   long fine_steps = 0;  // RK4 steps on the reduced state (multirate)
+  double kernel_seconds = 0.0;  // time spent inside the advance calls
   // The multirate scheme's last end node, kept for the next period when it starts there.
   Eigen::VectorXd node_q, node_v;
   Node node;
@@ -92,6 +93,15 @@ struct Plant {
   bool node_valid = false;
   Work w;
   NodeWork nw;
+};
+
+// Adds the time from its construction to its destruction to `total` [s].
+struct Stopwatch {
+  double& total;
+  std::chrono::steady_clock::time_point start = std::chrono::steady_clock::now();
+  ~Stopwatch() {
+    total += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  }
 };
 
 bool add_joint(pin::Model& m, int parent, int type, const double* axis, const pin::SE3& placement,
@@ -656,6 +666,10 @@ long dp_plant_evaluations(void* handle) { return static_cast<Plant*>(handle)->ev
 
 long dp_plant_fine_steps(void* handle) { return static_cast<Plant*>(handle)->fine_steps; }
 
+double dp_plant_kernel_seconds(void* handle) {
+  return static_cast<Plant*>(handle)->kernel_seconds;
+}
+
 // Tree accelerations under actuated torques tau (3) minus friction.
 void dp_plant_acceleration(void* handle, const double* q, const double* v, const double* tau,
                            double* a) {
@@ -677,6 +691,7 @@ void dp_plant_acceleration(void* handle, const double* q, const double* v, const
 int dp_plant_advance(void* handle, double* q, double* v, const double* tau, double period,
                      int substeps, int refine, double band, double* a1, double* info) {
   Plant& P = *static_cast<Plant*>(handle);
+  Stopwatch watch{P.kernel_seconds};
   const int nv = P.model.nv;
   Eigen::Map<Eigen::VectorXd> Q(q, nv), V(v, nv);
   Eigen::VectorXd qq = Q, vv = V, k1;
@@ -722,6 +737,7 @@ int dp_plant_advance_multirate(void* handle, double* q, double* v, const double*
   const int intervals = static_cast<int>(params[1]), steps = static_cast<int>(params[2]);
   const int refine = static_cast<int>(params[3]);
   Plant& P = *static_cast<Plant*>(handle);
+  Stopwatch watch{P.kernel_seconds};
   const int nv = P.model.nv;
   Eigen::Map<Eigen::VectorXd> Q(q, nv), V(v, nv);
   Work& W = P.w;

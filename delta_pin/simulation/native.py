@@ -139,6 +139,8 @@ def load_kernel() -> ctypes.CDLL | None:
     lib.dp_plant_evaluations.restype = lg
     lib.dp_plant_fine_steps.argtypes = [p]
     lib.dp_plant_fine_steps.restype = lg
+    lib.dp_plant_kernel_seconds.argtypes = [p]
+    lib.dp_plant_kernel_seconds.restype = d
     lib.dp_plant_acceleration.argtypes = [p, dp, dp, dp, dp]
     lib.dp_plant_advance.argtypes = [p, dp, dp, dp, d, i, i, d, dp, dp]
     lib.dp_plant_advance.restype = i
@@ -260,6 +262,11 @@ class NativePlant:
     def fine_steps(self) -> int:
         """Number of RK4 steps on the reduced state (multirate scheme) made so far."""
         return int(self._lib.dp_plant_fine_steps(self._handle))
+
+    @property
+    def kernel_seconds(self) -> float:
+        """Seconds spent inside the kernel's period calls so far (either scheme)."""
+        return float(self._lib.dp_plant_kernel_seconds(self._handle))
 
     def time_in_cpp(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, n: int = 2000,
                     rounds: int = 7) -> tuple[float, float]:
