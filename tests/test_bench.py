@@ -53,9 +53,12 @@ def test_bench_reports_the_required_keys(tmp_path):
     out = tmp_path / "bench.json"
     assert main(["bench", "--rounds", "1", "--json", str(out)]) == 0
     data = json.loads(out.read_text())
-    for key in ("plant_eval_over_constraint_dynamics", "rtf_ours", "rtf_mujoco",
-                "closure_violation_ours_m", "closure_violation_mujoco_m",
-                "multirate_node_over_constraint_dynamics", "plant_period_mujoco_over_ours",
+    in_kernel = ("plant_eval_over_constraint_dynamics", "multirate_node_over_constraint_dynamics")
+    if data["kernel"] != "available":  # the figures timed inside the kernel are absent
+        assert all(data.get(key) is None for key in in_kernel)
+        in_kernel = ()
+    for key in (*in_kernel, "rtf_ours", "rtf_mujoco", "closure_violation_ours_m",
+                "closure_violation_mujoco_m", "plant_period_mujoco_over_ours",
                 "mj_step_over_plant_period_ours"):
         assert isinstance(data[key], float) and data[key] > 0, key
     assert data["closure_violation_ours_m"] < 1e-10
