@@ -55,6 +55,8 @@ class TimedPlant:
         self.calls = 0
 
     def __getattr__(self, name: str):
+        if name == "plant":  # not set yet (a copy being made): no recursion
+            raise AttributeError(name)
         attr = getattr(self.plant, name)
         if name not in ("advance", "advance_multirate"):
             return attr
@@ -82,10 +84,10 @@ def mj_step_cost(plant, n: int = 2000, block: int = 50) -> float:
     the steps are timed.
     """
     mj, model, data = plant._mj, plant.mj_model, plant.mj_data
-    qpos, qvel, act_time = data.qpos.copy(), data.qvel.copy(), data.time
+    qpos, qvel, start_time = data.qpos.copy(), data.qvel.copy(), data.time
     total = 0.0
     for _ in range(max(1, n // block)):
-        data.qpos[:], data.qvel[:], data.time = qpos, qvel, act_time
+        data.qpos[:], data.qvel[:], data.time = qpos, qvel, start_time
         mj.mj_forward(model, data)
         start = time.perf_counter()
         for _ in range(block):
