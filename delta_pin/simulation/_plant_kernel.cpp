@@ -11,7 +11,6 @@
 
 #include <pinocchio/multibody.hpp>
 #include <pinocchio/algorithm/constrained-dynamics.hpp>
-#include <pinocchio/algorithm/jacobian.hpp>
 #include <pinocchio/algorithm/kinematics.hpp>
 
 #include <Eigen/Cholesky>
@@ -54,6 +53,8 @@ struct NodeWork {
   Eigen::MatrixXd M;        // the tree's mass matrix (nv x nv)
   Eigen::MatrixXd J;        // closure Jacobian d(x1 - x2)/dv (3 nc x nv)
   Eigen::MatrixXd Jp, rhs, X;  // its passive block; [J_a | gamma]; J_p^-1 of that
+  Eigen::MatrixXd Ja;       // its actuated block, and the passive rates it maps to
+  Eigen::VectorXd vp;
   Eigen::MatrixXd S_, MS;   // dv/dtheta_dot on the closures (nv x 3) and M S
   Eigen::PartialPivLU<Eigen::MatrixXd> lu;
 };
@@ -61,8 +62,7 @@ struct NodeWork {
 // Buffers of the multirate period, kept so that a period allocates nothing.
 struct Work {
   Node start, middle, end;
-  Eigen::VectorXd q0, v0, qm, vm, q1, v1, r, dq, vp;
-  Eigen::MatrixXd Ja;
+  Eigen::VectorXd q0, v0, qm, vm, q1, v1, r, dq;
   Eigen::PartialPivLU<Eigen::MatrixXd> lu;
   bool lu_valid = false;  // lu holds the passive block of the last assembly
 };
@@ -82,7 +82,6 @@ struct Plant {
   double sharp[3];  // the friction's steepest rate constant per joint [s/rad]
   bool stribeck = false;
   Eigen::VectorXd tau_tree;
-  pin::Data::Matrix6x Jj;  // one joint's Jacobian, for closure_terms
   long evaluations = 0;
   long fine_steps = 0;  // RK4 steps on the reduced state (multirate)
   double kernel_seconds = 0.0;  // time spent inside the advance calls
@@ -174,30 +173,56 @@ bool rk4(Plant& P, Eigen::VectorXd& q, Eigen::VectorXd& v, const double* tau, do
   return in_band;
 }
 
-// Closure residual (world frame) and its Jacobian d(x1 - x2)/dv.
-void closure_terms(Plant& P, const Eigen::VectorXd& q, Eigen::VectorXd& r, Eigen::MatrixXd& J) {
+// The closure gaps r = x1 - x2 (world frame) [m], their Jacobian J = dr/dv with one column
+// per joint from the joints' world motion subspaces S_j, the joints' world inertias (for
+// node_dynamics) and the factorised passive block of J, all at q, into P.nw.
+void node_kinematics(Plant& P, const Eigen::VectorXd& q) {
+  NodeWork& N = P.nw;
+  const pin::Model& m = P.model;
+  pin::Data& d = N.data;
+  const int nv = m.nv, nj = m.njoints, np = static_cast<int>(P.pas.size());
   const int nc = static_cast<int>(P.closures.size());
-  pin::computeJointJacobians(P.model, P.kin_data, q);
-  r.resize(3 * nc);
-  J.setZero(3 * nc, P.model.nv);
-  pin::Data::Matrix6x& Jj = P.Jj;
+  pin::forwardKinematics(m, d, q);
+  for (int j = 1; j < nj; ++j) {
+    const pin::SE3& oMi = d.oMi[j];
+    const Eigen::Vector3d u = oMi.rotation() * N.axis[j];
+    if (N.revolute[j]) N.S[j] = pin::Motion(oMi.translation().cross(u), u);
+    else N.S[j] = pin::Motion(u, Eigen::Vector3d::Zero());
+    N.Io[j] = oMi.act(m.inertias[j]);
+  }
+  N.J.setZero(3 * nc, nv);
+  N.r.resize(3 * nc);
   for (int c = 0; c < nc; ++c) {
     const Closure& cl = P.closures[c];
     for (int side = 0; side < 2; ++side) {
       const int j = side == 0 ? cl.j1 : cl.j2;
-      const Eigen::Vector3d& p = side == 0 ? cl.p1 : cl.p2;
-      const pin::SE3& oMi = P.kin_data.oMi[j];
-      const Eigen::Vector3d x = oMi.act(p);
-      Jj.setZero();
-      pin::getJointJacobian(P.model, P.kin_data, j, pin::LOCAL_WORLD_ALIGNED, Jj);
-      const Eigen::Vector3d d = x - oMi.translation();
-      Eigen::Matrix3d skew;
-      skew << 0, -d.z(), d.y(), d.z(), 0, -d.x(), -d.y(), d.x(), 0;
       const double sign = side == 0 ? 1.0 : -1.0;
-      J.middleRows<3>(3 * c) += sign * (Jj.topRows<3>() - skew * Jj.bottomRows<3>());
-      if (side == 0) r.segment<3>(3 * c) = x; else r.segment<3>(3 * c) -= x;
+      const Eigen::Vector3d x = d.oMi[j].act(side == 0 ? cl.p1 : cl.p2);
+      if (side == 0) N.r.segment<3>(3 * c) = x; else N.r.segment<3>(3 * c) -= x;
+      for (int k = j; k > 0; k = m.parents[k])
+        N.J.block<3, 1>(3 * c, m.idx_vs[k]) +=
+            sign * (N.S[k].linear() + N.S[k].angular().cross(x));
     }
   }
+  N.Jp.resize(3 * nc, np);
+  for (int k = 0; k < np; ++k) N.Jp.col(k) = N.J.col(P.pas[k]);
+  N.lu.compute(N.Jp);
+}
+
+// The passive rates that keep the closures at the actuated rates of v, from the Jacobian of
+// the last node_kinematics call (v = S(q) theta_dot exactly); rcond receives the passive
+// block's condition estimate.
+void velocity_map(Plant& P, Eigen::VectorXd& v, double* rcond) {
+  NodeWork& N = P.nw;
+  *rcond = N.lu.rcond();
+  N.Ja.resize(N.J.rows(), 3);
+  Eigen::Vector3d wa;
+  for (int k = 0; k < 3; ++k) {
+    N.Ja.col(k) = N.J.col(P.act[k]);
+    wa[k] = v[P.act[k]];
+  }
+  N.vp = N.lu.solve(N.Ja * wa);
+  for (int k = 0; k < static_cast<int>(P.pas.size()); ++k) v[P.pas[k]] = -N.vp[k];
 }
 
 // The closure residual alone (world frame) [m].
@@ -214,27 +239,15 @@ void closure_residual(Plant& P, const Eigen::VectorXd& q, Eigen::VectorXd& r) {
 // Project (q, v) onto the closures: one Newton step on the passive coordinates, then the
 // velocity map at the corrected configuration. Returns the residual found before [m].
 double project(Plant& P, Eigen::VectorXd& qq, Eigen::VectorXd& vv, double* rcond) {
-  Eigen::VectorXd r;
-  Eigen::MatrixXd J;
-  closure_terms(P, qq, r, J);
-  const double before = r.norm();
-  const int np = static_cast<int>(P.pas.size());
-  Eigen::MatrixXd Jp(r.size(), np), Ja(r.size(), 3);
-  for (int k = 0; k < np; ++k) Jp.col(k) = J.col(P.pas[k]);
-  for (int k = 0; k < 3; ++k) Ja.col(k) = J.col(P.act[k]);
+  NodeWork& N = P.nw;
+  node_kinematics(P, qq);
+  const double before = N.r.norm();
   // Position: one Newton step on the passive coordinates.
-  Eigen::PartialPivLU<Eigen::MatrixXd> lu(Jp);
-  const Eigen::VectorXd dq = lu.solve(r);
-  for (int k = 0; k < np; ++k) qq[P.pas[k]] -= dq[k];
+  const Eigen::VectorXd dq = N.lu.solve(N.r);
+  for (int k = 0; k < static_cast<int>(P.pas.size()); ++k) qq[P.pas[k]] -= dq[k];
   // Velocity: the map at the corrected configuration, so that v = S(q) theta_dot exactly.
-  closure_terms(P, qq, r, J);
-  for (int k = 0; k < np; ++k) Jp.col(k) = J.col(P.pas[k]);
-  for (int k = 0; k < 3; ++k) Ja.col(k) = J.col(P.act[k]);
-  lu.compute(Jp);
-  *rcond = lu.rcond();
-  const Eigen::Vector3d wa(vv[P.act[0]], vv[P.act[1]], vv[P.act[2]]);
-  const Eigen::VectorXd vp = lu.solve(Ja * wa);
-  for (int k = 0; k < np; ++k) vv[P.pas[k]] = -vp[k];
+  node_kinematics(P, qq);
+  velocity_map(P, vv, rcond);
   return before;
 }
 
@@ -280,40 +293,8 @@ void eval_node_cd(Plant& P, const Eigen::VectorXd& q, const Eigen::VectorXd& v, 
 // c_j = c_p + v_p x S_j w_j, body forces f_j = I_j (c_j - g) + v_j x* I_j v_j summed over
 // subtrees (h_j = S_j . F_j), and M_ij = S_i . (I^c_j S_j) over the composite inertias.
 //
-// node_kinematics does what depends on q alone (the assembly's Newton uses it too, so the
-// node at an assembled state only adds node_dynamics); eval_node does both.
-void node_kinematics(Plant& P, const Eigen::VectorXd& q) {
-  NodeWork& N = P.nw;
-  const pin::Model& m = P.model;
-  pin::Data& d = N.data;
-  const int nv = m.nv, nj = m.njoints, np = static_cast<int>(P.pas.size());
-  const int nc = static_cast<int>(P.closures.size());
-  pin::forwardKinematics(m, d, q);
-  for (int j = 1; j < nj; ++j) {
-    const pin::SE3& oMi = d.oMi[j];
-    const Eigen::Vector3d u = oMi.rotation() * N.axis[j];
-    if (N.revolute[j]) N.S[j] = pin::Motion(oMi.translation().cross(u), u);
-    else N.S[j] = pin::Motion(u, Eigen::Vector3d::Zero());
-    N.Io[j] = oMi.act(m.inertias[j]);
-  }
-  N.J.setZero(3 * nc, nv);
-  N.r.resize(3 * nc);
-  for (int c = 0; c < nc; ++c) {
-    const Closure& cl = P.closures[c];
-    for (int side = 0; side < 2; ++side) {
-      const int j = side == 0 ? cl.j1 : cl.j2;
-      const double sign = side == 0 ? 1.0 : -1.0;
-      const Eigen::Vector3d x = d.oMi[j].act(side == 0 ? cl.p1 : cl.p2);
-      if (side == 0) N.r.segment<3>(3 * c) = x; else N.r.segment<3>(3 * c) -= x;
-      for (int k = j; k > 0; k = m.parents[k])
-        N.J.block<3, 1>(3 * c, m.idx_vs[k]) +=
-            sign * (N.S[k].linear() + N.S[k].angular().cross(x));
-    }
-  }
-  N.Jp.resize(3 * nc, np);
-  for (int k = 0; k < np; ++k) N.Jp.col(k) = N.J.col(P.pas[k]);
-  N.lu.compute(N.Jp);
-}
+// node_kinematics (above, shared with the projections) does what depends on q alone, so the
+// node at an assembled state only adds node_dynamics; eval_node does both.
 
 // The node at the q of the last node_kinematics call and the rates v.
 void node_dynamics(Plant& P, const Eigen::VectorXd& v, Node& n) {
@@ -571,15 +552,7 @@ double assemble(Plant& P, Eigen::VectorXd& q, Eigen::VectorXd& v, double* rcond)
   }
   W.lu = N.lu;  // the next assembly's chord steps
   W.lu_valid = std::isfinite(residual);
-  *rcond = N.lu.rcond();
-  W.Ja.resize(N.J.rows(), 3);
-  Eigen::Vector3d wa;
-  for (int k = 0; k < 3; ++k) {
-    W.Ja.col(k) = N.J.col(P.act[k]);
-    wa[k] = v[P.act[k]];
-  }
-  W.vp = N.lu.solve(W.Ja * wa);
-  for (int k = 0; k < np; ++k) v[P.pas[k]] = -W.vp[k];
+  velocity_map(P, v, rcond);
   return residual;
 }
 
@@ -652,7 +625,6 @@ void* dp_plant_create(int njoints, const int* parents, const int* types, const d
       P->sharp[i] = std::max(P->sharp[i], std::max(P->g[1][i], P->g[2][i]));
   }
   P->tau_tree = Eigen::VectorXd::Zero(P->model.nv);
-  P->Jj.setZero(6, P->model.nv);
   P->platform_joint = platform_joint;
   P->platform_point = Eigen::Map<const Eigen::Vector3d>(platform_point);
   return P;
@@ -713,8 +685,8 @@ int dp_plant_advance(void* handle, double* q, double* v, const double* tau, doub
   }
   info[2] = static_cast<double>(refined);
   if (!qq.allFinite() || !vv.allFinite()) return 1;
-  pin::forwardKinematics(P.model, P.kin_data, qq);
-  Eigen::Map<Eigen::Vector3d>(info + 3) = P.kin_data.oMi[P.platform_joint].act(P.platform_point);
+  // project() left the node's kinematics at the projected configuration.
+  Eigen::Map<Eigen::Vector3d>(info + 3) = P.nw.data.oMi[P.platform_joint].act(P.platform_point);
   Q = qq;
   V = vv;
   return 0;
