@@ -23,9 +23,8 @@ def test_ci_runs_the_readme_test_command_verbatim():
 def test_the_version_has_one_source():
     """delta_pin.__version__ is the installed distribution's, i.e. pyproject.toml's."""
     import re
-    from pathlib import Path
 
     import delta_pin
 
-    text = (Path(__file__).resolve().parents[1] / "pyproject.toml").read_text()
+    text = (ROOT / "pyproject.toml").read_text()
     assert delta_pin.__version__ == re.search(r'^version = "([^"]+)"', text, re.M).group(1)

@@ -9,11 +9,11 @@ a unit actuated torque, the inverse of the reduced mass matrix) are the node at 
 and f is the friction law of Section 6. Here the node comes from Pinocchio's
 ``constraintDynamics`` and three solves with the factorisation it leaves; the compiled
 kernel computes the same node in the closures' null space (the tree's mass matrix and bias
-forces from one world-frame pass, projected on dq/dtheta), at 0.6 of a constraintDynamics
-call, and the tests hold the two to 1e-12 relative. alpha and K are costly and vary
-slowly; f is cheap and sharp (its Coulomb term turns over within |w| < 1/g5, and under the
-paper's noise the rates cross zero hundreds of times a second). So each interval of the
-control period is integrated as:
+forces from one world-frame pass, projected on dq/dtheta), at two thirds of a
+constraintDynamics call, and the tests hold the two to 1e-12 relative. alpha and K are
+costly and vary slowly; f is cheap and sharp (its Coulomb term turns over within
+|w| < 1/g5, and under the paper's noise the rates cross zero hundreds of times a second).
+So each interval of the control period is integrated as:
 
 1. predict the middle (s = 1/2) with alpha and K frozen at the start; evaluate them there;
 2. predict the end with them linear through the start and middle; evaluate them there;

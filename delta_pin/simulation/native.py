@@ -300,7 +300,8 @@ class NativePlant:
              ) -> tuple[np.ndarray, np.ndarray]:
         """The multirate node at (q, v): a (nv,) and K (nv, 3), as :class:`.multirate.Node`.
 
-        ``method`` is ``null_space`` (the scheme's: forward kinematics, CRBA and RNEA) or
+        ``method`` is ``null_space`` (the scheme's: the tree's mass matrix and bias forces from
+        one world-frame pass, projected on the closures' null space) or
         ``constraint_dynamics`` (constraintDynamics and three solves, the reference).
         """
         if method not in ("null_space", "constraint_dynamics"):
