@@ -1,6 +1,6 @@
 """delta-pin: exact closed-chain Delta dynamics through Pinocchio, and checkable controllers.
 
-The public names (docs: conventions.md) are stable::
+The public names (docs/conventions.md) are stable::
 
     from delta_pin import DeltaParameters, FrictionParameters, DeltaModel
 """

@@ -1,13 +1,58 @@
-"""The ``delta-pin`` command line; each subcommand is a thin layer over the library."""
+"""The ``delta-pin`` command line; each subcommand is a thin layer over the library.
+
+Every error a user can cause ends in one line on stderr, ``delta-pin: error: ...``, that
+names the bad value and what was expected, with exit status 2; a study stopped by SIGINT
+or SIGTERM exits 130 or 143 after saying how many runs are stored. No traceback reaches
+the user for a bad input: a traceback means a bug in delta-pin.
+"""
 
 from __future__ import annotations
 
 import argparse
+import math
+import shlex
 import sys
 from pathlib import Path
 
-from .exceptions import DeltaPinError, ParameterError
-from .urdf_writer import urdf_text
+from .exceptions import DeltaPinError, ParameterError, StudyInterrupted
+
+# --- argument types: each names the bad value and what was expected --------------------
+
+
+def _number(kind: type, test, expected: str):
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not {expected}") from None
+        if kind is float and not math.isfinite(value) or not test(value):
+            raise argparse.ArgumentTypeError(f"{text!r} is invalid: expected {expected}")
+        return value
+
+    parse.__name__ = expected  # argparse shows it in "invalid <name> value"
+    return parse
+
+
+POSITIVE_INT = _number(int, lambda v: v >= 1, "an integer >= 1")
+NATURAL_INT = _number(int, lambda v: v >= 0, "an integer >= 0")
+POSITIVE = _number(float, lambda v: v > 0, "a number > 0")
+NON_NEGATIVE = _number(float, lambda v: v >= 0, "a number >= 0")
+
+
+def _folder(option: str, path: str) -> Path:
+    """``path`` as an output folder, refused up front when it is a file."""
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise ParameterError(option, path, "a folder to write into (this is a file)")
+    return out
+
+
+def _command_line(args: argparse.Namespace) -> str:
+    """The command that produced a report, from the arguments ``main`` was given."""
+    return "delta-pin " + " ".join(shlex.quote(a) for a in args.argv)
+
+
+# --- subcommands ------------------------------------------------------------------------
 
 
 def _cmd_model_check(args: argparse.Namespace) -> int:
@@ -16,9 +61,9 @@ def _cmd_model_check(args: argparse.Namespace) -> int:
     from .plotting.robot import draw_poses, draw_workspace
     from .urdf_writer import urdf_text
 
+    out = _folder("--out", args.out)
     report = run_model_check(args.samples, args.seed)
     print(report.to_markdown())
-    out = Path(args.out)
     for path in write_model_check(report, out):
         print(f"wrote {path}")
     if not args.no_plots:
@@ -39,11 +84,13 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
     from .reproduction import run_reproduction, write_reproduction
 
+    out = _folder("--out", args.out)
     start = time.perf_counter()
     rep = run_reproduction(duration=args.duration, seed=args.seed, noise_variance=args.noise,
                            progress=not args.quiet, scheme=args.scheme)
-    paths = write_reproduction(rep, args.out)
-    print(f"wrote {len(paths)} files to {args.out} in {time.perf_counter() - start:.1f} s")
+    paths = write_reproduction(rep, out, command=_command_line(args))
+    print(f"wrote {len(paths)} files to {out} in {time.perf_counter() - start:.1f} s "
+          f"(report: {out / 'report.md'})")
     for name, rec in rep.runs.items():
         met = rec.metrics
         summary = "no samples" if met is None else (
@@ -57,8 +104,17 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 def _load_model(spec: str, joints: str | None, inertia: str | None) -> object:
     from .model import DeltaModel
     from .serial import SerialModel
+    from .urdf_writer import urdf_text
 
-    known = None if inertia is None else [float(x) for x in inertia.split(",")]
+    known = None
+    if inertia is not None:
+        try:
+            known = [float(x) for x in inertia.split(",")]
+        except ValueError:
+            raise ParameterError("--inertia", inertia, "one number or a comma-separated "
+                                                       "number per joint [kg m^2]") from None
+        if not all(math.isfinite(x) and x > 0 for x in known):
+            raise ParameterError("--inertia", inertia, "positive inertias [kg m^2]")
     if spec in ("distributed", "lumped"):
         if joints:
             raise ParameterError("--joints", joints, "nothing for the Delta models")
@@ -71,7 +127,9 @@ def _load_model(spec: str, joints: str | None, inertia: str | None) -> object:
     path = Path(spec)
     if not path.is_file():
         raise ParameterError("--model", spec, "distributed, lumped or the path of a URDF file")
-    if "<loop_joint" in path.read_text():
+    from .urdf_extensions import read_text
+
+    if "<loop_joint" in read_text(path, "--model"):
         kw = {} if known is None else {"known_inertia": known[0] if len(known) == 1 else known}
         return DeltaModel.from_urdf(path, **kw)
     names = None if joints is None else [j.strip() for j in joints.split(",")]
@@ -93,18 +151,26 @@ def _load_friction(spec: str, n_joints: int) -> object:
     path = Path(spec)
     if not path.is_file():
         raise ParameterError("--friction", spec, "default, none or a JSON file of gamma1..6")
-    return FrictionParameters.from_dict(json.loads(path.read_text()))
+    try:
+        data = json.loads(path.read_text())
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ParameterError("--friction", spec, f"a JSON file of gamma1..6 ({exc})") from None
+    if not isinstance(data, dict):
+        raise ParameterError("--friction", spec, "a JSON object with keys gamma1..gamma6")
+    return FrictionParameters.from_dict(data)
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
     from .validation import ValidationSettings, validate, write_validation
 
+    out = _folder("--out", args.out)
     model = _load_model(args.model, args.joints, args.inertia)
     friction = _load_friction(args.friction, int(model.known_inertia.shape[0]))
     settings = ValidationSettings(after=args.after, rho_assumed=args.rho,
-                                  lambda1=args.lambda1, lambda2=args.lambda2)
+                                  lambda1=args.lambda1, lambda2=args.lambda2,
+                                  time_unit=args.time_unit)
     result = validate(args.log, model, friction, settings)  # all checks before any file
-    for path in write_validation(result, args.out):
+    for path in write_validation(result, out):
         print(f"wrote {path}")
     s = result.summary
     print(f"rho measured {s['rho_measured']:.4g} rad/s^2 (Eq. (8) with rho = {args.rho:g}: "
@@ -157,25 +223,27 @@ def _cmd_gains(args: argparse.Namespace) -> int:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    import shlex
-
     from .study import load_config, run_study, write_study_report
-    from .study.grid import expand
+    from .study.grid import count_tasks
+    from .study.report import ranking_summary
     from .study.runner import stored_records
 
     config = load_config(args.config)
+    out = _folder("--out", args.out)
     if args.report_only:
-        records = stored_records(config, args.out)
+        records = stored_records(config, out)
         if not records:
             raise ParameterError("--out", args.out, "a folder holding this study's runs")
     else:
-        records = run_study(config, args.out, workers=args.workers, scheduler=args.scheduler,
-                            progress=not args.quiet)
-    command = "delta-pin compare " + " ".join(shlex.quote(a) for a in sys.argv[2:])
-    paths = write_study_report(records, config, args.out, command,
-                               planned=len(expand(config)))
+        records = run_study(config, out, workers=args.workers, scheduler=args.scheduler,
+                            progress=not args.quiet, confirm=args.yes)
+    paths = write_study_report(records, config, out, _command_line(args),
+                               planned=count_tasks(config))
     failed = sum(r["error"] is not None for r in records)
-    print(f"{len(records)} runs ({failed} stopped early); wrote {len(paths)} files to {args.out}")
+    print(f"{len(records)} runs ({failed} stopped early); wrote {len(paths)} files to {out}")
+    for line in ranking_summary(records, config, top=5):
+        print(line)
+    print(f"report: {out / 'report.md'} (and report.html)")
     return 0
 
 
@@ -192,6 +260,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 def _cmd_urdf(args: argparse.Namespace) -> int:
     from .urdf_writer import stale_urdfs, write_urdfs
 
+    _folder("--out", args.out)
     if args.check:
         stale = stale_urdfs(args.out)
         for path in stale:
@@ -200,6 +269,32 @@ def _cmd_urdf(args: argparse.Namespace) -> int:
     for path in write_urdfs(args.out):
         print(f"wrote {path}")
     return 0
+
+
+def _cmd_kernel(args: argparse.Namespace) -> int:
+    from .kernel.build import check_kernel, kernel_path
+
+    ok, what = check_kernel()
+    if ok:
+        print(f"plant kernel ready: {what}")
+        return 0
+    print(f"delta-pin: the plant kernel is unavailable: {what}\n(expected at {kernel_path()}; "
+          "runs will use the Python plant, 4-5x slower)", file=sys.stderr)
+    return 1
+
+
+# --- the parser -------------------------------------------------------------------------
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors that point at ``--help``."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see `{self.prog} --help`)\n")
+
+
+class _Help(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
+    """Help that shows every option's default."""
 
 
 def _add_model_options(p: argparse.ArgumentParser, prefix: str = "") -> None:
@@ -216,126 +311,161 @@ def _add_model_options(p: argparse.ArgumentParser, prefix: str = "") -> None:
 
 def _add_gain_options(p: argparse.ArgumentParser) -> None:
     """The observer gains whose conditions are checked."""
-    p.add_argument("--lambda1", type=float, default=50.0, help="observer gain l1 (50)")
-    p.add_argument("--lambda2", type=float, default=5000.0, help="observer gain l2 (5000)")
+    p.add_argument("--lambda1", type=POSITIVE, default=50.0, help="observer gain l1")
+    p.add_argument("--lambda2", type=POSITIVE, default=5000.0, help="observer gain l2")
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``delta-pin``."""
+    from . import __version__
+    from .reproduction import MIN_DURATION_S
     from .simulation.simulator import SCHEMES
+    from .study.runner import CONFIRM_ABOVE
+    from .validation import TIME_UNITS
 
-    parser = argparse.ArgumentParser(
-        prog="delta-pin",
+    parser = _Parser(
+        prog="delta-pin", formatter_class=_Help,
         description="Exact Delta robot dynamics through Pinocchio, and controller studies.")
-    sub = parser.add_subparsers(dest="command", required=True)
+    parser.add_argument("--version", action="version", version=f"delta-pin {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    p = sub.add_parser("model-check", help="check the Pinocchio model against independent "
-                                           "formulas and identities",
-                       description="Check the reduced Pinocchio dynamics against the paper's "
-                                   "closed-form model, pin.constraintDynamics and physical "
-                                   "identities over random reachable states; exit 1 on failure.")
-    p.add_argument("--samples", "-n", type=int, default=1000,
-                   help="number of random states (default 1000)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    def command(name: str, help: str, description: str) -> argparse.ArgumentParser:
+        return sub.add_parser(name, help=help, description=description, formatter_class=_Help)
+
+    p = command("model-check", "check the Pinocchio model against independent formulas and "
+                               "identities",
+                "Check the reduced Pinocchio dynamics against the paper's closed-form model, "
+                "pin.constraintDynamics and physical identities over random reachable "
+                "states; exit 1 on failure.")
+    p.add_argument("--samples", "-n", type=POSITIVE_INT, default=1000,
+                   help="number of random states")
+    p.add_argument("--seed", type=NATURAL_INT, default=0, help="random seed")
     p.add_argument("--out", default="out/model-check", help="output folder")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
     p.set_defaults(func=_cmd_model_check)
 
-    p = sub.add_parser("reproduce", help="run the paper's scenario and write Figs. 4-9 and "
-                                         "the report",
-                       description="Run the paper's scenario on the exact plant: PD, the "
-                                   "virtual sensor (both z2 forms, with and without noise, "
-                                   "adaptive gain, k = 1, high kt) and computed torque; write "
-                                   "fig4..fig9 (PNG, PDF), metrics.json, report.md, "
-                                   "report.html and every run's data.")
+    p = command("reproduce", "run the paper's scenario and write Figs. 4-9 and the report",
+                "Run the paper's scenario on the exact plant: PD, the virtual sensor (both z2 "
+                "forms, with and without noise, adaptive gain, k = 1, high kt) and computed "
+                "torque; write fig4..fig9 (PNG, PDF), metrics.json, report.md, report.html "
+                "and every run's data.")
     p.add_argument("--out", default="out/reproduce", help="output folder")
-    p.add_argument("--duration", type=float, default=5.0, help="simulated time [s] (5)")
-    p.add_argument("--seed", type=int, default=0, help="noise seed (0)")
-    p.add_argument("--noise", type=float, default=1e-3,
-                   help="noise variance on the measured angles [rad^2] (1e-3)")
+    p.add_argument("--duration", type=_number(float, lambda v: v >= MIN_DURATION_S,
+                                              f"a duration >= {MIN_DURATION_S:g} s (the "
+                                              "figures' 20 ms averages need it)"),
+                   default=5.0, help="simulated time [s]")
+    p.add_argument("--seed", type=NATURAL_INT, default=0, help="noise seed")
+    p.add_argument("--noise", type=NON_NEGATIVE, default=1e-3,
+                   help="noise variance on the measured angles [rad^2]")
     p.add_argument("--scheme", choices=SCHEMES, default="multirate",
-                   help="the plant's integration scheme (multirate)")
-    p.add_argument("--quiet", action="store_true", help="no progress bars")
+                   help="the plant's integration scheme")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=_cmd_reproduce)
 
-    p = sub.add_parser("validate", help="true zeta along a joint log, and how far the log's "
-                                        "zeta_hat is from it",
-                       description="Compute the true lumped disturbance zeta = -(M~ theta_ddot "
-                                   "+ C theta_dot + G + tau_F) along a log (CSV with a header "
-                                   "or NPZ: t, theta_i, tau_i, optional theta_dot_i, "
-                                   "theta_ddot_i, zeta_hat_i), the log's inverse-dynamics "
-                                   "residual, rho of Eq. (8) and the gain conditions; write "
-                                   "summary.json, zeta.csv and zeta.png.")
+    p = command("validate", "true zeta along a joint log, and how far the log's zeta_hat is "
+                            "from it",
+                "Compute the true lumped disturbance zeta = -(M~ theta_ddot + C theta_dot + G "
+                "+ tau_F) along a log (CSV with a header or NPZ: t, theta_i, tau_i, optional "
+                "theta_dot_i, theta_ddot_i, zeta_hat_i), the log's inverse-dynamics residual, "
+                "rho of Eq. (8) and the gain conditions; write summary.json, zeta.csv and "
+                "zeta.png.")
     p.add_argument("log", help="the log (CSV or NPZ)")
     p.add_argument("--out", default="out/validate", help="output folder")
     _add_model_options(p)
-    p.add_argument("--after", type=float, default=0.5,
-                   help="zeta_hat error statistics from this time on [s] (0.5)")
-    p.add_argument("--rho", type=float, default=100.0, help="the assumed rho of Eq. (8) (100)")
+    p.add_argument("--after", type=NON_NEGATIVE, default=0.5,
+                   help="zeta_hat error statistics from this time on [s]")
+    p.add_argument("--rho", type=POSITIVE, default=100.0, help="the assumed rho of Eq. (8)")
+    p.add_argument("--time-unit", choices=tuple(TIME_UNITS), default=None,
+                   help="the unit of the log's t column; needed when its spacing is outside "
+                        "the plausible range for joint logs (10 us to 50 ms in seconds)")
     _add_gain_options(p)
     p.set_defaults(func=_cmd_validate)
 
-    p = sub.add_parser("gains", help="super-twisting gains against the paper's condition (15) "
-                                     "and the literature's",
-                       description="For a disturbance bound rho (given, measured on a log, or "
-                                   "on a simulated run), check a gain pair against Eq. (15), "
-                                   "Levant (1998) and Davila-Fridman-Levant (2005), with the "
-                                   "largest rho each tolerates, and the smallest gains that "
-                                   "would do.")
-    p.add_argument("--rho", type=float, default=100.0, help="disturbance bound [rad/s^2]")
+    p = command("gains", "super-twisting gains against the paper's condition (15) and the "
+                         "literature's",
+                "For a disturbance bound rho (given, measured on a log, or on a simulated "
+                "run), check a gain pair against Eq. (15), Levant (1998) and "
+                "Davila-Fridman-Levant (2005), with the largest rho each tolerates, and the "
+                "smallest gains that would do.")
+    p.add_argument("--rho", type=POSITIVE, default=100.0, help="disturbance bound [rad/s^2]")
     p.add_argument("--log", help="measure rho on this log instead (see validate)")
     p.add_argument("--simulate", action="store_true",
                    help="measure rho on the paper's scenario instead")
-    p.add_argument("--duration", type=float, default=5.0, help="with --simulate [s]")
+    p.add_argument("--duration", type=_number(float, lambda v: v >= MIN_DURATION_S,
+                                              f"a duration >= {MIN_DURATION_S:g} s"),
+                   default=5.0, help="with --simulate [s]")
     _add_model_options(p, "with --log: ")
     _add_gain_options(p)
     p.set_defaults(func=_cmd_gains)
 
-    p = sub.add_parser("compare", help="run a comparison study under parameter mismatch",
-                       description="Run the grid of a study file (studies/*.toml): every "
-                                   "controller at every sweep level and Monte Carlo draw, each "
-                                   "run stored as it finishes (an interrupted study resumes); "
-                                   "then write results.csv, the figures and report.md/html.")
+    p = command("compare", "run a comparison study under parameter mismatch",
+                "Run the grid of a study file (studies/*.toml): every controller at every "
+                "sweep level and Monte Carlo draw, each run stored as it finishes (an "
+                "interrupted study resumes; SIGINT or SIGTERM stop it cleanly); then write "
+                "results.csv, the figures and report.md/html.")
     p.add_argument("--config", required=True, help="the study's TOML file")
     p.add_argument("--out", default="out/compare", help="output folder")
-    p.add_argument("--workers", type=int, default=1, help="local worker processes (1)")
+    p.add_argument("--workers", type=POSITIVE_INT, default=1, help="local worker processes")
     p.add_argument("--scheduler", help="address of a Dask scheduler to run on instead")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--yes", action="store_true",
+                   help=f"run a plan of more than {CONFIRM_ABOVE} runs")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
     p.add_argument("--report-only", action="store_true",
                    help="write the report from the runs already stored, running none")
     p.set_defaults(func=_cmd_compare)
 
-    p = sub.add_parser("bench", help="speed against pin.constraintDynamics and MuJoCo",
-                       description="Measure, side by side in one process: one plant evaluation "
-                                   "against raw pin.constraintDynamics, DeltaModel.dynamics(), "
-                                   "the 5 s paper scenario on the exact plant and on MuJoCo "
-                                   "(real-time factors, closure violations), an open-loop "
-                                   "cross-check and the peak memory of one run; --full adds a "
-                                   "whole reproduce and the quick study on 1 and 2 workers.")
+    p = command("bench", "speed against pin.constraintDynamics and MuJoCo",
+                "Measure, side by side in one process: one plant evaluation against raw "
+                "pin.constraintDynamics, DeltaModel.dynamics(), the 5 s paper scenario on the "
+                "exact plant and on MuJoCo (real-time factors, closure violations), an "
+                "open-loop cross-check and the peak memory of one run; --full adds a whole "
+                "reproduce and the quick study on 1 and 2 workers.")
     p.add_argument("--json", help="also write the figures to this JSON file")
-    p.add_argument("--rounds", type=int, default=5, help="interleaved repetitions (5)")
+    p.add_argument("--rounds", type=POSITIVE_INT, default=5, help="interleaved repetitions")
     p.add_argument("--full", action="store_true", help="add reproduce and the quick study")
     p.add_argument("--no-mujoco", action="store_true", help="skip the MuJoCo figures")
     p.set_defaults(func=_cmd_bench)
 
-    p = sub.add_parser("urdf", help="write (or check) the URDFs generated from the parameters",
-                       description="Write urdf/delta.urdf and urdf/delta_lumped.urdf from the "
-                                   "Table II parameters, or with --check report stale files.")
-    p.add_argument("--out", default="urdf", help="folder of the URDF files (default urdf)")
+    p = command("urdf", "write (or check) the URDFs generated from the parameters",
+                "Write urdf/delta.urdf and urdf/delta_lumped.urdf from the Table II "
+                "parameters, or with --check report stale files.")
+    p.add_argument("--out", default="urdf", help="folder of the URDF files")
     p.add_argument("--check", action="store_true",
                    help="exit 1 when the files differ from the generator's output")
     p.set_defaults(func=_cmd_urdf)
+
+    p = command("kernel", "build and check the compiled plant kernel ahead of time",
+                "Build the C++ plant kernel if it is not cached (about a minute, once), verify "
+                "the cached library's checksum and load it in a fresh process; exit 1 with "
+                "the reason when it cannot be had (runs then use the Python plant). For "
+                "images and CI.")
+    p.set_defaults(func=_cmd_kernel)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run ``delta-pin``; return the exit status."""
-    args = build_parser().parse_args(argv)
+    """Run ``delta-pin`` with ``argv`` (``sys.argv[1:]`` when None); return the exit status."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as exc:  # --help, --version and usage errors
+        return int(exc.code or 0)
+    args.argv = argv
     try:
         return int(args.func(args))
+    except StudyInterrupted as exc:
+        print(f"delta-pin: {exc}", file=sys.stderr)
+        return exc.exit_status
     except DeltaPinError as exc:
         print(f"delta-pin: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("delta-pin: interrupted", file=sys.stderr)
+        return 130
     except BrokenPipeError:  # output piped into `head` and the like
         sys.stderr.close()
         return 0
+    except OSError as exc:  # a file that cannot be read or written: the user's to mend
+        where = f" {exc.filename}" if exc.filename else ""
+        print(f"delta-pin: error:{where}: {exc.strerror or exc}", file=sys.stderr)
+        return 2

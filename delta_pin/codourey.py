@@ -7,7 +7,7 @@ is split 2/3 to its elbow and 1/3 to the platform; rods carry no rotational iner
     G = -(m_p + m_b) J^T [0, 0, -g] - g L_a (m_a/2 + m_e + 2/3 m_b) cos(theta).
 
 The gravity term of the upper arms uses the corrected gamma m = L_a (m_a/2 + m_e + 2/3 m_b)
-(reading-the-paper.md, errata "G, gamma"; the printed gamma reduces to L_a/2).
+(docs/reading-the-paper.md, errata "G, gamma"; the printed gamma reduces to L_a/2).
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ class CodoureyModel:
     def arm_gravity_moment(self) -> float:
         """The arm gravity moment gamma m = L_a (m_a/2 + m_e + 2/3 m_b) [kg m].
 
-        reading-the-paper.md, errata "G, gamma".
+        docs/reading-the-paper.md, errata "G, gamma".
         """
         p = self.params
         return p.upper_arm_length * (p.upper_arm_mass / 2 + p.elbow_mass

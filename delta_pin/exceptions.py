@@ -130,3 +130,61 @@ class TrajectoryError(DeltaPinError):
     def __init__(self, time: float, reason: str) -> None:
         self.time = float(time)
         super().__init__(f"reference trajectory is invalid at t={time:.6g} s: {reason}")
+
+
+class KernelUnavailable(DeltaPinError):
+    """The compiled kernel could not be built or loaded; the message says why."""
+
+
+class ConfigError(DeltaPinError, ValueError):
+    """A study file is invalid; the message names the key.
+
+    Attributes:
+        key: the key at fault (``controllers.mine.bandwidth``, ``sweep[0].levels``, ...).
+
+    """
+
+    def __init__(self, key: str, problem: str) -> None:
+        self.key = key
+        super().__init__(f"{key}: {problem}")
+
+
+class LogError(DeltaPinError, ValueError):
+    """A log is unusable; the message names the column and the first bad row.
+
+    Attributes:
+        column: the column at fault (or None).
+        row: the first bad data row, counted from 0 (or None).
+
+    """
+
+    def __init__(self, message: str, column: str | None = None, row: int | None = None) -> None:
+        self.column = column
+        self.row = row
+        where = []
+        if column is not None:
+            where.append(f"column {column!r}")
+        if row is not None:
+            where.append(f"data row {row}")
+        prefix = ", ".join(where)
+        super().__init__(f"{prefix}: {message}" if prefix else message)
+
+
+class StudyInterrupted(DeltaPinError):
+    """A study was stopped by a signal or lost its cluster; what finished is stored.
+
+    Attributes:
+        exit_status: the conventional status for the cause (130 for SIGINT, 143 for
+            SIGTERM, 2 for a lost cluster).
+        stored: how many records the folder holds.
+
+    """
+
+    def __init__(self, message: str, exit_status: int, stored: int) -> None:
+        self.exit_status = exit_status
+        self.stored = stored
+        super().__init__(message)
+
+
+class FolderBusy(DeltaPinError):
+    """Another process holds a study folder; the message names it and its process id."""

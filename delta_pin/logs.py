@@ -11,39 +11,25 @@ from __future__ import annotations
 
 import csv
 import math
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from .exceptions import DeltaPinError
+from .exceptions import LogError
 
 #: Angles beyond this are taken for degrees or counts, not radians [rad].
 ANGLE_LIMIT_RAD = 2.0 * math.pi
 #: Largest relative deviation of a time step from the median step.
 TIME_SPACING_REL = 1e-6
+#: Plausible sample spacings of a joint log in seconds: 100 kHz to 20 Hz. A log outside
+#: this range is most likely in another unit (ms, us), so it is refused unless the unit is
+#: named; read in the wrong unit, rates and rho come out wrong by that factor.
+PLAUSIBLE_SPACING_S = (1e-5, 5e-2)
+#: The units a log's time column may be in, and their size in seconds.
+TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
 _GROUPS = ("theta", "tau", "theta_dot", "theta_ddot", "zeta_hat")
-
-
-class LogError(DeltaPinError, ValueError):
-    """A log is unusable; the message names the column and the first bad row.
-
-    Attributes:
-        column: the column at fault (or None).
-        row: the first bad data row, counted from 0 (or None).
-
-    """
-
-    def __init__(self, message: str, column: str | None = None, row: int | None = None) -> None:
-        self.column = column
-        self.row = row
-        where = []
-        if column is not None:
-            where.append(f"column {column!r}")
-        if row is not None:
-            where.append(f"data row {row}")
-        prefix = ", ".join(where)
-        super().__init__(f"{prefix}: {message}" if prefix else message)
 
 
 @dataclass(frozen=True)
@@ -69,21 +55,48 @@ class JointLog:
         return float(np.median(np.diff(self.t)))
 
 
+def _read_npz(path: Path) -> dict[str, np.ndarray]:
+    try:
+        data = np.load(path, allow_pickle=False)
+    except (OSError, ValueError, zipfile.BadZipFile) as exc:
+        raise LogError(f"{path} is not a readable NPZ archive ({exc})") from None
+    if not isinstance(data, np.lib.npyio.NpzFile):
+        raise LogError(f"{path} holds a single array, not an NPZ archive of named columns")
+    columns: dict[str, np.ndarray] = {}
+    with data:
+        for key in data.files:
+            try:
+                arr = np.asarray(data[key])
+            except (OSError, ValueError, zipfile.BadZipFile) as exc:
+                raise LogError(f"cannot be read ({exc})", column=key) from None
+            if arr.ndim != 1:
+                raise LogError(f"has shape {arr.shape}; expected one value per sample",
+                               column=key)
+            if not np.issubdtype(arr.dtype, np.number):
+                raise LogError(f"holds {arr.dtype} values; expected numbers", column=key)
+            columns[key] = arr.astype(float)
+    lengths = {key: len(col) for key, col in columns.items()}
+    if len(set(lengths.values())) > 1:
+        ref = lengths.get("t", next(iter(lengths.values())))
+        odd = next(key for key, n in lengths.items() if n != ref)
+        raise LogError(f"has {lengths[odd]} samples while 't' has {ref}; every column needs "
+                       "one value per sample", column=odd)
+    return columns
+
+
 def _read_columns(path: Path) -> dict[str, np.ndarray]:
     if not path.is_file():
         raise LogError(f"no such log file {path}")
     if path.suffix.lower() == ".npz":
-        with np.load(path) as data:
-            columns = {}
-            for key in data.files:
-                arr = np.asarray(data[key])
-                if arr.ndim != 1:
-                    raise LogError(f"has shape {arr.shape}; expected one value per sample",
-                                   column=key)
-                columns[key] = arr.astype(float)
-            return columns
-    with open(path, newline="") as fh:
-        rows = list(csv.reader(fh))
+        return _read_npz(path)
+    try:
+        with open(path, newline="", encoding="utf-8") as fh:
+            rows = list(csv.reader(fh))
+    except UnicodeDecodeError as exc:
+        raise LogError(f"{path} is not a text CSV file (byte {exc.start} is not UTF-8); "
+                       "expected a header row and numeric rows, or an .npz archive") from None
+    except csv.Error as exc:
+        raise LogError(f"{path} is not a readable CSV file ({exc})") from None
     if not rows:
         raise LogError(f"{path} is empty; expected a header row and data rows")
     header = [h.strip() for h in rows[0]]
@@ -112,15 +125,22 @@ def _joint_indices(columns: dict[str, np.ndarray], group: str) -> list[int]:
     return sorted(out)
 
 
-def read_log(path: str | Path, n_joints: int) -> JointLog:
+def read_log(path: str | Path, n_joints: int, time_unit: str | None = None) -> JointLog:
     """Read and check the log at ``path`` for a robot with ``n_joints`` joints.
 
+    ``time_unit`` names the unit of the ``t`` column (a key of :data:`TIME_UNITS`); the log
+    is converted to seconds. Without it, ``t`` must be in seconds, and a sample spacing
+    outside :data:`PLAUSIBLE_SPACING_S` is refused as a likely unit error.
+
     Raises:
-        LogError: for a missing column, a wrong number of joints, a non-increasing or
-            irregular time column (with the spacing found), NaN or infinite values, or
-            angles beyond +-2 pi (plainly not radians).
+        LogError: for a missing column, a wrong number of joints, a non-increasing,
+            irregular or implausibly spaced time column (with the spacing found), NaN or
+            infinite values, or angles beyond +-2 pi (plainly not radians).
 
     """
+    if time_unit is not None and time_unit not in TIME_UNITS:
+        raise LogError(f"time unit {time_unit!r} is unknown; expected one of "
+                       f"{sorted(TIME_UNITS)}", column="t")
     path = Path(path)
     columns = _read_columns(path)
     if "t" not in columns:
@@ -153,6 +173,16 @@ def read_log(path: str | Path, n_joints: int) -> JointLog:
         raise LogError(f"time does not increase ({t[bad[0]]} s then {t[bad[0] + 1]} s)",
                        column="t", row=int(bad[0]) + 1)
     median = float(np.median(steps))
+    lo, hi = PLAUSIBLE_SPACING_S
+    if time_unit is None and not lo <= median <= hi:
+        guess = "ms" if 1e-2 <= median <= 50 else "us" if 10 <= median <= 5e4 else None
+        hint = (f"; if t is in {guess}, pass --time-unit {guess}" if guess else
+                f"; name its unit with --time-unit ({', '.join(TIME_UNITS)})")
+        raise LogError(f"median sample spacing {median:.6g} is outside the plausible range "
+                       f"for joint logs in seconds ({lo:g} to {hi:g} s){hint}", column="t")
+    if time_unit is not None:
+        scale = TIME_UNITS[time_unit]
+        t, steps, median = t * scale, steps * scale, median * scale
     off = np.flatnonzero(np.abs(steps - median) > TIME_SPACING_REL * median)
     if len(off):
         raise LogError(f"irregular time spacing: steps from {steps.min():.9g} to "

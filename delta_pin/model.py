@@ -1,6 +1,6 @@
 """The Delta as a Pinocchio tree plus loop closures, reduced to its three actuated joints.
 
-Recipe (pinocchio-4-notes.md, "reduced dynamics"): with the closure residual
+Recipe (docs/pinocchio-notes.md, "reduced dynamics"): with the closure residual
 phi(q) = x1(q) - x2(q) in R^9 and its Jacobian [J_a | J_p] split into actuated and passive
 columns, admissible velocities are v = S theta_dot with S = [I; -J_p^-1 J_a], admissible
 accelerations v_dot = S theta_ddot + s0 with s0 = [0; -J_p^-1 gamma], gamma the closure
@@ -28,7 +28,7 @@ from .exceptions import (
 )
 from .kinematics import SINGULARITY_CONDITION_BOUND, DeltaGeometry, _check_theta
 from .parameters import DeltaParameters
-from .urdf_extensions import UrdfExtensions, read_urdf_extensions
+from .urdf_extensions import UrdfExtensions, read_text, read_urdf_extensions
 from .urdf_writer import urdf_text
 
 #: Newton on the closure residual stops below this norm [m].
@@ -126,7 +126,7 @@ class DeltaModel:
         self.model = model
         self.data = model.createData()
 
-        # Legacy constraint models for pin.constraintDynamics (pinocchio-4-notes.md).
+        # Legacy constraint models for pin.constraintDynamics (docs/pinocchio-notes.md).
         self.constraint_models = pin.StdVec_RigidConstraintModel()
         for c in self.closures:
             fr1, fr2 = model.frames[c.frame1], model.frames[c.frame2]
@@ -163,12 +163,12 @@ class DeltaModel:
         path = Path(path)
         if not path.is_file():
             raise ModelError(str(path), "no such URDF file")
-        return cls(path.read_text(), source=str(path), **kwargs)  # type: ignore[arg-type]
+        return cls(read_text(path), source=str(path), **kwargs)  # type: ignore[arg-type]
 
     @classmethod
     def from_parameters(cls, params: DeltaParameters | None = None,
                         mass_model: str = "distributed") -> DeltaModel:
-        """Build the ``distributed`` or ``lumped`` model (conventions.md) of ``params``."""
+        """Build the ``distributed`` or ``lumped`` model (docs/conventions.md) of ``params``."""
         params = params or DeltaParameters()
         return cls(urdf_text(params, mass_model), source=f"generated:{mass_model}",
                    parameters=params, known_inertia=params.known_inertia,
@@ -211,7 +211,7 @@ class DeltaModel:
             if abs(shoulder[2]) > 1e-12 or off_radial > 1e-9:
                 raise ModelError(f'<joint name="{name}">',
                                  "at zero the upper arm must be horizontal and radial "
-                                 "(conventions.md)")
+                                 "(docs/conventions.md)")
         for label, values in (("base radius", radii), ("L_a", la), ("L_b", lb), ("e", e)):
             if max(values) - min(values) > 1e-9 * max(values):
                 raise ModelError("URDF", f"arms differ in {label}: {values}")
@@ -492,3 +492,30 @@ class DeltaModel:
 
     def __repr__(self) -> str:
         return f"DeltaModel(source={self.source!r}, mass_model={self.mass_model!r})"
+
+
+def tree_is_regular(model: DeltaModel) -> bool:
+    """True when the tree's mass matrix is positive definite (at the home assembly).
+
+    ``constraintDynamics`` factorises it, so a tree with massless links (the paper's lumped
+    model: point masses at the elbows, massless rods) cannot be integrated or evaluated by
+    it, although its reduced M(theta) is fine.
+    """
+    q = model.full_state(np.zeros(3)).q
+    mass = pin.crba(model.model, model.data, q)
+    eig = np.linalg.eigvalsh(0.5 * (mass + mass.T))
+    return bool(eig[0] > 1e-12 * max(eig[-1], 1e-300))
+
+
+def require_regular_tree(model: DeltaModel) -> None:
+    """Raise a clear error for a plant model whose tree mass matrix is singular.
+
+    Raises:
+        ModelError: naming the model and what to use instead.
+
+    """
+    if not tree_is_regular(model):
+        raise ModelError(f"plant model {model.source!r} ({model.mass_model} masses)",
+                         "its tree mass matrix is singular (massless links), so "
+                         "constraintDynamics cannot run it as a plant; use the distributed "
+                         "mass model as the plant (the lumped one can be a controller's model)")

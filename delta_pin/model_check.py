@@ -16,7 +16,7 @@ import numpy as np
 import pinocchio as pin
 
 from .codourey import CodoureyModel
-from .exceptions import DeltaPinError
+from .exceptions import DeltaPinError, ParameterError
 from .kinematics import DeltaGeometry
 from .model import DeltaModel
 from .parameters import DeltaParameters
@@ -165,8 +165,18 @@ def _yourdfpy_agreement(text: str, model: DeltaModel, q: np.ndarray) -> float:
 
 def run_model_check(n: int = 1000, seed: int = 0, params: DeltaParameters | None = None
                     ) -> ModelCheckReport:
-    """Run every check over ``n`` seeded random states of the Table II robot (or ``params``)."""
+    """Run every check over ``n`` seeded random states of the Table II robot (or ``params``).
+
+    Raises:
+        ParameterError: for ``n`` < 1 or a negative ``seed``.
+
+    """
     from .urdf_writer import urdf_text
+
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise ParameterError("n", n, "an integer >= 1 (the number of random states)")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ParameterError("seed", seed, "an integer >= 0")
 
     params = params or DeltaParameters()
     rng = np.random.default_rng(seed)

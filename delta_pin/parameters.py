@@ -39,7 +39,7 @@ class DeltaParameters:
         motor_inertia: I_m, rotor inertia of each motor [kg m^2].
         gear_ratio: k_m, gear ratio constant; the rotor adds k_m^2 I_m at the joint [-].
         gravity: g, magnitude of gravity, acting along -z of the base frame [m/s^2].
-            Table II prints -9.8 but the text says 9.81 (reading-the-paper.md, errata).
+            Table II prints -9.8 but the text says 9.81 (docs/reading-the-paper.md, errata).
         payload_mass: extra mass carried rigidly by the platform [kg].
 
     """
@@ -105,7 +105,7 @@ class DeltaParameters:
 
         Section 2: I = k_m^2 I_m + L_a^2 (m_a/3 + m_e + 2/3 m_b). With Table II this is
         4.0258e-3 kg m^2; the other reading of the paper (I_m not scaled by k_m^2) is had by
-        ``replace(gear_ratio=1.0)`` (reading-the-paper.md, "Known inertia").
+        ``replace(gear_ratio=1.0)`` (docs/reading-the-paper.md, "Known inertia").
         """
         la = self.upper_arm_length
         return self.rotor_inertia + la**2 * (
@@ -144,7 +144,7 @@ class FrictionParameters:
         gamma1: Stribeck amplitude [N m].
         gamma2: first Stribeck rate constant [s/rad].
         gamma3: second Stribeck rate constant [s/rad]. With Table I, gamma2 = gamma3 and the
-            Stribeck term vanishes (reading-the-paper.md, errata); the general law is kept.
+            Stribeck term vanishes (docs/reading-the-paper.md, errata); the general law is kept.
         gamma4: Coulomb level [N m].
         gamma5: Coulomb smoothing rate [s/rad].
         gamma6: viscous coefficient [N m s/rad].

@@ -1,7 +1,7 @@
 """The paper's scenario on the exact plant: the runs behind Figs. 4-9 and the claims table.
 
 Every run uses the distributed (ground-truth) plant with Table I friction, the circle of
-reading-the-paper.md, T = 1 ms and the Section 6 gains; they differ only in the controller
+docs/reading-the-paper.md, T = 1 ms and the Section 6 gains; they differ only in the controller
 and the noise. A run that fails is recorded with its error and what it logged; the others
 go on.
 """
@@ -16,7 +16,7 @@ from pathlib import Path
 
 from .controllers import ComputedTorqueController, PDController, VirtualSensorController
 from .controllers.base import Controller
-from .exceptions import SimulationError
+from .exceptions import ParameterError, SimulationError
 from .metrics import RunMetrics, compute_metrics
 from .model import DeltaModel
 from .observers import AdaptiveGain, ObserverGains
@@ -25,8 +25,11 @@ from .simulation.result import SimulationResult, json_default
 from .simulation.simulator import SimulationSettings, simulate
 from .trajectories import Circle, joint_reference
 
-#: kt of the Fig. 9 run ("high kt", reading-the-paper.md).
+#: kt of the Fig. 9 run ("high kt", docs/reading-the-paper.md).
 HIGH_KT = 0.9
+#: The shortest scenario the figures can be drawn from [s]: Fig. 4's 20 ms moving average
+#: and the transient windows need a few dozen samples.
+MIN_DURATION_S = 0.05
 
 
 @dataclass(frozen=True)
@@ -98,6 +101,7 @@ class Reproduction:
             entry["config"] = rec.result.config
             entry["error"] = rec.error
             entry["description"] = rec.spec.description
+            entry["plant_backend"] = rec.result.config.get("plant_backend")
             out[name] = entry
         return out
 
@@ -108,7 +112,23 @@ def run_reproduction(duration: float = 5.0, seed: int = 0, noise_variance: float
     """Run the paper's scenario (every run of :func:`paper_runs`, or those in ``only``).
 
     ``scheme`` is the plant's integration scheme (``SimulationSettings.scheme``).
+
+    Raises:
+        ParameterError: before any run, for a duration below :data:`MIN_DURATION_S`, a
+            negative seed or noise variance, or an unknown run name in ``only``.
+
     """
+    if not (isinstance(duration, int | float) and duration >= MIN_DURATION_S):
+        raise ParameterError("duration", duration, f"at least {MIN_DURATION_S:g} s (the "
+                             "figures' 20 ms averages need a few dozen samples)")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ParameterError("seed", seed, "an integer >= 0")
+    if not (isinstance(noise_variance, int | float) and noise_variance >= 0):
+        raise ParameterError("noise_variance", noise_variance, "a variance >= 0 [rad^2]")
+    names = [spec.name for spec in paper_runs()]
+    for name in only or ():
+        if name not in names:
+            raise ParameterError("only", name, f"one of {names}")
     params = DeltaParameters()
     plant = DeltaModel.from_parameters(params, "distributed")
     friction = FrictionParameters()
@@ -133,12 +153,22 @@ def run_reproduction(duration: float = 5.0, seed: int = 0, noise_variance: float
     return Reproduction(runs, noisy, params, ObserverGains())
 
 
-def write_reproduction(rep: Reproduction, out: str | Path) -> list[Path]:
-    """Figures, ``metrics.json``, ``report.md``, ``report.html`` and the runs' data."""
+def write_reproduction(rep: Reproduction, out: str | Path,
+                       command: str = "delta-pin reproduce") -> list[Path]:
+    """Figures, ``metrics.json``, ``report.md``, ``report.html`` and the runs' data.
+
+    ``command`` is the command line the report names as its origin.
+
+    Raises:
+        ParameterError: when ``out`` is a file, before anything is written.
+
+    """
     from .plotting.paper_figures import write_paper_figures
-    from .report import write_reports
+    from .reproduction_report import write_reports
 
     out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ParameterError("out", str(out), "a folder to write into (this is a file)")
     out.mkdir(parents=True, exist_ok=True)
     paths = write_paper_figures(rep, out)
     metrics = out / "metrics.json"
@@ -149,6 +179,6 @@ def write_reproduction(rep: Reproduction, out: str | Path) -> list[Path]:
     if "virtual_sensor" in rep.runs:  # an example input for `delta-pin validate`
         paths.append(rep.runs["virtual_sensor"].result.write_joint_log(
             out / "runs" / "virtual_sensor_log.csv"))
-    paths += write_reports(rep, out)
+    paths += write_reports(rep, out, command)
     return paths
 

@@ -16,6 +16,7 @@ import pinocchio as pin
 from .exceptions import ModelError, NonFiniteError, ParameterError
 from .parameters import FrictionParameters
 from .simulation.plant import RK4Plant
+from .urdf_extensions import read_text
 
 
 def example_robot_data_dir() -> Path:
@@ -61,7 +62,12 @@ class SerialModel:
         path = Path(path)
         if not path.is_file():
             raise ModelError(str(path), "no such URDF file")
-        full = pin.buildModelFromUrdf(str(path))
+        read_text(path)  # a binary file is refused with a clear message
+        try:
+            full = pin.buildModelFromUrdf(str(path))
+        except (ValueError, RuntimeError) as exc:
+            reason = (str(exc).strip().splitlines() or ["unreadable"])[0]
+            raise ModelError(str(path), f"is not a URDF Pinocchio can read ({reason})") from None
         names = [full.names[j] for j in range(1, full.njoints)]
         if joints is None:
             joints = [n for n in names if full.joints[full.getJointId(n)].nv == 1]

@@ -41,7 +41,7 @@ class CartesianTrajectory(ABC):
 class Circle(CartesianTrajectory):
     """Horizontal circle p = c + r (cos w t, sin w t, 0), w = 2 pi / period.
 
-    The default is the reading of the paper's unstated reference (reading-the-paper.md):
+    The default is the reading of the paper's unstated reference (docs/reading-the-paper.md):
     radius 50 mm about the z axis at the theta = 0 height, period 2 s, from (r, 0) at t = 0.
 
     Attributes:

@@ -1,7 +1,7 @@
 """Read what tree URDF parsers drop: ``<loop_joint>`` closures and ``<transmission>`` actuators.
 
 Pinocchio's URDF parser and yourdfpy both ignore the top-level ``<loop_joint>`` element
-(pinocchio-4-notes.md), so the closures are read here, from the same text, and checked
+(docs/pinocchio-notes.md), so the closures are read here, from the same text, and checked
 against the links the file declares.
 """
 
@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
+from pathlib import Path
 
 from .exceptions import ModelError
 
@@ -92,6 +93,21 @@ def _float_value(element: ET.Element | None, where: str, default: float) -> floa
     return value
 
 
+def read_text(path: Path, what: str = "URDF") -> str:
+    """The text of a URDF file, or a :class:`ModelError` for a file that is not text.
+
+    Args:
+        path: the file.
+        what: how the file is named in the message (an option such as ``--model``).
+
+    """
+    try:
+        return Path(path).read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ModelError(f"{what} {path}", f"is not a text file (byte {exc.start} is not "
+                                           "UTF-8); expected a URDF (XML)") from None
+
+
 def read_urdf_extensions(text: str) -> UrdfExtensions:
     """Parse and check the closures, actuators and masses of a URDF given as text.
 
@@ -110,19 +126,20 @@ def read_urdf_extensions(text: str) -> UrdfExtensions:
     links = {link.get("name") for link in root.findall("link")}
     joints = {joint.get("name") for joint in root.findall("joint")}
 
-    for link in root.findall("link"):
-        mass = link.find("inertial/mass")
-        if mass is not None:
-            where = f'<link name="{link.get("name")}"> <mass>'
-            value = _float_value(mass, where, 0.0)
-            if value <= 0.0:
-                raise ModelError(where, f"mass {value!r} kg must be positive "
-                                        "(omit <inertial> for a massless link)")
-
     closures = []
-    for element in root.findall("loop_joint"):
+    elements = root.findall("loop_joint")
+    if not elements:  # first: a tree robot given as a Delta fails on this, not on its masses
+        raise ModelError("URDF", f"robot {root.get('name', '?')!r} has no <loop_joint> "
+                                 "closures: not a Delta (a Delta needs one spherical closure "
+                                 "per arm; a serial arm is read with --joints instead)")
+    seen: dict[str, int] = {}
+    for element in elements:
         name = element.get("name", "?")
         where = f'<loop_joint name="{name}">'
+        if name in seen:
+            raise ModelError(where, f"appears twice (loop_joint {seen[name] + 1} and "
+                                    f"{len(seen) + 1}); each closure needs its own name")
+        seen[name] = len(seen)
         if element.get("type") != "spherical":
             raise ModelError(where, f"type={element.get('type')!r}; only 'spherical' "
                                     "closures are supported")
@@ -139,9 +156,22 @@ def read_urdf_extensions(text: str) -> UrdfExtensions:
             ends.append((link, _triple(end, "xyz", f"{where} <{tag}>"),
                          _triple(end, "rpy", f"{where} <{tag}>")))
         (l1, x1, r1), (l2, x2, r2) = ends
+        twin = next((c for c in closures if {c.link1, c.link2} == {l1, l2}), None)
+        if twin is not None:
+            raise ModelError(where, f"closes the same links ({l1}, {l2}) as "
+                                    f'<loop_joint name="{twin.name}">; each arm needs its '
+                                    "own closure")
         closures.append(LoopClosure(name, l1, x1, r1, l2, x2, r2))
-    if not closures:
-        raise ModelError("URDF", "has no <loop_joint> closures; a Delta needs one per arm")
+
+    for link in root.findall("link"):
+        mass = link.find("inertial/mass")
+        if mass is not None:
+            where = f'<link name="{link.get("name")}"> <mass>'
+            value = _float_value(mass, where, 0.0)
+            if value <= 0.0:
+                raise ModelError(where, f"mass {value!r} kg must be positive "
+                                        "(omit <inertial> for a massless link)")
+
 
     actuators = []
     for element in root.findall("transmission"):

@@ -1,6 +1,6 @@
 """Write the Delta's URDF, with its loop closures, from :class:`DeltaParameters`.
 
-Two mass models share one kinematic description (docs: conventions.md):
+Two mass models share one kinematic description (docs/conventions.md):
 
 ``distributed`` (the ground truth)
     upper arm a uniform thin rod (m_a, L_a) plus the elbow point mass m_e; each
@@ -13,7 +13,7 @@ Two mass models share one kinematic description (docs: conventions.md):
 In both, the rotor's k_m^2 I_m is written where Drake's URDF parser reads it, as
 ``<drake:rotor_inertia>`` and ``<drake:gear_ratio>`` inside the transmission's actuator, and
 the three platform ball joints are ``<loop_joint type="spherical">`` elements (the RaiSim /
-Isaac Sim extension that tree parsers ignore; see pinocchio-4-notes.md).
+Isaac Sim extension that tree parsers ignore; see docs/pinocchio-notes.md).
 
 The tree: motor_i (revolute about the arm's y) -> upper_arm_i -> elbow_i_hinge (about the
 same y) -> elbow_cross_i -> elbow_i_swing (about x) -> lower_arm_i, whose tip at

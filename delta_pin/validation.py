@@ -1,7 +1,7 @@
 """The ground-truth zeta validator: how far someone's zeta_hat is from the true zeta.
 
 Given a joint log and a model, the true lumped disturbance is Eq. (4) with its errata fixed
-(reading-the-paper.md): zeta = -(M~ theta_ddot + C theta_dot + G + tau_F), M~ = M - I. The
+(docs/reading-the-paper.md): zeta = -(M~ theta_ddot + C theta_dot + G + tau_F), M~ = M - I. The
 log's consistency with the model is the inverse-dynamics residual
 tau - (M theta_ddot + C theta_dot + G + tau_F), round-off for a log of the model itself.
 """
@@ -16,7 +16,7 @@ import numpy as np
 
 from .differentiation import SavitzkyGolay
 from .exceptions import ParameterError
-from .logs import JointLog, read_log, write_log
+from .logs import TIME_UNITS, JointLog, read_log, write_log
 from .observers.gain_conditions import assess_gains
 from .parameters import FrictionParameters
 
@@ -30,6 +30,8 @@ class ValidationSettings:
         rho_assumed: the bound of Eq. (8) the observer was designed for [rad/s^2].
         lambda1, lambda2: the observer gains whose conditions are checked.
         differentiator: used for rates and accelerations missing from the log.
+        time_unit: the unit of the log's ``t`` column (a key of ``TIME_UNITS``), or None
+            for seconds with a plausibility check on the spacing.
 
     """
 
@@ -38,6 +40,17 @@ class ValidationSettings:
     lambda1: float = 50.0
     lambda2: float = 5000.0
     differentiator: SavitzkyGolay = field(default_factory=SavitzkyGolay)
+    time_unit: str | None = None
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.after) and self.after >= 0):
+            raise ParameterError("after", self.after, "a time >= 0 [s]")
+        for name in ("rho_assumed", "lambda1", "lambda2"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise ParameterError(name, value, "a positive number")
+        if self.time_unit is not None and self.time_unit not in TIME_UNITS:
+            raise ParameterError("time_unit", self.time_unit, f"one of {sorted(TIME_UNITS)}")
 
 
 @dataclass
@@ -71,7 +84,7 @@ def validate(log: JointLog | str | Path, model: object,
     settings = settings or ValidationSettings()
     n = _n_joints(model)
     if not isinstance(log, JointLog):
-        log = read_log(log, n)
+        log = read_log(log, n, settings.time_unit)
     if log.n_joints != n:
         raise ParameterError("log", log.source, f"{n} joints as the model has; it has "
                                                 f"{log.n_joints}")
@@ -105,7 +118,7 @@ def validate(log: JointLog | str | Path, model: object,
     for k in range(samples):
         mass, coriolis, grav = model.dynamics(log.theta[k], theta_dot[k])  # type: ignore
         tau_f = friction.torque(theta_dot[k])
-        # Eq. (4) with its sign fixed (reading-the-paper.md, errata): M~ = M - I.
+        # Eq. (4) with its sign fixed (docs/reading-the-paper.md, errata): M~ = M - I.
         zeta[k] = -((mass - inertia) @ theta_ddot[k] + coriolis + grav + tau_f)
         residual[k] = log.tau[k] - (mass @ theta_ddot[k] + coriolis + grav + tau_f)
 

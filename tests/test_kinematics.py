@@ -14,7 +14,7 @@ from delta_pin import (
 ROUND_TRIP_RAD = 1e-12
 FD_STEP = 1e-6
 FD_REL = 1e-7
-REFERENCE_Z_M = 5e-5  # conventions.md quotes the reference height to 4 digits
+REFERENCE_Z_M = 5e-5  # docs/conventions.md quotes the reference height to 4 digits
 
 
 @pytest.fixture(scope="module")

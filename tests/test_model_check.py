@@ -36,6 +36,5 @@ def test_bad_check_value_fails():
 
 @pytest.mark.parametrize("argv", [["--help"], ["model-check", "--help"], ["urdf", "--help"]])
 def test_help(argv, capsys):
-    with pytest.raises(SystemExit) as info:
-        main(argv)
-    assert info.value.code == 0
+    assert main(argv) == 0
+    assert "usage: delta-pin" in capsys.readouterr().out

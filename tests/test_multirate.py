@@ -22,7 +22,8 @@ CLOSURE_M = 1e-13  # the state's closure residual: assembled to the Newton toler
 
 
 def _kernel_plant(model, friction=None):
-    from delta_pin.simulation.native import NativePlant, kernel_status
+    from delta_pin.kernel import kernel_status
+    from delta_pin.simulation.native import NativePlant
 
     if os.environ.get("DELTA_PIN_NO_NATIVE"):
         pytest.skip("compiled kernel disabled by DELTA_PIN_NO_NATIVE")
@@ -179,7 +180,7 @@ REDUCED_TERMS_REL = 1e-12  # compiled M and C w + G against DeltaModel.dynamics,
 
 def test_compiled_reduced_terms_match_the_model(params):
     from delta_pin import DeltaModel
-    from delta_pin.simulation.native import ReducedTerms
+    from delta_pin.kernel import ReducedTerms
 
     model = DeltaModel.from_parameters(params.replace(payload_mass=0.3), "distributed")
     _kernel_plant(model)  # skips without the kernel

@@ -17,7 +17,7 @@ def test_known_inertia_matches_hand_computation(params):
 
 
 def test_other_reading_of_motor_inertia_is_a_parameter(params):
-    # reading-the-paper.md: Im without km^2 gives 0.0856 kg m^2.
+    # docs/reading-the-paper.md: Im without km^2 gives 0.0856 kg m^2.
     assert params.replace(gear_ratio=1.0).known_inertia == pytest.approx(0.0856, abs=1e-4)
 
 
@@ -51,7 +51,7 @@ def test_friction_matches_the_printed_law(rng):
     g = [np.array(getattr(fr, f"gamma{k}")) for k in range(1, 7)]
     expected = g[0] * (np.tanh(g[1] * w) - np.tanh(g[2] * w)) + g[3] * np.tanh(g[4] * w) + g[5] * w
     np.testing.assert_allclose(fr.torque(w), expected, rtol=1e-15)
-    # Table I has gamma2 = gamma3: the Stribeck term vanishes (reading-the-paper.md).
+    # Table I has gamma2 = gamma3: the Stribeck term vanishes (docs/reading-the-paper.md).
     np.testing.assert_allclose(fr.torque(w), g[3] * np.tanh(g[4] * w) + g[5] * w, rtol=1e-15)
     # Skipping the vanishing term changes nothing, to the bit; a live one is evaluated.
     np.testing.assert_array_equal(fr.torque(w), expected)

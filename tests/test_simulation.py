@@ -186,7 +186,7 @@ def test_settings_refuse_bad_values():
 def _require_kernel():
     import os
 
-    from delta_pin.simulation.native import kernel_status
+    from delta_pin.kernel import kernel_status
 
     if os.environ.get("DELTA_PIN_NO_NATIVE"):
         pytest.skip("compiled kernel disabled by DELTA_PIN_NO_NATIVE")

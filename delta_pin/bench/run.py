@@ -7,6 +7,7 @@ Each figure is the median of several interleaved repetitions, with its spread
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 import json
 import platform
 import statistics
@@ -19,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from ..console import Progress, note
 from ..controllers import ComputedTorqueController, VirtualSensorController
 from ..model import DeltaModel
 from ..model_check import random_states
@@ -109,8 +111,13 @@ print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
 
 def run_bench(rounds: int = 5, full: bool = False, mujoco: bool = True) -> dict:
     """Measure everything; ``full`` adds a whole reproduce and the quick study (minutes)."""
-    from ..simulation.native import NativePlant, kernel_status
+    from ..kernel import kernel_status
+    from ..simulation.native import NativePlant
 
+    if mujoco and importlib.util.find_spec("mujoco") is None:
+        note("MuJoCo is not installed, so its figures are skipped (install it with "
+             "pip install 'delta-pin[bench]')")
+        mujoco = False
     model = DeltaModel.from_parameters()
     friction = FrictionParameters()
     states = random_states(model.geometry, 20, np.random.default_rng(0))
@@ -135,7 +142,12 @@ def run_bench(rounds: int = 5, full: bool = False, mujoco: bool = True) -> dict:
         "dynamics_s", "reduced_terms_s", "paper_run_ours_s", "paper_run_ct_s",
         "paper_run_ours_rk4_s", "paper_run_mujoco_1ms_s", "paper_run_mujoco_05ms_s")}
     violations, counts = {}, {}
+    note(f"bench: {rounds} interleaved rounds of about 4 s each"
+         f"{' with MuJoCo' if mujoco else ''}{'; then --full adds about a minute' if full else ''}")
+    progress = Progress("bench rounds", rounds, unit="round", fractions=tuple(
+        (k + 1) / rounds for k in range(rounds)))
     for _ in range(rounds):
+        progress.advance()
         rows["constraint_dynamics_s"].append(per_call(pin.constraintDynamics, raw, 200))
         if native is not None:
             rows["plant_eval_s"].append(per_call(native.acceleration, plant_args, 200))
@@ -150,7 +162,7 @@ def run_bench(rounds: int = 5, full: bool = False, mujoco: bool = True) -> dict:
             rows["multirate_fine_pass_16_cpp_s"].append(parts["fine_pass_16_steps_s"])
         rows["dynamics_s"].append(per_call(model.dynamics, warm, 3))
         if native is not None:
-            from ..simulation.native import ReducedTerms
+            from ..kernel import ReducedTerms
 
             rows["reduced_terms_s"].append(per_call(ReducedTerms(model), warm, 30))
         start = time.perf_counter()  # computed torque with the exact model, on our plant
@@ -238,6 +250,7 @@ def run_bench(rounds: int = 5, full: bool = False, mujoco: bool = True) -> dict:
         from .crosscheck import cross_check
 
         out["cross_check"] = dataclasses.asdict(cross_check())
+    progress.close()
     mem = subprocess.run([sys.executable, "-c", _MEMORY_SCRIPT], capture_output=True, text=True,
                          check=True)
     out["peak_memory_one_run_mb"] = int(mem.stdout.split()[-1]) / 1024.0
@@ -265,36 +278,107 @@ def _full(rounds: int) -> dict:
     return out
 
 
+#: How ``print_bench`` groups the figures: (group, [(key, label, unit, scale)]). Timings
+#: are medians over the rounds of ``result["figures"]``; the rest are derived figures.
+_TABLE: tuple[tuple[str, tuple[tuple[str, str, str, float], ...]], ...] = (
+    ("One evaluation", (
+        ("constraint_dynamics_s", "pin.constraintDynamics from Python", "us", 1e6),
+        ("constraint_dynamics_cpp_s", "pin.constraintDynamics in C++", "us", 1e6),
+        ("plant_eval_s", "our plant evaluation from Python", "us", 1e6),
+        ("plant_eval_cpp_s", "our plant evaluation in C++", "us", 1e6),
+        ("multirate_node_cpp_s", "multirate node (null space)", "us", 1e6),
+        ("multirate_node_cd_cpp_s", "multirate node (constraintDynamics)", "us", 1e6),
+        ("multirate_assembly_cpp_s", "assembly on the closures", "us", 1e6),
+        ("multirate_fine_pass_16_cpp_s", "friction pass, 16 steps", "us", 1e6),
+        ("dynamics_s", "DeltaModel.dynamics()", "us", 1e6),
+        ("reduced_terms_s", "ReducedTerms (computed torque's model)", "us", 1e6))),
+    ("One 1 ms period inside the closed loop", (
+        ("plant_period_ours_s", "our plant", "us", 1e6),
+        ("plant_period_ours_kernel_s", "  of which inside the kernel", "us", 1e6),
+        ("plant_period_mujoco_s", "MuJoCo's plant", "us", 1e6),
+        ("mj_step_s", "MuJoCo's bare mj_step", "us", 1e6))),
+    ("The 5 s paper scenario", (
+        ("paper_run_ours_s", "ours, multirate", "s", 1.0),
+        ("paper_run_ours_rk4_s", "ours, rk4", "s", 1.0),
+        ("paper_run_ct_s", "ours, computed torque", "s", 1.0),
+        ("paper_run_mujoco_1ms_s", "MuJoCo at 1 ms", "s", 1.0),
+        ("paper_run_mujoco_05ms_s", "MuJoCo at 0.5 ms", "s", 1.0))),
+)
+_DERIVED: tuple[tuple[str, tuple[tuple[str, str, str, float], ...]], ...] = (
+    ("Ratios (side by side in this run)", (
+        ("plant_eval_over_constraint_dynamics", "plant evaluation / constraintDynamics (C++)",
+         "x", 1.0),
+        ("plant_eval_over_constraint_dynamics_from_python",
+         "plant evaluation / constraintDynamics (Python)", "x", 1.0),
+        ("multirate_node_over_constraint_dynamics", "multirate node / constraintDynamics",
+         "x", 1.0),
+        ("multirate_node_cd_over_constraint_dynamics",
+         "node by constraintDynamics / constraintDynamics", "x", 1.0),
+        ("multirate_assembly_over_constraint_dynamics", "assembly / constraintDynamics",
+         "x", 1.0),
+        ("multirate_fine_pass_16_over_constraint_dynamics",
+         "friction pass / constraintDynamics", "x", 1.0),
+        ("dynamics_over_constraint_dynamics", "dynamics() / constraintDynamics", "x", 1.0),
+        ("reduced_terms_over_dynamics", "ReducedTerms / dynamics()", "x", 1.0),
+        ("plant_period_mujoco_over_ours", "MuJoCo's period / ours", "x", 1.0),
+        ("mj_step_over_plant_period_ours", "mj_step / our period", "x", 1.0))),
+    ("Real-time factors (simulated s per wall s)", (
+        ("rtf_ours", "ours, multirate", "x", 1.0),
+        ("rtf_ours_rk4", "ours, rk4", "x", 1.0),
+        ("rtf_computed_torque", "ours, computed torque", "x", 1.0),
+        ("rtf_mujoco", "MuJoCo at 1 ms", "x", 1.0),
+        ("rtf_mujoco_05ms", "MuJoCo at 0.5 ms", "x", 1.0),
+        ("rtf_ours_over_mujoco", "ours / MuJoCo at 1 ms (median of paired rounds)", "x", 1.0),
+        ("rtf_ours_over_mujoco_of_medians", "ours / MuJoCo at 1 ms (ratio of medians)", "x",
+         1.0))),
+    ("Closure violation over the run", (
+        ("closure_violation_ours_m", "ours, multirate", "m", 1.0),
+        ("closure_violation_ours_rk4_m", "ours, rk4", "m", 1.0),
+        ("closure_violation_mujoco_m", "MuJoCo at 1 ms", "m", 1.0))),
+    ("Memory and whole jobs", (
+        ("peak_memory_one_run_mb", "peak memory of one run", "MB", 1.0),
+        ("reproduce_s", "delta-pin reproduce", "s", 1.0),
+        ("quick_study_1_workers_s", "quick study, 1 worker", "s", 1.0),
+        ("quick_study_2_workers_s", "quick study, 2 workers", "s", 1.0),
+        ("quick_study_speedup", "quick study, 2 workers / 1", "x", 1.0))),
+)
+
+
+def _value_text(value: float, unit: str) -> str:
+    if unit == "m":
+        return f"{value:.2e} m"
+    return f"{value:.3g} {unit}" if unit != "x" else f"{value:.3g}x"
+
+
 def print_bench(result: dict) -> None:
-    """The figures as a table on stdout."""
+    """The figures as a table on stdout, grouped, each with its unit."""
     print(f"measured {result['date']} on {result['machine']} (pin {result['pin']}, "
           f"kernel {result['kernel']}), median of {result['rounds']} interleaved rounds")
-    for key, fig in result["figures"].items():
-        unit, scale = ("us", 1e6) if fig["median"] < 1e-2 else ("s", 1.0)
-        print(f"  {key:<30} {fig['median'] * scale:10.2f} {unit}  "
-              f"(spread {fig['spread'] * scale:.2f})")
-    for key in ("plant_eval_over_constraint_dynamics",
-                "plant_eval_over_constraint_dynamics_from_python",
-                "multirate_node_over_constraint_dynamics",
-                "multirate_node_cd_over_constraint_dynamics",
-                "multirate_assembly_over_constraint_dynamics",
-                "multirate_fine_pass_16_over_constraint_dynamics",
-                "dynamics_over_constraint_dynamics", "reduced_terms_over_dynamics",
-                "rtf_computed_torque", "rtf_ours", "rtf_ours_rk4", "rtf_mujoco", "rtf_mujoco_05ms",
-                "rtf_ours_over_mujoco", "rtf_ours_over_mujoco_of_medians",
-                "plant_period_mujoco_over_ours",
-                "mj_step_over_plant_period_ours", "closure_violation_ours_m",
-                "closure_violation_ours_rk4_m", "closure_violation_mujoco_m",
-                "peak_memory_one_run_mb", "reproduce_s", "quick_study_speedup"):
-        if result.get(key) is not None:
-            print(f"  {key:<46} {result[key]:.4g}")
-    for key, work in result.get("work_per_sample", {}).items():
-        print(f"  {key}: {work['dynamics_evaluations_per_sample']:.2f} dynamics evaluations "
-              f"(nodes or constraintDynamics) and {work['fine_steps_per_sample']:.1f} reduced "
-              "RK4 steps per sample")
+    figures = result["figures"]
+    for title, rows in _TABLE:
+        shown = [(k, label, unit, scale) for k, label, unit, scale in rows if k in figures]
+        if not shown:
+            continue
+        print(f"\n{title}")
+        for key, label, unit, scale in shown:
+            fig = figures[key]
+            print(f"  {label:<48} {fig['median'] * scale:>10.3g} {unit:<3} "
+                  f"(spread {fig['spread'] * scale:.2g} {unit})")
+    for title, rows in _DERIVED:
+        shown = [(k, label, unit) for k, label, unit, _ in rows if result.get(k) is not None]
+        if not shown:
+            continue
+        print(f"\n{title}")
+        for key, label, unit in shown:
+            print(f"  {label:<48} {_value_text(result[key], unit):>14}")
+    if result.get("work_per_sample"):
+        print("\nWork per 1 ms sample")
+        for key, work in result["work_per_sample"].items():
+            print(f"  {key:<48} {work['dynamics_evaluations_per_sample']:>6.2f} dynamics "
+                  f"evaluations, {work['fine_steps_per_sample']:.1f} reduced RK4 steps")
     if "cross_check" in result:
         cc = result["cross_check"]
-        print(f"  open-loop replay, 1 s: MuJoCo ({cc['mujoco_timestep']} s) within "
+        print(f"\nOpen-loop replay, 1 s: MuJoCo ({cc['mujoco_timestep']} s) within "
               f"{cc['max_joint_difference_rad']:.3g} rad of the exact plant")
 
 

@@ -24,7 +24,7 @@ class PDGains:
     """PD(s) = k_p + k_d N s / (s + N) of Eq. (19), acting on the joint error.
 
     Attributes:
-        kp: proportional gain [N m/rad] (torque units: reading-the-paper.md, "PD units");
+        kp: proportional gain [N m/rad] (torque units: docs/reading-the-paper.md, "PD units");
             one value for every joint or a tuple with one per joint.
         kd: derivative gain [N m s/rad], likewise.
         n: derivative filter bandwidth N [rad/s].

@@ -25,7 +25,8 @@ def _compiled_terms(model: DeltaModel):
     None for a serial arm, without the kernel (or with ``DELTA_PIN_NO_NATIVE``), and for a
     tree with massless links (the lumped model), which ``ReducedTerms`` refuses.
     """
-    from ..simulation.native import KernelUnavailable, ReducedTerms
+    from ..exceptions import KernelUnavailable
+    from ..kernel import ReducedTerms
 
     if not isinstance(model, DeltaModel):
         return None

@@ -1,7 +1,7 @@
 """PD plus a disturbance estimate through a gain (Fig. 3, Section 5), for any estimator.
 
 tau = tau_PD - k zeta_hat. zeta_hat estimates zeta in I theta_ddot = tau + zeta, so
-cancelling it takes the minus sign (reading-the-paper.md, errata "control law"); the
+cancelling it takes the minus sign (docs/reading-the-paper.md, errata "control law"); the
 printed tau_PD + k zeta_hat is kept as ``compensation_sign="as_printed"``. k is the
 adaptive gain of Eq. (18), or 1.
 """

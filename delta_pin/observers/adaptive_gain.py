@@ -14,7 +14,7 @@ from ..exceptions import ParameterError
 class AdaptiveGain:
     """k_i = 1 - (1 - kt_i) |e_i| / e_max_i, clipped to [kt_i, 1] (Eq. (18)).
 
-    The clipping is the default reading of reading-the-paper.md ("Adaptive gain").
+    The clipping is the default reading of docs/reading-the-paper.md ("Adaptive gain").
 
     Attributes:
         kt: kt_i in (0, 1) [-] (Section 6: 0.1; Fig. 9 repeats with a high value).

@@ -57,6 +57,8 @@ CONDITIONS: dict[str, tuple[Callable[[float, float, float], bool], str]] = {
 
 def levant_2003_setting(rho: float) -> tuple[float, float]:
     """(l1, l2) = (1.5 sqrt(rho), 1.1 rho): Levant 2003, proved by Seeber and Horn 2017."""
+    if not (math.isfinite(rho) and rho > 0):
+        raise ParameterError("rho", rho, "a positive finite bound [rad/s^2]")
     return 1.5 * math.sqrt(rho), 1.1 * rho
 
 

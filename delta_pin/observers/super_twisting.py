@@ -1,7 +1,7 @@
 """The paper's virtual sensor: a super-twisting observer of Eqs. (5)-(6) and ζ̂ of Eq. (16).
 
 It knows only the diagonal inertia I and the measured angles. Two forms of the second
-injection are offered (reading-the-paper.md, errata "Eq. (6), z2"):
+injection are offered (docs/reading-the-paper.md, errata "Eq. (6), z2"):
 
 ``standard``
     z2 = lambda2 sign(x1_tilde): Davila, Fridman and Levant (IEEE TAC 2005), and the form
@@ -34,7 +34,7 @@ class ObserverGains:
         lambda2: lambda_2i [rad/s^2 for ``standard``; rad^(1/2)/s^2 for ``as_printed``].
         rho: the assumed bound of Eq. (8) on |zeta / I| [rad/s^2].
         z2_form: ``standard`` or ``as_printed`` (see the module docstring).
-        x1_hat0: initial position estimate [rad] (0.5: reading-the-paper.md).
+        x1_hat0: initial position estimate [rad] (0.5: docs/reading-the-paper.md).
         x2_hat0: initial rate estimate [rad/s].
 
     """
@@ -94,10 +94,10 @@ class SuperTwistingObserver:
         root = np.sqrt(np.abs(err)) * np.sign(err)
         self.z1 = g.lambda1 * root  # Eq. (6), z1
         if g.z2_form == "standard":
-            self.z2 = g.lambda2 * np.sign(err)  # Eq. (6) corrected (reading-the-paper.md)
+            self.z2 = g.lambda2 * np.sign(err)  # Eq. (6) corrected (docs/reading-the-paper.md)
         else:
             self.z2 = g.lambda2 * root  # Eq. (6) as printed
-        return self.inertia * self.z2  # Eq. (16) with the dot restored (reading-the-paper.md)
+        return self.inertia * self.z2  # Eq. (16) with the dot restored (docs/reading-the-paper.md)
 
     def propagate(self, tau: np.ndarray, sample_period: float) -> None:
         """Advance Eq. (5) one sample with the applied torque ``tau`` [N m]."""

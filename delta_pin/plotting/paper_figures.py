@@ -7,6 +7,8 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
+from ..reproduction import HIGH_KT
+
 JOINT_COLOURS = ("tab:blue", "tab:orange", "tab:green")
 
 
@@ -92,7 +94,9 @@ def _tracking(rep, out: Path, run: str, name: str, title: str) -> list[Path]:
     ax_xy.set_ylabel("y [mm]")
     ax_xy.set_aspect("equal")
     ax_xy.grid(alpha=0.3)
-    ax_xy.legend(fontsize=8)
+    # Below the axes: inside, the legend covers the start of the path (at the origin).
+    ax_xy.legend(fontsize=8, ncol=3, loc="upper center", bbox_to_anchor=(0.5, -0.13),
+                 frameon=False)
     ax_e.set_xlabel("time [s]")
     ax_e.set_ylabel("joint error e = θ − θd [rad]")
     ax_e.grid(alpha=0.3)
@@ -102,21 +106,28 @@ def _tracking(rep, out: Path, run: str, name: str, title: str) -> list[Path]:
 
 
 def _fig8(rep, out: Path) -> list[Path]:
-    fig, ax = plt.subplots(figsize=(8, 4.5))
-    for run, style, label in (("virtual_sensor", "-", "kt = 0.1"),
-                              ("virtual_sensor_high_kt", ":", "kt = 0.9")):
-        rec = rep.runs.get(run)
-        if rec is None:
-            continue
+    # One panel per kt: on shared axes the kt = 0.9 gains (>= 0.9 by Eq. (18)'s clip) hide
+    # under the kt = 0.1 ones, which stay in 0.77-1 under the paper's noise. Each panel's
+    # y axis fits its data.
+    runs = [(run, label) for run, label in (("virtual_sensor", "kt = 0.1"),
+                                            ("virtual_sensor_high_kt", f"kt = {HIGH_KT:g}"))
+            if run in rep.runs]
+    fig, axes = plt.subplots(max(len(runs), 1), 1, figsize=(8, 2.6 * max(len(runs), 1) + 0.6),
+                             sharex=True, squeeze=False)
+    for ax, (run, label) in zip(axes[:, 0], runs, strict=False):
+        result = rep.runs[run].result
         for i in range(3):
-            ax.plot(rec.result.t, rec.result.gain[:, i], style, color=JOINT_COLOURS[i],
-                    lw=0.8, label=f"k{i + 1}, {label}")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("adaptive gain k_i [-]")
-    ax.set_ylim(0, 1.05)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, ncol=2)
-    ax.set_title("Fig. 8: tuning gains of Eq. (18), e_max = 1 rad (noise on)", fontsize=10)
+            ax.plot(result.t, result.gain[:, i], color=JOINT_COLOURS[i], lw=0.8,
+                    label=f"k{i + 1}")
+        lo = float(np.nanmin(result.gain)) if result.n else 0.0
+        pad = max(0.05 * (1.0 - lo), 0.005)
+        ax.set_ylim(lo - pad, 1.0 + pad)
+        ax.set_ylabel("k_i [-]")
+        ax.set_title(f"{label} (min {lo:.3f})", fontsize=9, loc="left")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, ncol=3, loc="lower right")
+    axes[-1, 0].set_xlabel("time [s]")
+    fig.suptitle("Fig. 8: tuning gains of Eq. (18), e_max = 1 rad (noise on)", fontsize=10)
     return _save(fig, out, "fig8")
 
 

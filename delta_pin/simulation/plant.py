@@ -24,41 +24,14 @@ import math
 import numpy as np
 import pinocchio as pin
 
-from ..exceptions import ModelError, NonFiniteError
-from ..model import DeltaModel
+from ..exceptions import NonFiniteError
+from ..model import DeltaModel, require_regular_tree, tree_is_regular
 from ..parameters import FrictionParameters
 from .multirate import MultirateScheme
 from .outcome import PeriodOutcome
 
 __all__ = ["ClosedChainPlant", "PeriodOutcome", "RK4Plant", "require_regular_tree",
            "sharp_rates", "tree_is_regular"]
-
-
-def tree_is_regular(model: DeltaModel) -> bool:
-    """True when the tree's mass matrix is positive definite (at the home assembly).
-
-    ``constraintDynamics`` factorises it, so a tree with massless links (the paper's lumped
-    model: point masses at the elbows, massless rods) cannot be integrated or evaluated by
-    it, although its reduced M(theta) is fine.
-    """
-    q = model.full_state(np.zeros(3)).q
-    mass = pin.crba(model.model, model.data, q)
-    eig = np.linalg.eigvalsh(0.5 * (mass + mass.T))
-    return bool(eig[0] > 1e-12 * max(eig[-1], 1e-300))
-
-
-def require_regular_tree(model: DeltaModel) -> None:
-    """Raise a clear error for a plant model whose tree mass matrix is singular.
-
-    Raises:
-        ModelError: naming the model and what to use instead.
-
-    """
-    if not tree_is_regular(model):
-        raise ModelError(f"plant model {model.source!r} ({model.mass_model} masses)",
-                         "its tree mass matrix is singular (massless links), so "
-                         "constraintDynamics cannot run it as a plant; use the distributed "
-                         "mass model as the plant (the lumped one can be a controller's model)")
 
 
 def sharp_rates(friction: FrictionParameters) -> np.ndarray:

@@ -36,7 +36,7 @@ class SimulationResult:
 
     Quantities a controller does not have (zeta_hat for PD, say) are NaN. ``zeta`` is the
     true lumped disturbance I theta_ddot - tau with the plant's theta_ddot at the sample
-    (reading-the-paper.md, errata "Eq. (4)"); ``closure_residual`` is measured before each
+    (docs/reading-the-paper.md, errata "Eq. (4)"); ``closure_residual`` is measured before each
     projection, so it shows the integrator's drift.
     """
 

@@ -17,12 +17,12 @@ from __future__ import annotations
 
 import math
 import sys
-import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from importlib import metadata
 
 import numpy as np
 
+from ..console import Progress
 from ..controllers.base import Controller
 from ..exceptions import (
     DeltaPinError,
@@ -52,8 +52,9 @@ def make_plant(model: DeltaModel, friction: FrictionParameters, backend: str = "
         KernelUnavailable: when ``native`` is asked for and cannot be had.
 
     """
+    from ..exceptions import KernelUnavailable
     from ..serial import SerialModel, SerialPlant
-    from .native import KernelUnavailable, NativePlant
+    from .native import NativePlant
 
     if isinstance(model, SerialModel):
         if backend == "native":
@@ -73,7 +74,7 @@ class SimulationSettings:
     """How a run is sampled, measured and guarded (Section 6 defaults).
 
     Attributes:
-        duration: simulated time [s] (reading-the-paper.md: 5 s).
+        duration: simulated time [s] (docs/reading-the-paper.md: 5 s).
         sample_period: T, the controller's period [s] (Section 6: 1 ms).
         scheme: how the plant is integrated over a sample: ``multirate`` (the default; the
             slow terms exact at three nodes per interval, the friction at every fine stage,
@@ -191,33 +192,6 @@ def versions() -> dict[str, str]:
     return out
 
 
-@dataclass
-class Progress:
-    """A text progress bar on stderr for long runs (off when ``enabled`` is False)."""
-
-    label: str
-    total: int
-    enabled: bool = True
-    _start: float = field(default_factory=time.perf_counter)
-    _shown: int = -1
-
-    def update(self, done: int) -> None:
-        """Show ``done`` of ``total``, at most every 5 %."""
-        if not self.enabled:
-            return
-        pct = int(100 * done / max(self.total, 1))
-        if pct // 5 == self._shown // 5 and done < self.total:
-            return
-        self._shown = pct
-        elapsed = time.perf_counter() - self._start
-        left = elapsed * (self.total - done) / max(done, 1)
-        bar = "#" * (pct // 5) + "." * (20 - pct // 5)
-        end = "\n" if done >= self.total else ""
-        sys.stderr.write(f"\r{self.label:<34} [{bar}] {pct:3d}%  {elapsed:5.1f}s, "
-                         f"~{left:4.1f}s left{end}")
-        sys.stderr.flush()
-
-
 def simulate(plant_model: DeltaModel, controller: Controller,
              trajectory: CartesianTrajectory | JointReference | None = None,
              settings: SimulationSettings | None = None,
@@ -300,7 +274,8 @@ def simulate(plant_model: DeltaModel, controller: Controller,
     noise = np.random.default_rng(settings.seed).normal(
         0.0, math.sqrt(settings.noise_variance), size=(len(t), n_joints))
     period = settings.sample_period
-    bar = Progress(label or controller.name, len(t), progress)
+    bar = Progress(label or controller.name, len(t), progress, unit="sample", fractions=(1.0,))
+    shown = max(len(t) // 200, 1)  # the bar moves every half per cent, not every sample
 
     theta0 = (np.zeros(n_joints) if settings.initial_theta is None
               else np.asarray(settings.initial_theta, dtype=float))
@@ -360,13 +335,16 @@ def simulate(plant_model: DeltaModel, controller: Controller,
                                                  "parallel (passive closure block)")
             if geometry is not None and k % settings.check_every == 0:
                 geometry.jacobian(theta_next, platform)
-            bar.update(k + 1)
+            if progress and ((k + 1) % shown == 0 or k + 1 == len(t)):
+                bar.update(k + 1)
     except SimulationError as exc:
         exc.partial = finish(logged).truncated(logged, str(exc))
         raise
     except DeltaPinError as exc:
         raise SimulationError(t[k], f"{type(exc).__name__}: {exc}",
                               finish(logged).truncated(logged, str(exc))) from exc
+    finally:
+        bar.close()
     return finish(logged)
 
 
@@ -383,7 +361,7 @@ def _finish(out: SimulationResult, n: int, t: np.ndarray, ref: JointReference,
     out.theta_ref[:n], out.theta_dot_ref[:n], out.platform_ref[:n] = (
         ref.theta[:n], ref.theta_dot[:n], ref.p[:n])
     out.theta_measured[:n] = out.theta[:n] + noise[:n]
-    # Eq. (4) fixed (reading-the-paper.md): zeta = I theta_ddot - tau.
+    # Eq. (4) fixed (docs/reading-the-paper.md): zeta = I theta_ddot - tau.
     out.zeta[:n] = inertia * out.theta_ddot[:n] - out.tau[:n]
     out.friction[:n] = friction.torque(out.theta_dot[:n])
     return out

@@ -31,7 +31,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..exceptions import DeltaPinError
+from ..exceptions import ConfigError
 from ..simulation.simulator import SCHEMES
 
 #: Sweep kinds, what their level means, and the range it may take.
@@ -67,14 +67,6 @@ CONTROLLERS: dict[str, str] = {
     "linear_eso": "PD + linear extended-state observer (ADRC, Gao)",
     "time_delay": "PD + time-delay estimation (Hsia; Youcef-Toumi and Ito)",
 }
-
-
-class ConfigError(DeltaPinError, ValueError):
-    """A study file is invalid; the message names the key."""
-
-    def __init__(self, key: str, problem: str) -> None:
-        self.key = key
-        super().__init__(f"{key}: {problem}")
 
 
 @dataclass(frozen=True)

@@ -22,6 +22,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import time
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass
 from functools import lru_cache
 
@@ -74,9 +75,19 @@ def _seed(base: int, *parts: object) -> int:
     return int.from_bytes(hashlib.sha256(text.encode()).digest()[:4], "little")
 
 
+def count_tasks(config: StudyConfig) -> int:
+    """The number of tasks of the study, without making them."""
+    return sum(len(s.levels) for s in config.sweeps) * config.replicates \
+        * len(config.controllers)
+
+
 def expand(config: StudyConfig) -> list[RunTask]:
     """All tasks of the study, in a fixed order."""
-    tasks = []
+    return list(iter_tasks(config))
+
+
+def iter_tasks(config: StudyConfig) -> Iterator[RunTask]:
+    """The tasks of the study one at a time, in :func:`expand`'s order."""
     for sweep in config.sweeps:
         for li, level in enumerate(sweep.levels):
             for rep in range(config.replicates):
@@ -107,10 +118,9 @@ def expand(config: StudyConfig) -> list[RunTask]:
                     base["trajectory"] = TRAJECTORY_NAMES[int(level)]
                 for name in config.controllers:
                     run_id = f"{sweep.kind}-{li}-r{rep}-{name}"
-                    tasks.append(RunTask(run_id=run_id, kind=sweep.kind, level_index=li,
-                                         level=level, replicate=rep, controller=name,
-                                         seed=seed, duration=config.duration, **base))
-    return tasks
+                    yield RunTask(run_id=run_id, kind=sweep.kind, level_index=li,
+                                  level=level, replicate=rep, controller=name,
+                                  seed=seed, duration=config.duration, **base)
 
 
 def _trajectory(name: str):

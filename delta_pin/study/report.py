@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..reporting import write_markdown_and_html
+from ..report_document import plant_backend_text, write_markdown_and_html
 from .config import CONTROLLERS, SWEEP_KINDS, TRAJECTORY_NAMES, StudyConfig
 from .grid import describe_task
 
@@ -102,6 +102,7 @@ def write_results_csv(records: list[dict], path: Path) -> Path:
                                        for k, v in r["task"].items()}))
         _flat("", r["metrics"] or {}, row)
         row["error"] = r["error"] or ""
+        row["plant_backend"] = r.get("plant_backend") or ""
         rows.append(row)
     columns = list(dict.fromkeys(k for row in rows for k in row))
     with open(path, "w", newline="") as fh:
@@ -111,6 +112,24 @@ def write_results_csv(records: list[dict], path: Path) -> Path:
             writer.writerow({k: repr(v) if isinstance(v, float) else v
                              for k, v in row.items()})
     return path
+
+
+#: Marker shapes, cycled with the colours so that no two controllers look alike.
+_MARKERS = ("o", "s", "^", "D", "v", "P", "X", "<", ">", "*", "h", "p", "8")
+
+
+def controller_colours(controllers: tuple[str, ...]) -> dict[str, tuple]:
+    """One distinct colour per controller.
+
+    tab10's ten colours first, then tab20's light shades only beyond ten: tab20 alone
+    pairs each colour with a lighter twin (dark and light orange), which read as one.
+    """
+    import matplotlib.pyplot as plt
+
+    strong = plt.get_cmap("tab10").colors
+    light = plt.get_cmap("tab20").colors[1::2]
+    palette = list(strong) + list(light)
+    return {c: palette[i % len(palette)] for i, c in enumerate(controllers)}
 
 
 def _level_label(kind: str, level: float) -> str:
@@ -125,8 +144,7 @@ def _figures(all_cells: list[Cell], config: StudyConfig, out: Path) -> list[tupl
     from .. import plotting  # noqa: F401  (file backend)
 
     figures = []
-    colours = plt.get_cmap("tab20")
-    colour = {c: colours(i % 20) for i, c in enumerate(config.controllers)}
+    colour = controller_colours(config.controllers)
     for sweep in config.sweeps:
         if not any(c.kind == sweep.kind for c in all_cells):
             continue  # no run of this sweep has finished yet
@@ -189,19 +207,22 @@ def _figures(all_cells: list[Cell], config: StudyConfig, out: Path) -> list[tupl
     plt.close(fig)
     figures.append(("heatmap.png", "Within-tolerance heat map"))
 
-    fig, ax = plt.subplots(figsize=(8, 5.5))
-    for controller in config.controllers:
+    fig, ax = plt.subplots(figsize=(9, 5.5))
+    for k, controller in enumerate(config.controllers):
         cs = [c for c in all_cells if c.controller == controller and np.isfinite(c.torque_rms)]
         if not cs:
             continue
         tq = np.mean([c.torque_rms for c in cs])
         ch = np.mean([c.chattering for c in cs])
-        ax.scatter(tq, ch, color=colour[controller], s=40)
-        ax.annotate(controller, (tq, ch), fontsize=7, xytext=(4, 2), textcoords="offset points")
+        # One marker shape and one colour per controller, named in the legend: labels
+        # written beside the points overprint where controllers cost alike.
+        ax.scatter(tq, ch, color=colour[controller], marker=_MARKERS[k % len(_MARKERS)],
+                   s=60, edgecolors="k", linewidths=0.5, label=controller, zorder=3)
     ax.set_xlabel("torque RMS, worst joint, mean over cells [N·m]")
     ax.set_ylabel("chattering index mean |τk − τk−1| [N·m]")
     ax.set_yscale("log")
     ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8, loc="center left", bbox_to_anchor=(1.01, 0.5), frameon=False)
     ax.set_title("What each controller costs in torque and chattering", fontsize=10)
     fig.tight_layout()
     fig.savefig(out / "cost.png", dpi=110)
@@ -229,6 +250,20 @@ def ranking(all_cells: list[Cell], config: StudyConfig) -> list[list[str]]:
     return [[str(i + 1)] + r[2] for i, r in enumerate(rows)]
 
 
+def ranking_summary(records: list[dict], config: StudyConfig, top: int = 5) -> list[str]:
+    """The top of the ranking as plain lines, for the end of ``compare``."""
+    rank = ranking(cells(records, config), config)
+    if not rank:
+        return ["no finished runs to rank"]
+    lines = [f"ranking (share of runs within {config.tolerance_mm:g} mm, then median "
+             "last-second error):"]
+    for row in rank[:top]:
+        lines.append(f"  {row[0]:>2}. {row[1]:<28} within {row[2]}, median {row[3]} mm")
+    if len(rank) > top:
+        lines.append(f"  ... {len(rank) - top} more in the report")
+    return lines
+
+
 def write_study_report(records: list[dict], config: StudyConfig, out: str | Path,
                        command: str = "", planned: int | None = None) -> list[Path]:
     """``results.csv``, the figures, ``report.md`` and ``report.html`` into ``out``.
@@ -236,6 +271,8 @@ def write_study_report(records: list[dict], config: StudyConfig, out: str | Path
     ``planned`` is the grid's size; when fewer records are given (a study still running
     or interrupted), the report says how many of them it covers.
     """
+    from ..kernel import kernel_error
+
     out = Path(out)
     all_cells = cells(records, config)
     paths = [write_results_csv(records, out / "results.csv")]
@@ -254,7 +291,9 @@ def write_study_report(records: list[dict], config: StudyConfig, out: str | Path
               f"{config.replicates} Monte Carlo draws per cell (noise seed and mismatch "
               f"jitter), {config.duration:g} s each on the exact distributed plant. "
               f"Headline metric: platform error RMS in the last second; tolerance "
-              f"{config.tolerance_mm:g} mm. Every row of `results.csv` is one run."),
+              f"{config.tolerance_mm:g} mm. Every row of `results.csv` is one run. "
+              + plant_backend_text({r.get("plant_backend") for r in records
+                                    if r.get("plant_backend")}, kernel_error())),
         ("h2", "Ranking"),
         ("table", ["rank", "controller", "share of runs within tolerance", "median error [mm]",
                    "worst cell mean [mm]", "runs stopped", "torque RMS [N·m]",

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .reporting import write_markdown_and_html
+from .report_document import plant_backend_text, write_markdown_and_html
 
 #: Verdict thresholds, named for what they compare.
 ESTIMATE_GOOD_FRACTION = 0.10  # zeta error RMS below 10 % of zeta's own RMS: "converged"
@@ -223,7 +223,7 @@ def _choices(rep) -> list[str]:
     s = rep.settings
     return [
         "Plant: the distributed (ground-truth) Pinocchio model with Table I friction; "
-        "ζ = Iθ̈ − τ with the plant's true θ̈ (reading-the-paper.md, errata Eq. (4)).",
+        "ζ = Iθ̈ − τ with the plant's true θ̈ (docs/reading-the-paper.md, errata Eq. (4)).",
         f"Sampling T = {s.sample_period * 1e3:g} ms, zero-order hold; " + _integration(s),
         f"Noise: Gaussian, variance {s.noise_variance:g} rad² per sample on each measured "
         f"angle (seed {s.seed}); the *_noiseless runs have none.",
@@ -241,12 +241,16 @@ def _choices(rep) -> list[str]:
     ]
 
 
-def _blocks(rep) -> list[tuple]:
+def _blocks(rep, command: str) -> list[tuple]:
+    from .kernel import kernel_error
+
     cl = claims(rep)
+    backends = {rec.result.config.get("plant_backend") for rec in rep.runs.values()}
     blocks: list[tuple] = [
         ("h1", "Reproduction of the virtual-sensor paper on an exact Delta plant"),
-        ("p", "Every figure and number below was produced by `delta-pin reproduce` from the "
-              "logged runs in `runs/`; rerun it to regenerate them."),
+        ("p", f"Every figure and number below was produced by `{command}` from the "
+              "logged runs in `runs/`; rerun it to regenerate them. "
+              + plant_backend_text(backends, kernel_error())),
         ("h2", "Choices made"),
         ("ul", _choices(rep)),
         ("h2", "Claims"),
@@ -270,6 +274,6 @@ def _blocks(rep) -> list[tuple]:
     return blocks
 
 
-def write_reports(rep, out: Path) -> list[Path]:
+def write_reports(rep, out: Path, command: str = "delta-pin reproduce") -> list[Path]:
     """Write ``report.md`` and the self-contained ``report.html`` (figures must exist)."""
-    return write_markdown_and_html(_blocks(rep), out)
+    return write_markdown_and_html(_blocks(rep, command), out)

@@ -1,0 +1,92 @@
+"""What delta-pin tells a person while it works: notes, and progress as a bar or as plain lines.
+
+Everything goes to stderr, so stdout keeps only results. Progress is a tqdm bar when stderr
+is a terminal; in a log file (a pipe, a batch job's output) it is a few plain lines, one
+at each quarter, never a bar redrawn with carriage returns.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+#: Plain-line progress reports at these fractions of the work.
+LOG_FRACTIONS = (0.25, 0.5, 0.75, 1.0)
+
+_said: set[str] = set()
+
+
+def note(message: str, once: bool = True) -> None:
+    """Print ``delta-pin: message`` on stderr (once per process for the same message)."""
+    if once and message in _said:
+        return
+    _said.add(message)
+    print(f"delta-pin: {message}", file=sys.stderr, flush=True)
+
+
+def interactive() -> bool:
+    """True when stderr is a terminal (a person watching), False in a log."""
+    try:
+        return sys.stderr.isatty()
+    except (AttributeError, ValueError):
+        return False
+
+
+class Progress:
+    """Progress of ``total`` items of work named ``label``.
+
+    ``advance(n, failed=...)`` reports finished items. With ``enabled`` False nothing is
+    shown; in a log, a line is printed as the work passes each of ``fractions``.
+    ``close()`` ends the bar (it is also a context manager).
+    """
+
+    def __init__(self, label: str, total: int, enabled: bool = True, unit: str = "it",
+                 fractions: tuple[float, ...] = LOG_FRACTIONS) -> None:
+        self.label, self.total, self.done, self.failed = label, int(total), 0, 0
+        self.fractions = fractions
+        self.enabled = enabled and total > 0
+        self._start = time.perf_counter()
+        self._bar = None
+        self._next = 0
+        if self.enabled and interactive():
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=self.total, desc=label, unit=unit, file=sys.stderr,
+                             leave=True, dynamic_ncols=True)
+
+    def __enter__(self) -> Progress:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def advance(self, n: int = 1, failed: bool = False) -> None:
+        """Record ``n`` more finished items (``failed``: one of them stopped early)."""
+        self.done += n
+        self.failed += int(failed)
+        if not self.enabled:
+            return
+        if self._bar is not None:
+            if failed:
+                self._bar.set_postfix_str(f"{self.failed} stopped early (recorded)")
+            self._bar.update(n)
+            return
+        while self._next < len(self.fractions) and \
+                self.done >= self.fractions[self._next] * self.total:
+            self._next += 1
+            elapsed = time.perf_counter() - self._start
+            left = elapsed / max(self.done, 1) * (self.total - self.done)
+            extra = f", {self.failed} stopped early" if self.failed else ""
+            print(f"{self.label}: {self.done}/{self.total} done in {elapsed:.0f} s, "
+                  f"about {left:.0f} s left{extra}", file=sys.stderr, flush=True)
+
+    def update(self, done: int) -> None:
+        """Set the number of finished items to ``done``."""
+        if done > self.done:
+            self.advance(done - self.done)
+
+    def close(self) -> None:
+        """End the bar."""
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None

@@ -1,0 +1,83 @@
+"""A report as a list of blocks, written as Markdown and as one self-contained HTML page.
+
+A block is ``("h1" | "h2" | "h3" | "p", text)``, ``("ul", items)``,
+``("table", header, rows)`` or ``("img", file name in the output folder, caption)``. Text
+is Markdown (inline code, emphasis). The HTML page is the same Markdown rendered by
+markdown-it-py (CommonMark with tables), with every figure embedded as a data URI, so the
+two files never say different things.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+from pathlib import Path
+
+from markdown_it import MarkdownIt
+
+_STYLE = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;line-height:1.4}"
+          "table{border-collapse:collapse;font-size:0.9em}"
+          "td,th{border:1px solid #bbb;padding:4px 6px;vertical-align:top}"
+          "img{max-width:100%}code{background:#f3f3f3;padding:0 2px}")
+
+
+def table_cell(value: object) -> str:
+    """A value as one Markdown table cell: pipes escaped, line breaks folded."""
+    return " ".join(str(value).split("\n")).replace("|", "\\|")
+
+
+def plant_backend_text(backends: set, reason: str | None) -> str:
+    """What ran the plant, for a report: the compiled kernel or the Python plant (and why)."""
+    if backends == {"native"}:
+        return "Plant backend: native (the compiled kernel)."
+    why = f" because the compiled kernel was unavailable ({reason})" if reason else ""
+    names = ", ".join(sorted(str(b) for b in backends)) or "none"
+    return (f"Plant backend: {names}{why}; the Python plant gives the same results, "
+            "4-5x more slowly.")
+
+
+def to_markdown(blocks: list[tuple], image_source=None) -> str:
+    """Blocks as Markdown; ``image_source(name)`` maps an image file to its link target."""
+    lines = []
+    for b in blocks:
+        kind = b[0]
+        if kind in ("h1", "h2", "h3"):
+            lines += ["#" * int(kind[1]) + " " + b[1], ""]
+        elif kind == "p":
+            lines += [b[1], ""]
+        elif kind == "ul":
+            lines += [f"- {x}" for x in b[1]] + [""]
+        elif kind == "table":
+            lines.append("| " + " | ".join(table_cell(h) for h in b[1]) + " |")
+            lines.append("|" + "---|" * len(b[1]))
+            lines += ["| " + " | ".join(table_cell(c) for c in row) + " |" for row in b[2]]
+            lines.append("")
+        elif kind == "img":
+            target = b[1] if image_source is None else image_source(b[1])
+            lines += [f"![{b[2]}]({target})", ""]
+    return "\n".join(lines)
+
+
+def markdown_renderer() -> MarkdownIt:
+    """The renderer of the reports' HTML: CommonMark with GitHub-style tables."""
+    return MarkdownIt("commonmark").enable("table")
+
+
+def to_html(blocks: list[tuple], folder: Path, title: str = "delta-pin report") -> str:
+    """Blocks as one self-contained HTML page (images read from ``folder``, embedded)."""
+    def embedded(name: str) -> str:
+        data = base64.b64encode((folder / name).read_bytes()).decode()
+        return f"data:image/png;base64,{data}"
+
+    body = markdown_renderer().render(to_markdown(blocks, embedded))
+    return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(title)}"
+            f"</title><style>{_STYLE}</style></head><body>\n{body}</body></html>\n")
+
+
+def write_markdown_and_html(blocks: list[tuple], out: Path,
+                            title: str = "delta-pin report") -> list[Path]:
+    """Write ``report.md`` and ``report.html`` (figures must already be in ``out``)."""
+    md, page = out / "report.md", out / "report.html"
+    md.write_text(to_markdown(blocks))
+    page.write_text(to_html(blocks, out, title))
+    return [md, page]
