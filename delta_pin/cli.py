@@ -226,17 +226,19 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     from .study import load_config, run_study, write_study_report
     from .study.grid import count_tasks
     from .study.report import ranking_summary
-    from .study.runner import stored_records
+    from .study.runner import check_folder_study, stored_records
 
     config = load_config(args.config)
     out = _folder("--out", args.out)
     if args.report_only:
+        check_folder_study(config, out)
         records = stored_records(config, out)
         if not records:
             raise ParameterError("--out", args.out, "a folder holding this study's runs")
     else:
         records = run_study(config, out, workers=args.workers, scheduler=args.scheduler,
-                            progress=not args.quiet, confirm=args.yes)
+                            progress=not args.quiet, confirm=args.yes,
+                            overwrite=args.overwrite)
     paths = write_study_report(records, config, out, _command_line(args),
                                planned=count_tasks(config))
     failed = sum(r["error"] is not None for r in records)
@@ -409,6 +411,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scheduler", help="address of a Dask scheduler to run on instead")
     p.add_argument("--yes", action="store_true",
                    help=f"run a plan of more than {CONFIRM_ABOVE} runs")
+    p.add_argument("--overwrite", action="store_true",
+                   help="run in a folder that holds another study, replacing its records")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.add_argument("--report-only", action="store_true",
                    help="write the report from the runs already stored, running none")

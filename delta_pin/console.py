@@ -32,6 +32,10 @@ def interactive() -> bool:
         return False
 
 
+def _seconds(value: float) -> str:
+    return f"{value:.1f} s" if value < 10 else f"{value:.0f} s"
+
+
 class Progress:
     """Progress of ``total`` items of work named ``label``.
 
@@ -77,8 +81,9 @@ class Progress:
             elapsed = time.perf_counter() - self._start
             left = elapsed / max(self.done, 1) * (self.total - self.done)
             extra = f", {self.failed} stopped early" if self.failed else ""
-            print(f"{self.label}: {self.done}/{self.total} done in {elapsed:.0f} s, "
-                  f"about {left:.0f} s left{extra}", file=sys.stderr, flush=True)
+            rest = f", about {_seconds(left)} left" if self.done < self.total else ""
+            print(f"{self.label}: {self.done}/{self.total} done in {_seconds(elapsed)}"
+                  f"{rest}{extra}", file=sys.stderr, flush=True)
 
     def update(self, done: int) -> None:
         """Set the number of finished items to ``done``."""

@@ -226,7 +226,7 @@ def _choices(rep) -> list[str]:
         "ζ = Iθ̈ − τ with the plant's true θ̈ (docs/reading-the-paper.md, errata Eq. (4)).",
         f"Sampling T = {s.sample_period * 1e3:g} ms, zero-order hold; " + _integration(s),
         f"Noise: Gaussian, variance {s.noise_variance:g} rad² per sample on each measured "
-        f"angle (seed {s.seed}); the *_noiseless runs have none.",
+        f"angle (seed {s.seed}); the `*_noiseless` runs have none.",
         "Reference: circle of radius 50 mm about the z axis at the θ = 0 height, period 2 s, "
         f"from (r, 0) at t = 0; the robot starts at rest at θ = 0; duration {s.duration:g} s.",
         "PD of Eq. (19) in torque units, kp = 25 N·m/rad, kd = 1 N·m·s/rad, N = 100 rad/s, "

@@ -1,4 +1,7 @@
 import json
+import sys
+
+from _markdown import assert_tables_parse, links
 
 from delta_pin.cli import main
 
@@ -7,7 +10,8 @@ REQUIRED_KEYS = ("joint_error_rms", "joint_error_rms_last_second", "ee_error_rms
                  "torque_rms", "zeta_error_rms", "config")
 
 
-def test_reproduce_writes_figures_metrics_and_reports(tmp_path):
+def test_reproduce_writes_figures_metrics_and_reports(tmp_path, monkeypatch):
+    monkeypatch.setattr(sys, "argv", ["someone-else", "--their", "args"])
     assert main(["reproduce", "--duration", "0.4", "--out", str(tmp_path), "--quiet"]) == 0
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     for run in REQUIRED_RUNS:
@@ -23,6 +27,17 @@ def test_reproduce_writes_figures_metrics_and_reports(tmp_path):
     assert "## Claims" in report and "holds" in report
     page = (tmp_path / "report.html").read_text()
     assert page.count("data:image/png;base64,") == 6
+    # The report names the command main() was given, not the process's sys.argv.
+    assert f"`delta-pin reproduce --duration 0.4 --out {tmp_path} --quiet`" in report
+    assert "--their" not in report
+    # Every table parses with its header's column count (a bare | in a cell splits it).
+    assert assert_tables_parse(report) == 3
+    # Inline code is rendered, not shown as backticks; the figures resolve.
+    assert "<code>delta-pin reproduce" in page and "`" not in page.split("<body>")[1]
+    for target in links(report):
+        assert (tmp_path / target).is_file(), target
+    assert "Plant backend: " in report
+    assert {m["plant_backend"] for m in metrics.values()} <= {"native", "python"}
 
 
 def test_reproduce_runs_on_either_scheme():

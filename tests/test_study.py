@@ -1,5 +1,7 @@
 import json
 
+from _markdown import assert_tables_parse
+
 import pytest
 
 from delta_pin.cli import main
@@ -146,13 +148,18 @@ def test_dask_local_cluster(tmp_path):
     assert [r["metrics"] for r in local] == [r["metrics"] for r in remote]
 
 
-def test_cli_compare(tmp_path):
+def test_cli_compare(tmp_path, capsys):
     study = tmp_path / "s.toml"
     study.write_text('[study]\nname = "cli"\nduration = 0.2\nreplicates = 1\n'
                      'controllers = ["pd_only"]\n[[sweep]]\nkind = "noise"\nlevels = [0.0]\n')
     assert main(["compare", "--config", str(study), "--out", str(tmp_path / "o"),
                  "--quiet"]) == 0
     assert (tmp_path / "o" / "report.html").exists()
+    report = (tmp_path / "o" / "report.md").read_text()
+    assert assert_tables_parse(report) == 2
+    assert "plant_backend" in (tmp_path / "o" / "results.csv").read_text().splitlines()[0]
+    out = capsys.readouterr().out
+    assert "1. pd_only" in out and f"report: {tmp_path / 'o' / 'report.md'}" in out
     study.write_text('[study]\ncontrollers = ["nope"]\n[[sweep]]\nkind = "noise"\n'
                      'levels = [0.0]\n')
     assert main(["compare", "--config", str(study), "--out", str(tmp_path / "p")]) == 2

@@ -165,8 +165,9 @@ def build_kernel(verbose: bool = True) -> Path:
                 cmd[cmd.index(str(target))] = str(out)
                 proc = subprocess.run(cmd, capture_output=True, text=True)
                 if proc.returncode != 0:
-                    raise KernelUnavailable(f"compiling {SOURCE.name} failed:\n"
-                                            f"{proc.stderr[-2000:]}")
+                    raise KernelUnavailable(
+                        f"compiling {SOURCE.name} with {cmd[0]} failed (exit status "
+                        f"{proc.returncode})\n{proc.stderr[-2000:]}".rstrip())
                 digest = _digest(out)
                 os.replace(out, target)
             # The checksum last: a build cut short leaves a library without one, which is

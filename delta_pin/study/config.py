@@ -198,7 +198,10 @@ def load_config(path: str | Path) -> StudyConfig:
     if not path.is_file():
         raise ConfigError(str(path), "no such study file")
     try:
-        data = tomllib.loads(path.read_text())
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError as exc:
+        raise ConfigError(str(path), f"is not a text file (byte {exc.start} is not UTF-8); "
+                                     "expected a TOML study file") from None
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(str(path), f"is not valid TOML ({exc})") from exc
+        raise ConfigError(str(path), f"is not valid TOML ({exc})") from None
     return parse_config(data, str(path))

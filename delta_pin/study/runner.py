@@ -28,6 +28,7 @@ import contextlib
 import ctypes
 import fcntl
 import json
+import logging
 import multiprocessing
 import os
 import signal
@@ -231,6 +232,8 @@ def connect_dask(address: str):
     except ImportError as exc:  # pragma: no cover - depends on the extra
         raise ParameterError("--scheduler", address, "the dask extra installed: pip install "
                                                      "'delta-pin[dask]'") from exc
+    # The client logs its reconnection attempts as errors; the study says what happened.
+    logging.getLogger("distributed.client").setLevel(logging.CRITICAL)
     try:
         return Client(address, timeout=DASK_CONNECT_TIMEOUT_S)
     except (OSError, TimeoutError, ValueError, TypeError) as exc:
@@ -252,10 +255,9 @@ def _wait_for_dask_workers(client, address: str) -> None:
             continue
 
 
-def _dask(tasks: Iterator[RunTask], address: str, cleanup: list) -> Iterator[dict]:
+def _dask(tasks: Iterator[RunTask], client, address: str, cleanup: list) -> Iterator[dict]:
     from dask.distributed import as_completed as dask_completed
 
-    client = connect_dask(address)
     cleanup.append(client.close)
     _wait_for_dask_workers(client, address)
     window = IN_FLIGHT_PER_WORKER * max(len(client.scheduler_info()["workers"]), 1)
@@ -296,6 +298,7 @@ class Plan:
     seconds_each: float
     estimate_source: str
     workers: int
+    where: str = ""
 
     @property
     def to_run(self) -> int:
@@ -316,10 +319,10 @@ class Plan:
             redo.append(f"{self.damaged} damaged records redone")
         if self.changed:
             redo.append(f"{self.changed} records of a changed task redone")
-        kept = f"; {self.stored} stored runs kept" if self.stored else ""
-        extra = f" ({', '.join(redo)})" if redo else ""
-        return (f"plan: {self.to_run} of {self.total} runs to do{kept}{extra}, on "
-                f"{self.workers} worker{'s' if self.workers != 1 else ''}; about "
+        kept = [f"{self.stored} stored runs kept"] if self.stored else []
+        extra = f" ({'; '.join(kept + redo)})" if kept or redo else ""
+        where = self.where or f"on {self.workers} worker{'s' if self.workers != 1 else ''}"
+        return (f"plan: {self.to_run} of {self.total} runs to do {where}{extra}; about "
                 f"{_duration(self.seconds)} ({self.seconds_each:.2g} s a run, "
                 f"{self.estimate_source})")
 
@@ -332,7 +335,8 @@ def _duration(seconds: float) -> str:
     return f"{seconds / 3600:.1f} h"
 
 
-def plan_study(config: StudyConfig, out: Path, workers: int, backend: str) -> tuple[Plan, dict]:
+def plan_study(config: StudyConfig, out: Path, workers: int, backend: str, where: str = ""
+               ) -> tuple[Plan, dict]:
     """The plan and the records kept (read lazily from the folder, one task at a time)."""
     records: dict[str, dict] = {}
     damaged = changed = 0
@@ -352,13 +356,44 @@ def plan_study(config: StudyConfig, out: Path, workers: int, backend: str) -> tu
         rtf = GUESSED_REAL_TIME_FACTOR[backend]
         each = config.duration / rtf + 0.3
         source = f"a guess at {rtf:g}x real time on the {backend} plant"
-    plan = Plan(count_tasks(config), len(records), damaged, changed, each, source, workers)
+    plan = Plan(count_tasks(config), len(records), damaged, changed, each, source, workers,
+                where)
     return plan, records
 
 
 def _study_json(config: StudyConfig, total: int) -> str:
     return json.dumps({"config": config.raw, "source": config.source, "runs": total},
                       indent=2) + "\n"
+
+
+def check_folder_study(config: StudyConfig, out: Path, overwrite: bool = False) -> None:
+    """Refuse ``out`` when it holds another study's records (read only; nothing written).
+
+    A folder belongs to the study named in its ``study.json``. The same study with an edited
+    file resumes (records of changed tasks are redone, and the plan says how many); a study
+    of another name is refused unless ``overwrite`` is True.
+
+    Raises:
+        ParameterError: naming both studies and the way on.
+
+    """
+    path = out / "study.json"
+    if overwrite or not path.is_file():
+        return
+    try:
+        stored = json.loads(path.read_text())
+        other = stored["config"]["study"].get("name") or Path(stored.get("source", "")).stem
+        other_source = stored.get("source", "?")
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, KeyError, TypeError,
+            AttributeError):
+        raise ParameterError("--out", str(out), "a folder whose study.json is readable (it is "
+                             "damaged); use another --out, or --overwrite") from None
+    if other != config.name:
+        records = len(list((out / "runs").glob("*.json"))) if (out / "runs").is_dir() else 0
+        raise ParameterError("--out", str(out),
+                             f"a folder of study {config.name!r} ({config.source}); it holds "
+                             f"study {other!r} ({other_source}, {records} records). Use "
+                             "another --out, or --overwrite to replace that study's records")
 
 
 def stored_records(config: StudyConfig, out: str | Path) -> list[dict]:
@@ -374,8 +409,8 @@ def stored_records(config: StudyConfig, out: str | Path) -> list[dict]:
 
 def run_study(config: StudyConfig, out: str | Path, workers: int = 1,
               scheduler: str | None = None, progress: bool = True,
-              confirm: bool = False, announce: Callable[[str], None] | None = None
-              ) -> list[dict]:
+              confirm: bool = False, announce: Callable[[str], None] | None = None,
+              overwrite: bool = False) -> list[dict]:
     """Run every task not yet recorded in ``out``; return all records in grid order.
 
     Args:
@@ -386,10 +421,13 @@ def run_study(config: StudyConfig, out: str | Path, workers: int = 1,
         progress: show progress on stderr (a bar on a terminal, a few lines in a log).
         confirm: allow a plan of more than :data:`CONFIRM_ABOVE` runs.
         announce: where the plan's line goes (stderr by default).
+        overwrite: run in a folder that holds another study's records, replacing them.
 
     Raises:
         ParameterError: for ``workers`` < 1, or a plan too large without ``confirm``.
         FolderBusy: when another process holds the folder.
+        ParameterError: when the folder holds another study (see
+            :func:`check_folder_study`), before anything is written.
         StudyInterrupted: after SIGINT or SIGTERM, or when the Dask scheduler is lost;
             every finished record is stored and the message says how to resume.
 
@@ -405,13 +443,30 @@ def run_study(config: StudyConfig, out: str | Path, workers: int = 1,
     if total > CONFIRM_ABOVE and not confirm:
         raise ParameterError("plan", f"{total} runs", f"at most {CONFIRM_ABOVE} runs, or "
                              "--yes to run them all (check the study's sweeps and replicates)")
+    check_folder_study(config, out, overwrite)
     say = announce or (lambda text: print(text, file=sys.stderr, flush=True))
+    client = connect_dask(scheduler) if scheduler else None  # before anything is written
     # Build (or find) the kernel once here, not in every worker, and say so if it cannot
     # be had; forked workers inherit the loaded library.
     backend = "native" if load_kernel() is not None else "python"
+    try:
+        return _run_locked(config, out, workers, scheduler, client, progress, say, backend,
+                           total)
+    finally:
+        if client is not None:
+            with contextlib.suppress(Exception):
+                client.close()
+
+
+def _run_locked(config: StudyConfig, out: Path, workers: int, scheduler: str | None, client,
+                progress: bool, say: Callable[[str], None], backend: str, total: int
+                ) -> list[dict]:
     with folder_lock(out):
         (out / "runs").mkdir(parents=True, exist_ok=True)
-        plan, records = plan_study(config, out, 1 if scheduler else workers, backend)
+        dask_workers = len(client.scheduler_info().get("workers", {})) if client else 0
+        plan, records = plan_study(
+            config, out, max(dask_workers, 1) if client else workers, backend,
+            f"on the Dask cluster at {scheduler} ({dask_workers} workers now)" if client else "")
         say(plan.describe())
         (out / "study.json").write_text(_study_json(config, total))
         todo = (t for t in iter_tasks(config) if t.run_id not in records)
@@ -419,7 +474,7 @@ def run_study(config: StudyConfig, out: str | Path, workers: int = 1,
         stored_now = 0
         with Progress("runs", plan.to_run, progress, unit="run") as bar, _signals_raise():
             try:
-                stream = (_dask(todo, scheduler, cleanup) if scheduler
+                stream = (_dask(todo, client, scheduler, cleanup) if client is not None
                           else _local(todo, workers, cleanup))
                 for record in stream:
                     _store(out, record)
@@ -437,8 +492,9 @@ def run_study(config: StudyConfig, out: str | Path, workers: int = 1,
             except _ClusterLost as exc:
                 for stop in reversed(cleanup):
                     stop()
+                reason = " ".join(str(exc).split())[:160]
                 raise StudyInterrupted(
-                    f"lost the Dask scheduler at {scheduler} ({str(exc)[:160]}): "
+                    f"lost the Dask scheduler at {scheduler} ({reason}): "
                     f"{len(records)} of {total} runs are stored in {out}; run the same "
                     "command again to resume", 2, len(records)) from None
     return [records[t.run_id] for t in iter_tasks(config) if t.run_id in records]
