@@ -1,8 +1,7 @@
 import json
 
-from _markdown import assert_tables_parse
-
 import pytest
+from _markdown import assert_tables_parse
 
 from delta_pin.cli import main
 from delta_pin.study import (
