@@ -185,26 +185,133 @@ class PickAndPlace(CartesianTrajectory):
     def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         if self.height is None:
             raise ParameterError("height", None, "a height; call bind(geometry) first")
-        t = np.mod(np.asarray(t, dtype=float), self.cycle)
-        pos, vel, acc = (np.zeros((len(t), 3)) for _ in range(3))
-        start = 0.0
-        segments = self._segments()
-        for k, (dur, a, b) in enumerate(segments):
-            last = k == len(segments) - 1
-            mask = (t >= start) & ((t <= start + dur) if last else (t < start + dur))
-            s = (t[mask] - start) / dur
-            shape = 10 * s**3 - 15 * s**4 + 6 * s**5  # minimum-jerk law
-            d_shape = (30 * s**2 - 60 * s**3 + 30 * s**4) / dur
-            dd_shape = (60 * s - 180 * s**2 + 120 * s**3) / dur**2
-            pos[mask] = a + np.outer(shape, b - a)
-            vel[mask] = np.outer(d_shape, b - a)
-            acc[mask] = np.outer(dd_shape, b - a)
-            start += dur
-        return pos, vel, acc
+        return minimum_jerk(np.mod(np.asarray(t, dtype=float), self.cycle), self._segments())
 
     def describe(self) -> dict[str, object]:
         return {"name": self.name, "span_m": self.span, "lift_m": self.lift,
                 "cycle_s": self.cycle, "height_m": self.height}
+
+
+def minimum_jerk(t: np.ndarray, segments: list[tuple[float, np.ndarray, np.ndarray]]
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Straight segments (duration [s], start, end [m]) in a row, each on the quintic law.
+
+    p = a + (b - a)(10 s^3 - 15 s^4 + 6 s^5), s = (t - t0) / duration, so velocity and
+    acceleration vanish at every corner (Flash and Hogan's minimum-jerk path). After the
+    last segment the platform rests at its end.
+    """
+    t = np.asarray(t, dtype=float)
+    pos, vel, acc = (np.zeros((len(t), 3)) for _ in range(3))
+    start = 0.0
+    for k, (dur, a, b) in enumerate(segments):
+        last = k == len(segments) - 1
+        mask = (t >= start) & ((t <= start + dur) if last else (t < start + dur))
+        s = (t[mask] - start) / dur
+        shape = 10 * s**3 - 15 * s**4 + 6 * s**5  # minimum-jerk law
+        d_shape = (30 * s**2 - 60 * s**3 + 30 * s**4) / dur
+        dd_shape = (60 * s - 180 * s**2 + 120 * s**3) / dur**2
+        pos[mask] = a + np.outer(shape, b - a)
+        vel[mask] = np.outer(d_shape, b - a)
+        acc[mask] = np.outer(dd_shape, b - a)
+        start += dur
+    if segments:
+        pos[t > start] = segments[-1][2]
+    return pos, vel, acc
+
+
+@dataclass(frozen=True)
+class Waypoints(CartesianTrajectory):
+    """Minimum-jerk straight segments through Cartesian waypoints; a repeated point dwells.
+
+    Attributes:
+        points: the waypoints [m], the first where the path starts.
+        durations: one duration per segment [s] (``len(points) - 1`` of them); a segment
+            between two equal points is a dwell.
+        name: the trajectory's name in records.
+        repeat: start over after the last segment (the last point must be the first);
+            otherwise the platform rests at the last point.
+
+    """
+
+    points: tuple[tuple[float, float, float], ...]
+    durations: tuple[float, ...]
+    name: str = "waypoints"
+    repeat: bool = False
+
+    def __post_init__(self) -> None:
+        if len(self.points) < 2:
+            raise ParameterError("waypoints", len(self.points), "at least two points")
+        for k, p in enumerate(self.points):
+            if len(p) != 3 or not all(math.isfinite(float(x)) for x in p):
+                raise ParameterError(f"waypoints[{k}]", p, "three finite coordinates in m")
+        if len(self.durations) != len(self.points) - 1:
+            raise ParameterError("durations", len(self.durations),
+                                 f"{len(self.points) - 1} durations, one per segment")
+        for k, d in enumerate(self.durations):
+            if not (math.isfinite(d) and d > 0):
+                raise ParameterError(f"durations[{k}]", d, "a positive duration in s")
+        if self.repeat and tuple(self.points[0]) != tuple(self.points[-1]):
+            raise ParameterError("repeat", self.repeat, "a last waypoint equal to the first")
+
+    def segments(self) -> list[tuple[float, np.ndarray, np.ndarray]]:
+        """(duration, start, end) of each segment."""
+        pts = [np.asarray(p, dtype=float) for p in self.points]
+        return [(d, a, b) for d, a, b in zip(self.durations, pts[:-1], pts[1:], strict=True)]
+
+    def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        t = np.asarray(t, dtype=float)
+        if self.repeat:
+            t = np.mod(t, sum(self.durations))
+        return minimum_jerk(t, self.segments())
+
+    def describe(self) -> dict[str, object]:
+        return {"name": self.name, "waypoints_m": [list(p) for p in self.points],
+                "durations_s": list(self.durations), "repeat": self.repeat}
+
+
+@dataclass(frozen=True)
+class SampledPath(CartesianTrajectory):
+    """A path given as samples (t, x, y, z), interpolated by a C2 cubic spline.
+
+    The spline (scipy's ``CubicSpline``, clamped: zero velocity at both ends) gives
+    position, velocity and acceleration analytically. Before the first sample the platform
+    rests at the first point, after the last at the last one.
+
+    Attributes:
+        t: sample times [s], increasing, from 0.
+        points: (x, y, z) per sample [m].
+        name: the trajectory's name in records.
+
+    """
+
+    t: tuple[float, ...]
+    points: tuple[tuple[float, float, float], ...]
+    name: str = "sampled"
+
+    def __post_init__(self) -> None:
+        if len(self.t) < 2 or len(self.t) != len(self.points):
+            raise ParameterError("rows", len(self.t), "at least two rows of t, x, y, z")
+        steps = np.diff(self.t)
+        if np.any(steps <= 0):
+            k = int(np.flatnonzero(steps <= 0)[0]) + 1
+            raise ParameterError(f"row {k} t", self.t[k], "times that increase")
+
+    def _spline(self):
+        from scipy.interpolate import CubicSpline
+
+        return CubicSpline(np.asarray(self.t), np.asarray(self.points), bc_type="clamped")
+
+    def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        spline = self._spline()
+        tc = np.clip(np.asarray(t, dtype=float), self.t[0], self.t[-1])
+        pos, vel, acc = spline(tc), spline(tc, 1), spline(tc, 2)
+        outside = (np.asarray(t) < self.t[0]) | (np.asarray(t) > self.t[-1])
+        vel[outside] = 0.0
+        acc[outside] = 0.0
+        return pos, vel, acc
+
+    def describe(self) -> dict[str, object]:
+        return {"name": self.name, "rows": len(self.t), "duration_s": self.t[-1]}
 
 
 def joint_sinusoid(t: np.ndarray, home: np.ndarray, amplitude: float, period: float,

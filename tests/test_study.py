@@ -102,9 +102,9 @@ def test_resume_reruns_only_missing_runs(tmp_path, monkeypatch):
     calls = []
     real = runner.execute
 
-    def counting(task):
+    def counting(task, setup=None):
         calls.append(task.run_id)
-        return real(task)
+        return real(task, setup)
 
     monkeypatch.setattr(runner, "execute", counting)
     records = run_study(config, tmp_path, progress=False)
@@ -115,14 +115,14 @@ def test_resume_reruns_only_missing_runs(tmp_path, monkeypatch):
 def test_failed_run_is_recorded_and_others_go_on(tmp_path, monkeypatch):
     import delta_pin.study.grid as grid
 
-    real = grid._controller
+    real = grid._context
 
-    def broken(task, plant, friction):
+    def broken(task, setup, plant, friction):
         if task.controller == "linear_eso" and task.level_index == 1:
             raise RuntimeError("injected failure")
-        return real(task, plant, friction)
+        return real(task, setup, plant, friction)
 
-    monkeypatch.setattr(grid, "_controller", broken)
+    monkeypatch.setattr(grid, "_context", broken)
     records = run_study(_tiny(), tmp_path, progress=False)
     failed = [r for r in records if r["error"]]
     assert len(failed) == 2 and all("injected failure" in r["error"] for r in failed)

@@ -1,26 +1,28 @@
-"""The study's grid: one task per (sweep level, replicate, controller), and how to run one.
+"""The study's grid: one task per (cell, replicate, controller), and how to run one.
 
-Every task is plain data (it travels to worker processes and Dask workers). Its noise seed
-and its random mismatch draws depend only on the study seed, the sweep, the level and the
-replicate, so all controllers in a cell see the same noise and the same wrong model
-(common random numbers), and a rerun reproduces every number.
-
-What a sweep changes:
+Every task is plain data (it travels to worker processes and Dask workers, with the
+study's :class:`~delta_pin.study.config.StudySetup`). Its noise seed and its random
+mismatch draws depend only on the study seed, the axis, the cell and the replicate, so all
+controllers in a cell see the same noise and the same wrong model (common random numbers),
+and a rerun reproduces every number. What each factor changes is declared in
+:mod:`delta_pin.study.sweeps`:
 
 - ``payload``: the plant's platform carries ``level`` kg; no controller knows it.
 - ``mass``: the controller's masses are (1 + level) times the truth, each with its own
   uniform jitter of +-``jitter``; the known I follows from them (Section 2's formula).
-- ``friction``: the plant's friction is ``level`` times Table I; computed torque "exact"
-  knows it, "model" and "lumped" assume Table I, "no_friction" none.
+- ``friction``: the plant's friction is ``level`` times the robot's; computed torque
+  "exact" knows it, "belief" assumes the robot's declared friction, "none" none.
 - ``inertia``: the I the estimators (and nothing else) use is (1 + level) times the truth,
   jittered per joint.
 - ``noise``, ``sample_period``, ``trajectory``: the measurement, the period, the path.
+- ``gain``: one parameter of one controller; the other controllers run unchanged.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import hashlib
+import json
 import time
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass
@@ -28,29 +30,25 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..controllers import (
-    CompensatedPD,
-    ComputedTorqueController,
-    PDController,
-    VirtualSensorController,
-)
-from ..exceptions import DeltaPinError
-from ..kinematics import DeltaGeometry
+from ..exceptions import ConfigError, DeltaPinError
 from ..metrics import compute_metrics
-from ..model import DeltaModel
-from ..observers import AdaptiveGain, ObserverGains
-from ..observers.estimators import ESTIMATORS
-from ..parameters import DeltaParameters, FrictionParameters
+from ..parameters import FrictionParameters
 from ..simulation.simulator import SimulationSettings, simulate
-from ..trajectories import Circle, PickAndPlace, joint_reference
-from .config import TRAJECTORY_NAMES, StudyConfig
-
-_MASSES = ("upper_arm_mass", "lower_arm_mass", "platform_mass", "elbow_mass")
+from ..trajectories import CartesianTrajectory, joint_reference
+from .config import DEFAULT_SETUP, StudyConfig, StudySetup
+from .kinds import ControllerContext
+from .robot import RobotSpec
+from .sweeps import SWEEPS, Draws
 
 
 @dataclass(frozen=True)
 class RunTask:
-    """Everything one run needs, as plain values."""
+    """Everything one run needs, as plain values.
+
+    ``gains`` holds a gain axis's changes, (label, parameter, value), applied to that
+    controller only; ``cell`` names a grid cell's factors. Both are left out of records
+    and of ``results.csv`` when unused, so studies without them read as before.
+    """
 
     run_id: str
     kind: str
@@ -68,6 +66,28 @@ class RunTask:
     mass_factors: tuple[float, float, float, float]
     inertia_factors: tuple[float, float, float]
     scheme: str = "multirate"
+    gains: tuple[tuple[str, str, float], ...] = ()
+    cell: str = ""
+
+    @classmethod
+    def from_dict(cls, data: dict) -> RunTask:
+        """A task from its record (JSON lists back to tuples)."""
+        def plain(v: object) -> object:
+            return tuple(plain(x) for x in v) if isinstance(v, list) else v
+
+        return cls(**{k: plain(v) for k, v in data.items()})
+
+
+_OPTIONAL = {"gains": (), "cell": ""}
+
+
+def task_dict(task: RunTask) -> dict:
+    """The task as JSON-ready data, without the optional fields it does not use."""
+    d = json.loads(json.dumps(asdict(task)))
+    for key, empty in _OPTIONAL.items():
+        if d.get(key) in (empty, list(empty) if isinstance(empty, tuple) else empty):
+            d.pop(key, None)
+    return d
 
 
 def _seed(base: int, *parts: object) -> int:
@@ -88,13 +108,17 @@ def expand(config: StudyConfig) -> list[RunTask]:
 
 def iter_tasks(config: StudyConfig) -> Iterator[RunTask]:
     """The tasks of the study one at a time, in :func:`expand`'s order."""
+    names = config.trajectory_names
     for sweep in config.sweeps:
         for li, level in enumerate(sweep.levels):
             for rep in range(config.replicates):
-                seed = _seed(config.seed, sweep.kind, li, rep)
+                # Along a gain axis every level sees the same noise and draws, so that only
+                # the gain differs between its cells.
+                seed = (_seed(config.seed, sweep.kind, rep) if sweep.kind.startswith("gain-")
+                        else _seed(config.seed, sweep.kind, li, rep))
                 rng = np.random.default_rng(seed)
-                jit_m = rng.uniform(-sweep.jitter, sweep.jitter, 4)
-                jit_i = rng.uniform(-sweep.jitter, sweep.jitter, 3)
+                draws = Draws(rng.uniform(-sweep.jitter, sweep.jitter, 4),
+                              rng.uniform(-sweep.jitter, sweep.jitter, 3))
                 base = {"payload": 0.0, "friction_factor": 1.0,
                         "mass_factors": (1.0, 1.0, 1.0, 1.0),
                         "inertia_factors": (1.0, 1.0, 1.0),
@@ -102,88 +126,101 @@ def iter_tasks(config: StudyConfig) -> Iterator[RunTask]:
                         "sample_period": config.sample_period,
                         "trajectory": config.trajectory,
                         "scheme": config.scheme}
-                if sweep.kind == "payload":
-                    base["payload"] = level
-                elif sweep.kind == "mass":
-                    base["mass_factors"] = tuple(float(x) for x in (1 + level) * (1 + jit_m))
-                elif sweep.kind == "friction":
-                    base["friction_factor"] = level
-                elif sweep.kind == "inertia":
-                    base["inertia_factors"] = tuple(float(x) for x in (1 + level) * (1 + jit_i))
-                elif sweep.kind == "noise":
-                    base["noise_variance"] = level
-                elif sweep.kind == "sample_period":
-                    base["sample_period"] = level
-                elif sweep.kind == "trajectory":
-                    base["trajectory"] = TRAJECTORY_NAMES[int(level)]
+                for kind, value, target in sweep.factors(li):
+                    SWEEPS[kind].apply(base, value, target, draws, names)
+                if sweep.is_grid:
+                    base["cell"] = sweep.label(li)
+                gains = base.pop("gains", ())
                 for name in config.controllers:
                     run_id = f"{sweep.kind}-{li}-r{rep}-{name}"
+                    mine = tuple(g for g in gains if g[0] == name)
                     yield RunTask(run_id=run_id, kind=sweep.kind, level_index=li,
                                   level=level, replicate=rep, controller=name,
-                                  seed=seed, duration=config.duration, **base)
-
-
-def _trajectory(name: str):
-    return {"circle": Circle(), "fast_circle": Circle(period=0.5),
-            "pick_and_place": PickAndPlace()}[name]
+                                  seed=seed, duration=config.duration, gains=mine, **base)
 
 
 @lru_cache(maxsize=16)
-def _reference(trajectory: str, duration: float, sample_period: float):
-    """The joint reference of a trajectory (cached).
+def _reference(trajectory: CartesianTrajectory, robot: RobotSpec, duration: float,
+               sample_period: float):
+    """The joint reference of a trajectory on a robot (cached).
 
     It depends only on the geometry, which no sweep changes, and is computed in closed
     form, so caching it cannot change a result.
     """
-    geometry = DeltaGeometry.from_parameters(DeltaParameters())
     settings = SimulationSettings(duration=duration, sample_period=sample_period)
-    return joint_reference(_trajectory(trajectory), geometry, settings.times())
+    return joint_reference(trajectory, robot.geometry, settings.times())
 
 
-def _controller(task: RunTask, plant: DeltaModel, plant_friction: FrictionParameters):
-    nominal = DeltaParameters()
-    belief = nominal.replace(**{m: getattr(nominal, m) * f
-                                for m, f in zip(_MASSES, task.mass_factors, strict=True)})
-    known = belief.known_inertia * np.array(task.inertia_factors)
-    name = task.controller
-    if name == "pd_only":
-        return PDController()
-    if name.startswith("computed_torque"):
-        if name == "computed_torque_exact":
-            return ComputedTorqueController(plant, plant_friction)
-        mass_model = "lumped" if name == "computed_torque_lumped" else "distributed"
-        model = DeltaModel.from_parameters(belief, mass_model)
-        friction = None if name == "computed_torque_no_friction" else FrictionParameters()
-        return ComputedTorqueController(model, friction)
-    if name.startswith("virtual_sensor"):
-        form = "standard" if "standard" in name else "as_printed"
-        adaptive = AdaptiveGain(enabled=False) if name.endswith("_k1") else AdaptiveGain()
-        controller = VirtualSensorController(np.diag(known), observer=ObserverGains(z2_form=form),
-                                             adaptive=adaptive)
-        controller.name = name
-        return controller
-    estimator = ESTIMATORS[name](np.diag(known))
-    return CompensatedPD(estimator, adaptive=AdaptiveGain(enabled=False), name=name)
+def controller_spec(task: RunTask, setup: StudySetup):
+    """The controller of ``task``: its study spec with the task's gains applied."""
+    spec = setup.controller(task.controller)
+    for _, parameter, value in task.gains:
+        spec = spec.with_parameter(parameter, value)
+    return spec
 
 
-def execute(task: RunTask) -> dict:
+def run_spec(task: RunTask, setup: StudySetup) -> dict:
+    """What besides the task decides a run: the controller, the robot and the path."""
+    return {"controller": controller_spec(task, setup).describe(),
+            "robot": setup.robot.describe(),
+            "trajectory": setup.trajectory(task.trajectory).describe()}
+
+
+def _context(task: RunTask, setup: StudySetup, plant, plant_friction: FrictionParameters
+             ) -> ControllerContext:
+    robot = setup.robot
+    belief = robot.belief(task.mass_factors)
+    known = (belief.known_inertia if belief is not None
+             else np.diag(robot.known_inertia)) * np.array(task.inertia_factors)
+    return ControllerContext(sample_period=task.sample_period, known_inertia=np.diag(known),
+                             belief_parameters=belief, friction=robot.friction_parameters,
+                             plant_model=plant, plant_friction=plant_friction,
+                             belief_urdf=robot.urdf)
+
+
+def check_controllers(config: StudyConfig) -> None:
+    """Build every controller of the study once, at its nominal point, before any run.
+
+    Raises:
+        ConfigError: naming the controller's key, when a factory fails or returns something
+            that is not a Controller.
+
+    """
+    setup = config.setup
+    plant = setup.robot.nominal_model
+    nominal = next(iter_tasks(config))
+    for label in config.controllers:
+        task = dataclasses.replace(nominal, controller=label, gains=())
+        spec = setup.controller(label)
+        try:
+            spec.build(_context(task, setup, plant, setup.robot.friction_parameters))
+        except ConfigError:
+            raise
+        except Exception as exc:  # the user's factory, whatever it raises
+            raise ConfigError(f"controllers.{label}", f"{spec.kind} failed to build "
+                                                      f"({type(exc).__name__}: {exc})") from None
+
+
+def execute(task: RunTask, setup: StudySetup | None = None) -> dict:
     """Run one task; return its record (metrics, or the error that stopped it)."""
+    setup = setup or DEFAULT_SETUP
     start = time.perf_counter()
-    record = {"run_id": task.run_id, "task": asdict(task), "metrics": None, "error": None}
+    record = {"run_id": task.run_id, "task": task_dict(task), "metrics": None, "error": None}
     try:
+        record["spec"] = run_spec(task, setup)
         # Fresh models for every run: a model's warm-start state must not carry from one run
         # to the next, or results would depend on which worker ran what before.
-        plant = DeltaModel.from_parameters(DeltaParameters(payload_mass=task.payload))
-        friction = FrictionParameters().scaled(task.friction_factor)
+        plant = setup.robot.plant_model(task.payload)
+        friction = setup.robot.friction_parameters.scaled(task.friction_factor)
         settings = SimulationSettings(duration=task.duration, sample_period=task.sample_period,
                                       noise_variance=task.noise_variance, seed=task.seed,
                                       scheme=task.scheme)
-        reference = _reference(task.trajectory, task.duration, task.sample_period)
-        controller = _controller(task, plant, friction)
+        reference = _reference(setup.trajectory(task.trajectory), setup.robot, task.duration,
+                               task.sample_period)
+        controller = controller_spec(task, setup).build(_context(task, setup, plant, friction))
         try:
             result = simulate(plant, controller, reference, settings, friction,
-                              known_inertia=DeltaParameters().known_inertia_matrix,
-                              label=task.run_id)
+                              known_inertia=setup.robot.known_inertia, label=task.run_id)
             record["plant_backend"] = result.config["plant_backend"]
             record["metrics"] = compute_metrics(result).to_dict()
         except DeltaPinError as exc:
@@ -203,4 +240,13 @@ def describe_task(task: RunTask) -> dict:
     for key in ("mass_factors", "inertia_factors"):
         for i, v in enumerate(d.pop(key)):
             d[f"{key[:-1]}_{i + 1}"] = v
+    gains = d.pop("gains")
+    if not d["cell"]:
+        d.pop("cell")
+    for label, parameter, value in gains:
+        d[f"gain_{label}_{parameter}"] = value
     return d
+
+
+__all__ = ["RunTask", "count_tasks", "describe_task", "execute",
+           "expand", "iter_tasks", "run_spec", "task_dict"]

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..report_document import plant_backend_text, write_markdown_and_html
-from .config import CONTROLLERS, SWEEP_KINDS, TRAJECTORY_NAMES, StudyConfig
+from .config import StudyConfig
 from .grid import describe_task
 
 HEADLINE = "ee_error_rms_last_second_mm"
@@ -98,8 +98,7 @@ def write_results_csv(records: list[dict], path: Path) -> Path:
 
     rows = []
     for r in records:
-        row = describe_task(RunTask(**{k: tuple(v) if isinstance(v, list) else v
-                                       for k, v in r["task"].items()}))
+        row = describe_task(RunTask.from_dict(r["task"]))
         _flat("", r["metrics"] or {}, row)
         row["error"] = r["error"] or ""
         row["plant_backend"] = r.get("plant_backend") or ""
@@ -132,12 +131,6 @@ def controller_colours(controllers: tuple[str, ...]) -> dict[str, tuple]:
     return {c: palette[i % len(palette)] for i, c in enumerate(controllers)}
 
 
-def _level_label(kind: str, level: float) -> str:
-    if kind == "trajectory":
-        return TRAJECTORY_NAMES[int(level)]
-    return f"{level:g}"
-
-
 def _figures(all_cells: list[Cell], config: StudyConfig, out: Path) -> list[tuple[str, str]]:
     import matplotlib.pyplot as plt
 
@@ -149,11 +142,11 @@ def _figures(all_cells: list[Cell], config: StudyConfig, out: Path) -> list[tupl
         if not any(c.kind == sweep.kind for c in all_cells):
             continue  # no run of this sweep has finished yet
         fig, ax = plt.subplots(figsize=(9, 5.5))
+        categorical = bool(sweep.labels)  # trajectories and grid cells: one tick each
         for controller in config.controllers:
             cs = sorted((c for c in all_cells if c.kind == sweep.kind
                          and c.controller == controller), key=lambda c: c.level_index)
-            x = np.arange(len(cs)) if sweep.kind == "trajectory" else np.array(
-                [c.level for c in cs])
+            x = np.arange(len(cs)) if categorical else np.array([c.level for c in cs])
             mean = np.array([c.mean for c in cs])
             ci = np.nan_to_num(np.array([c.ci for c in cs]))
             ax.plot(x, mean, "o-", color=colour[controller], label=controller, lw=1.2, ms=4)
@@ -165,12 +158,14 @@ def _figures(all_cells: list[Cell], config: StudyConfig, out: Path) -> list[tupl
         for controller in config.controllers:  # cells where every run stopped: an x on top
             for c in all_cells:
                 if c.kind == sweep.kind and c.controller == controller and not c.values:
-                    x = c.level_index if sweep.kind == "trajectory" else c.level
+                    x = c.level_index if categorical else c.level
                     ax.plot([x], [top], "x", color=colour[controller], ms=9, mew=2, clip_on=False)
-        if sweep.kind == "trajectory":
+        if categorical:
             ax.set_xticks(range(len(sweep.levels)))
-            ax.set_xticklabels([_level_label("trajectory", v) for v in sweep.levels])
-        ax.set_xlabel(SWEEP_KINDS[sweep.kind][0])
+            ax.set_xticklabels([sweep.label(i) for i in range(len(sweep.levels))],
+                               fontsize=7, rotation=20 if sweep.is_grid else 0, ha="right"
+                               if sweep.is_grid else "center")
+        ax.set_xlabel(sweep.axis_label)
         ax.set_ylabel("platform error RMS, last second [mm]")
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=7, ncol=2)
@@ -182,7 +177,7 @@ def _figures(all_cells: list[Cell], config: StudyConfig, out: Path) -> list[tupl
         plt.close(fig)
         figures.append((name, f"Error against {sweep.kind}"))
 
-    columns = [(s.kind, i, v) for s in config.sweeps for i, v in enumerate(s.levels)]
+    columns = [(s.kind, i, s.label(i)) for s in config.sweeps for i in range(len(s.levels))]
     grid = np.full((len(config.controllers), len(columns)), np.nan)
     by = {(c.controller, c.kind, c.level_index): c for c in all_cells}
     for i, controller in enumerate(config.controllers):
@@ -195,7 +190,7 @@ def _figures(all_cells: list[Cell], config: StudyConfig, out: Path) -> list[tupl
     ax.set_yticks(range(len(config.controllers)))
     ax.set_yticklabels(config.controllers, fontsize=8)
     ax.set_xticks(range(len(columns)))
-    ax.set_xticklabels([f"{k}\n{_level_label(k, v)}" for k, _, v in columns], fontsize=7)
+    ax.set_xticklabels([f"{k}\n{text}" for k, _, text in columns], fontsize=7)
     for i in range(grid.shape[0]):
         for j in range(grid.shape[1]):
             if np.isfinite(grid[i, j]):
@@ -299,15 +294,16 @@ def write_study_report(records: list[dict], config: StudyConfig, out: str | Path
                    "worst cell mean [mm]", "runs stopped", "torque RMS [N·m]",
                    "chattering [N·m]"], rank),
         ("h2", "Controllers"),
-        ("ul", [f"{c}: {CONTROLLERS[c]}" for c in config.controllers]),
+        ("ul", [f"{c}: {config.describe_controller(c)}" for c in config.controllers]),
         ("h2", "Sweeps"),
-        ("ul", [f"{s.kind}: {SWEEP_KINDS[s.kind][0]}; levels "
-                f"{', '.join(_level_label(s.kind, v) for v in s.levels)}" for s in config.sweeps]),
+        ("ul", [f"{s.kind}: {s.axis_label}; levels "
+                f"{'; '.join(s.label(i) for i in range(len(s.levels)))}"
+                for s in config.sweeps]),
         ("h2", "Cells (mean ± 95% CI) [mm]"),
         ("table", ["sweep", "level", *config.controllers],
-         [[s.kind, _level_label(s.kind, v)] + [
+         [[s.kind, s.label(i)] + [
              _cell_text(all_cells, c, s.kind, i) for c in config.controllers]
-          for s in config.sweeps for i, v in enumerate(s.levels)]),
+          for s in config.sweeps for i in range(len(s.levels))]),
         ("h2", "Figures"),
     ]
     for name, caption in figures:

@@ -36,13 +36,21 @@ import sys
 import time
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 
 from ..console import Progress, note
-from ..exceptions import FolderBusy, ParameterError, StudyInterrupted
-from .config import StudyConfig
-from .grid import RunTask, count_tasks, execute, iter_tasks
+from ..exceptions import DeltaPinError, FolderBusy, ParameterError, StudyInterrupted
+from .config import DEFAULT_SETUP, StudyConfig
+from .grid import (
+    RunTask,
+    check_controllers,
+    count_tasks,
+    execute,
+    iter_tasks,
+    run_spec,
+    task_dict,
+)
 
 #: Plans with more runs than this need an explicit confirmation (``--yes``).
 CONFIRM_ABOVE = 10_000
@@ -63,11 +71,12 @@ def _record_path(out: Path, task: RunTask) -> Path:
     return out / "runs" / f"{task.run_id}.json"
 
 
-def read_record(path: Path, task: RunTask) -> tuple[dict | None, str]:
-    """The record at ``path`` if it is whole and was made by ``task``; else why not.
+def read_record(path: Path, task: RunTask, setup=DEFAULT_SETUP) -> tuple[dict | None, str]:
+    """The record at ``path`` if it is whole and was made by ``task`` and ``setup``; else why.
 
     Returns (record, "") or (None, reason): "missing", "damaged" (cut short, not JSON, not
-    a record) or "changed" (made by another task).
+    a record) or "changed" (made by another task, controller, robot or path). A record
+    written before records kept their spec (0.3) was made with the default setup.
     """
     try:
         text = path.read_text()
@@ -81,16 +90,24 @@ def read_record(path: Path, task: RunTask) -> tuple[dict | None, str]:
         return None, "damaged"
     if not isinstance(record, dict) or not {"run_id", "task", "metrics", "error"} <= set(record):
         return None, "damaged"
-    if record.get("task") != json.loads(json.dumps(asdict(task))):
+    if record.get("task") != task_dict(task):
+        return None, "changed"
+    try:
+        expected = run_spec(task, setup)
+        made = record["spec"] if "spec" in record else run_spec(task, DEFAULT_SETUP)
+    except (DeltaPinError, KeyError):
+        return None, "changed"
+    if made != json.loads(json.dumps(expected)):
         return None, "changed"
     return record, ""
 
 
-def existing_records(out: Path, tasks: Iterable[RunTask]) -> dict[str, dict]:
+def existing_records(out: Path, tasks: Iterable[RunTask], setup=DEFAULT_SETUP
+                     ) -> dict[str, dict]:
     """Records already in ``out`` whose task is the same as now (the rest are redone)."""
     done = {}
     for task in tasks:
-        record, _ = read_record(_record_path(out, task), task)
+        record, _ = read_record(_record_path(out, task), task, setup)
         if record is not None:
             done[task.run_id] = record
     return done
@@ -194,10 +211,10 @@ def _bounded(submit: Callable[[RunTask], Future], tasks: Iterator[RunTask], wind
         yield from finished
 
 
-def _local(tasks: Iterator[RunTask], workers: int, cleanup: list) -> Iterator[dict]:
+def _local(tasks: Iterator[RunTask], setup, workers: int, cleanup: list) -> Iterator[dict]:
     if workers <= 1:
         for task in tasks:
-            yield execute(task)
+            yield execute(task, setup)
         return
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=_context(),
                                initializer=_worker_init, initargs=(os.getpid(),))
@@ -218,7 +235,7 @@ def _local(tasks: Iterator[RunTask], workers: int, cleanup: list) -> Iterator[di
         finished, rest = wait(pending, return_when=FIRST_COMPLETED)
         return finished, rest
 
-    for future in _bounded(lambda t: pool.submit(execute, t), tasks,
+    for future in _bounded(lambda t: pool.submit(execute, t, setup), tasks,
                            IN_FLIGHT_PER_WORKER * workers, done_of):
         yield future.result()
     pool.shutdown(wait=True)
@@ -255,17 +272,30 @@ def _wait_for_dask_workers(client, address: str) -> None:
             continue
 
 
-def _dask(tasks: Iterator[RunTask], client, address: str, cleanup: list) -> Iterator[dict]:
+def _ship_user_modules(setup) -> None:
+    """Let users' controller modules travel by value: Dask workers need not import them."""
+    import cloudpickle
+
+    for spec in setup.controllers:
+        module = getattr(spec.factory, "__module__", None)
+        if module and module != "__main__" and not module.startswith("delta_pin") \
+                and module in sys.modules:
+            cloudpickle.register_pickle_by_value(sys.modules[module])
+
+
+def _dask(tasks: Iterator[RunTask], setup, client, address: str, cleanup: list
+          ) -> Iterator[dict]:
     from dask.distributed import as_completed as dask_completed
 
     cleanup.append(client.close)
+    _ship_user_modules(setup)
     _wait_for_dask_workers(client, address)
     window = IN_FLIGHT_PER_WORKER * max(len(client.scheduler_info()["workers"]), 1)
     stream = dask_completed()
     pending = 0
     try:
         for task in tasks:
-            stream.add(client.submit(execute, task, pure=False))
+            stream.add(client.submit(execute, task, setup, pure=False))
             pending += 1
             if pending >= window:
                 yield next(stream).result()
@@ -342,7 +372,7 @@ def plan_study(config: StudyConfig, out: Path, workers: int, backend: str, where
     damaged = changed = 0
     elapsed = []
     for task in iter_tasks(config):
-        record, why = read_record(_record_path(out, task), task)
+        record, why = read_record(_record_path(out, task), task, config.setup)
         if record is not None:
             records[task.run_id] = record
             if isinstance(record.get("elapsed_s"), float):
@@ -361,9 +391,16 @@ def plan_study(config: StudyConfig, out: Path, workers: int, backend: str, where
     return plan, records
 
 
+def _json_default(value: object) -> object:
+    """A callable in a study built in Python (a factory) as its ``module:name``."""
+    if callable(value):
+        return f"{getattr(value, '__module__', '?')}:{getattr(value, '__qualname__', '?')}"
+    raise TypeError(f"{type(value).__name__} is not JSON serializable")
+
+
 def _study_json(config: StudyConfig, total: int) -> str:
     return json.dumps({"config": config.raw, "source": config.source, "runs": total},
-                      indent=2) + "\n"
+                      indent=2, default=_json_default) + "\n"
 
 
 def check_folder_study(config: StudyConfig, out: Path, overwrite: bool = False) -> None:
@@ -401,7 +438,7 @@ def stored_records(config: StudyConfig, out: str | Path) -> list[dict]:
     out = Path(out)
     records = []
     for task in iter_tasks(config):
-        record, _ = read_record(_record_path(out, task), task)
+        record, _ = read_record(_record_path(out, task), task, config.setup)
         if record is not None:
             records.append(record)
     return records
@@ -444,6 +481,7 @@ def run_study(config: StudyConfig, out: str | Path, workers: int = 1,
         raise ParameterError("plan", f"{total} runs", f"at most {CONFIRM_ABOVE} runs, or "
                              "--yes to run them all (check the study's sweeps and replicates)")
     check_folder_study(config, out, overwrite)
+    check_controllers(config)  # a broken factory is refused before anything is written
     say = announce or (lambda text: print(text, file=sys.stderr, flush=True))
     client = connect_dask(scheduler) if scheduler else None  # before anything is written
     # Build (or find) the kernel once here, not in every worker, and say so if it cannot
@@ -474,8 +512,8 @@ def _run_locked(config: StudyConfig, out: Path, workers: int, scheduler: str | N
         stored_now = 0
         with Progress("runs", plan.to_run, progress, unit="run") as bar, _signals_raise():
             try:
-                stream = (_dask(todo, client, scheduler, cleanup) if client is not None
-                          else _local(todo, workers, cleanup))
+                stream = (_dask(todo, config.setup, client, scheduler, cleanup)
+                          if client is not None else _local(todo, config.setup, workers, cleanup))
                 for record in stream:
                     _store(out, record)
                     stored_now += 1
