@@ -222,6 +222,39 @@ def _cmd_gains(args: argparse.Namespace) -> int:
     return 0
 
 
+def _tune_first(config, out: Path, args: argparse.Namespace):
+    """Tune every controller of ``config`` with one budget; the study with the tuned gains.
+
+    Each tuning goes to ``OUT/tuning/<label>/`` and its fragment to ``OUT/tuned/<label>.toml``
+    (a study file takes them with ``include = ["tuned/*.toml"]``). A controller none of whose
+    trials succeeds keeps its own parameters, and says so.
+    """
+    import tomllib
+
+    from .study import parse_config
+    from .tuning import TuningError, tune, write_tuning
+
+    tables = {}
+    for label in config.controllers:
+        folder = out / "tuning" / label
+        try:
+            result = tune(config, label, folder, trials=args.trials, seeds=args.seeds,
+                          workers=args.workers, progress=not args.quiet)
+        except TuningError as exc:  # this one keeps its own gains; the others go on
+            print(f"not tuned {label}: {exc}; it runs with its own parameters")
+            continue
+        write_tuning(result, folder, _command_line(args))
+        fragment = out / "tuned" / f"{label}.toml"
+        fragment.parent.mkdir(parents=True, exist_ok=True)
+        fragment.write_text((folder / "tuned.toml").read_text())
+        tables.update(tomllib.loads(fragment.read_text())["controllers"])
+        best, half = result.best_error_ci()
+        print(f"tuned {label}: {best:.3f} ± {half:.3f} mm (hand rule {result.hand_rule_text()})")
+    data = dict(config.raw)
+    data["controllers"] = {**data.get("controllers", {}), **tables}
+    return parse_config(data, config.source)
+
+
 def _cmd_compare(args: argparse.Namespace) -> int:
     from .study import load_config, run_study, write_study_report
     from .study.grid import count_tasks
@@ -230,6 +263,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
     config = load_config(args.config)
     out = _folder("--out", args.out)
+    if args.tune_first:
+        config = _tune_first(config, out, args)
     if args.report_only:
         check_folder_study(config, out)
         records = stored_records(config, out)
@@ -246,6 +281,38 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     for line in ranking_summary(records, config, top=5):
         print(line)
     print(f"report: {out / 'report.md'} (and report.html)")
+    return 0
+
+
+def _parse_ranges(text: list[str] | None) -> dict[str, tuple[float, float]]:
+    out = {}
+    for item in text or []:
+        name, _, span = item.partition("=")
+        lo, _, hi = span.partition(":")
+        try:
+            out[name.strip()] = (float(lo), float(hi))
+        except ValueError:
+            raise ParameterError("--range", item, "NAME=LOW:HIGH, numbers") from None
+    return out
+
+
+def _cmd_tune(args: argparse.Namespace) -> int:
+    from .study import load_config
+    from .tuning import tune, write_tuning
+
+    config = load_config(args.config)
+    out = _folder("--out", args.out)
+    params = tuple(p.strip() for p in args.params.split(",")) if args.params else None
+    result = tune(config, args.controller, out, trials=args.trials, seeds=args.seeds,
+                  workers=args.workers, storage=args.storage, objective=args.objective,
+                  params=params, ranges=_parse_ranges(args.range), seed=args.seed,
+                  progress=not args.quiet)
+    paths = write_tuning(result, out, _command_line(args))
+    best, half = result.best_error_ci()
+    print(f"{args.controller}: {len(result.trials)} trials; last-second error {best:.3f} "
+          f"± {half:.3f} mm tuned; with its own parameters {result.hand_rule_text()}")
+    print("  " + ", ".join(f"{k} = {v:.4g}" for k, v in result.best_params.items()))
+    print(f"wrote {len(paths)} files to {out} (fragment: {out / 'tuned.toml'})")
     return 0
 
 
@@ -416,7 +483,41 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.add_argument("--report-only", action="store_true",
                    help="write the report from the runs already stored, running none")
+    p.add_argument("--tune-first", action="store_true",
+                   help="tune every controller at the nominal point with the same budget "
+                        "(delta-pin tune), then run the study with the tuned gains")
+    p.add_argument("--trials", type=POSITIVE_INT, default=30,
+                   help="with --tune-first: trials per controller")
+    p.add_argument("--seeds", type=POSITIVE_INT, default=3,
+                   help="with --tune-first: noise seeds per trial")
     p.set_defaults(func=_cmd_compare)
+
+    p = command("tune", "tune one controller of a study with Optuna, on an equal budget",
+                "Tune a controller at the study's nominal point: last-second platform-error "
+                "RMS averaged over K noise seeds shared by every trial (common random "
+                "numbers), Optuna's seeded TPE sampler, the hand rule as the first trial. "
+                "Trials are stored in an Optuna storage (a SQLite file in OUT by default), "
+                "so an interrupted tuning resumes and --trials counts the total. Writes "
+                "tuned.toml (a [controllers.<label>] fragment a study can include), "
+                "trials.csv, figures and report.md/html.")
+    p.add_argument("--config", required=True, help="the study's TOML file")
+    p.add_argument("--controller", required=True, help="the label of the controller to tune")
+    p.add_argument("--out", default="out/tune", help="output folder")
+    p.add_argument("--trials", type=POSITIVE_INT, default=30, help="trials in all")
+    p.add_argument("--seeds", type=POSITIVE_INT, default=3, help="noise seeds per trial")
+    p.add_argument("--workers", type=POSITIVE_INT, default=1,
+                   help="local processes working on the storage")
+    p.add_argument("--storage", help="an Optuna storage URL shared by several processes or "
+                                     "machines (default: sqlite in OUT)")
+    p.add_argument("--objective", default="error",
+                   help="error, error,torque or error,chattering")
+    p.add_argument("--params", help="comma-separated parameters to tune (default: the "
+                                    "kind's tunable ones)")
+    p.add_argument("--range", action="append", metavar="NAME=LOW:HIGH",
+                   help="a search range inside the parameter's declared one (repeatable)")
+    p.add_argument("--seed", type=NATURAL_INT, help="the sampler's seed (default: the study's)")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.set_defaults(func=_cmd_tune)
 
     p = command("bench", "speed against pin.constraintDynamics and MuJoCo",
                 "Measure, side by side in one process: one plant evaluation against raw "

@@ -46,3 +46,22 @@ def test_reproduce_runs_on_either_scheme():
     for scheme in ("multirate", "rk4"):
         rep = run_reproduction(duration=0.1, progress=False, only=["pd_only"], scheme=scheme)
         assert rep.runs["pd_only"].result.config["integration"]["scheme"] == scheme
+
+
+#: Compensation must cut PD's last-second platform error at least this much on the paper's
+#: scenario (measured over 2 s: 0.05 noiseless, 0.3 with the paper's noise; the bars leave
+#: room for the plant's round-off, and a flipped compensation sign is far above them).
+COMPENSATION_GAIN_NOISELESS = 0.2
+COMPENSATION_GAIN_NOISY = 0.6
+
+
+def test_compensation_beats_pd_alone():
+    """The paper's central claim, as a bar: the virtual sensor tracks, PD alone does not."""
+    from delta_pin.reproduction import run_reproduction
+
+    rep = run_reproduction(duration=2.0, progress=False,
+                           only=["pd_only", "virtual_sensor", "pd_only_noiseless",
+                                 "virtual_sensor_noiseless"])
+    err = {n: r.metrics.ee_error_rms_last_second_mm for n, r in rep.runs.items()}
+    assert err["virtual_sensor_noiseless"] < COMPENSATION_GAIN_NOISELESS * err["pd_only_noiseless"]
+    assert err["virtual_sensor"] < COMPENSATION_GAIN_NOISY * err["pd_only"]

@@ -2,6 +2,8 @@
 
 Example::
 
+    include = ["tuned/*.toml"]   # optional: [controllers.*] fragments (from delta-pin tune)
+
     [study]
     name = "mine"
     duration = 2.0            # s, per run
@@ -201,7 +203,8 @@ class StudyConfig:
         return f"{spec.kind} ({changed})"
 
 
-_TOP_KEYS = {"study", "nominal", "sweep", "grid", "robot", "controllers", "trajectories"}
+_TOP_KEYS = {"study", "nominal", "sweep", "grid", "robot", "controllers", "trajectories",
+             "include"}
 _STUDY_KEYS = {"name", "duration", "replicates", "seed", "tolerance_mm", "controllers"}
 _NOMINAL_KEYS = {"noise_variance", "sample_period", "trajectory", "scheme"}
 _SWEEP_KEYS = {"kind", "levels", "jitter", "controller", "parameter"}
@@ -470,6 +473,25 @@ def _parse_grids(raw: object, names: tuple[str, ...], specs: Mapping[str, Contro
     return grids
 
 
+def _included_controllers(patterns: object, folder: Path) -> dict[str, Mapping]:
+    """The ``[controllers.*]`` tables of the files ``include`` names (globs, in order)."""
+    if not isinstance(patterns, list) or not all(isinstance(p, str) for p in patterns):
+        raise ConfigError("include", f"{patterns!r}; expected a list of file patterns")
+    out: dict[str, Mapping] = {}
+    for i, pattern in enumerate(patterns):
+        paths = sorted(folder.glob(pattern))
+        if not paths:
+            raise ConfigError(f"include[{i}]", f"{pattern!r} matches no file in {folder}")
+        for path in paths:
+            try:
+                fragment = tomllib.loads(path.read_text(encoding="utf-8"))
+            except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+                raise ConfigError(f"include[{i}]", f"{path} is not valid TOML ({exc})") from None
+            _unknown(f"include[{i}] ({path.name})", fragment, {"controllers"})
+            out.update(_table(f"{path.name}: controllers", fragment.get("controllers", {})))
+    return out
+
+
 # --- the whole study ---------------------------------------------------------------------
 
 
@@ -491,7 +513,9 @@ def parse_config(data: Mapping, source: str = "", folder: str | Path | None = No
     _unknown("nominal", nominal, _NOMINAL_KEYS)
     robot = parse_robot(data.get("robot"), folder)
 
-    tables = _table("controllers", data.get("controllers", {}))
+    tables = dict(_table("controllers", data.get("controllers", {})))
+    for label, table in _included_controllers(data.get("include", []), folder).items():
+        tables[label] = table  # a tuned fragment replaces the study's own table
     labels = study.get("controllers")
     if not isinstance(labels, list) or not labels:
         raise ConfigError("study.controllers", "a non-empty list of controller labels")

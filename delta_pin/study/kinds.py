@@ -41,16 +41,21 @@ from ..observers.super_twisting import Z2_FORMS
 from ..parameters import FrictionParameters
 
 
-def param(default: object, unit: str, valid: tuple, doc: str, scale: str = "linear"
-          ) -> object:
+def param(default: object, unit: str, valid: tuple, doc: str, scale: str = "linear",
+          tune: tuple[float, float] | None = None) -> object:
     """A parameter field: its default, unit, valid range ``(lo, hi)`` or choices, meaning.
 
     ``valid`` is ``(lo, hi)`` (inclusive) for a number, a tuple of strings for a choice, or
-    ``(False, True)`` for a flag. ``scale`` (``linear`` or ``log``) says how a tuner should
-    search the range.
+    ``(False, True)`` for a flag. ``tune`` is the range a tuner searches (inside ``valid``)
+    and ``scale`` (``linear`` or ``log``) how it searches it; a parameter without ``tune``
+    cannot be tuned.
     """
+    if tune is not None and not (valid[0] <= tune[0] < tune[1] <= valid[1]):
+        raise ValueError(f"tuning range {tune} is outside the valid range {valid}")
+    if scale not in ("linear", "log"):
+        raise ValueError(f"scale {scale!r}; expected linear or log")
     return field(default=default, metadata={"unit": unit, "valid": valid, "doc": doc,
-                                            "scale": scale})
+                                            "scale": scale, "tune": tune})
 
 
 # --- the parameters of the built-in kinds ------------------------------------------------
@@ -60,9 +65,10 @@ def param(default: object, unit: str, valid: tuple, doc: str, scale: str = "line
 class PDParameters:
     """The PD of Eq. (19) (torque units, docs/reading-the-paper.md "PD units")."""
 
-    kp: float = param(25.0, "N m/rad", (0.0, 1e4), "proportional gain k_p", "log")
-    kd: float = param(1.0, "N m s/rad", (0.0, 1e3), "derivative gain k_d", "log")
-    n: float = param(100.0, "rad/s", (1.0, 1e5), "derivative filter bandwidth N", "log")
+    kp: float = param(25.0, "N m/rad", (0.0, 1e4), "proportional gain k_p", "log", (2.0, 500.0))
+    kd: float = param(1.0, "N m s/rad", (0.0, 1e3), "derivative gain k_d", "log", (0.05, 20.0))
+    n: float = param(100.0, "rad/s", (1.0, 1e5), "derivative filter bandwidth N", "log",
+                     (20.0, 2000.0))
     discretisation: str = param("backward_euler", "-", DISCRETISATIONS,
                                 "how N s / (s + N) is sampled")
 
@@ -88,7 +94,7 @@ class CompensationParameters(PDParameters):
     """A PD minus k times an estimate of zeta (Section 5)."""
 
     adaptive: bool = param(True, "-", (False, True), "the adaptive gain of Eq. (18) (else k = 1)")
-    kt: float = param(0.1, "-", (1e-6, 0.999999), "kt of Eq. (18)")
+    kt: float = param(0.1, "-", (1e-6, 0.999999), "kt of Eq. (18)", "linear", (0.01, 0.99))
     e_max: float = param(1.0, "rad", (1e-6, 10.0), "e_max of Eq. (18)")
     compensation_sign: str = param("corrected", "-", COMPENSATION_SIGNS,
                                    "tau = tau_PD - k zeta_hat (corrected) or + (as printed)")
@@ -102,9 +108,10 @@ class CompensationParameters(PDParameters):
 class VirtualSensorParameters(CompensationParameters):
     """The paper's virtual sensor: the super-twisting observer of Eqs. (5)-(6), (16)."""
 
-    lambda1: float = param(50.0, "rad^(1/2)/s", (1e-6, 1e6), "observer gain lambda_1", "log")
+    lambda1: float = param(50.0, "rad^(1/2)/s", (1e-6, 1e6), "observer gain lambda_1", "log",
+                           (5.0, 500.0))
     lambda2: float = param(5000.0, "rad/s^2", (1e-6, 1e9), "observer gain lambda_2 (rad^(1/2)/s^2 "
-                           "as printed)", "log")
+                           "as printed)", "log", (100.0, 1e5))
     rho: float = param(100.0, "rad/s^2", (1e-6, 1e9), "the assumed bound of Eq. (8)", "log")
     z2_form: str = param("as_printed", "-", Z2_FORMS, "z2 of Eq. (6): as printed or standard")
     x1_hat0: float = param(0.5, "rad", (-3.2, 3.2), "initial position estimate")
@@ -116,9 +123,10 @@ class EstimatorParameters(CompensationParameters):
 
     adaptive: bool = param(False, "-", (False, True), "the adaptive gain of Eq. (18) (else k = 1)")
     bandwidth: float = param(EstimatorTuning().bandwidth, "rad/s", (1.0, 1e5),
-                             "the estimator's bandwidth w_o", "log")
+                             "the estimator's bandwidth w_o", "log", (30.0, 2000.0))
     rho: float = param(EstimatorTuning().rho, "rad/s^2", (1e-3, 1e9),
-                       "design bound on |zeta / I| (the sliding-mode gains follow)", "log")
+                       "design bound on |zeta / I| (the sliding-mode gains follow)", "log",
+                       (100.0, 1e5))
 
     def tuning(self) -> EstimatorTuning:
         """The estimator's tuning."""
@@ -173,12 +181,17 @@ class ControllerContext:
 
 @dataclass(frozen=True)
 class ControllerKind:
-    """A controller kind: its name, meaning, parameters and builder."""
+    """A controller kind: its name, meaning, parameters, builder and what a tuner may tune.
+
+    ``tunable`` names the parameters ``delta-pin tune`` searches by default; each has a
+    ``tune`` range in its declaration.
+    """
 
     name: str
     description: str
     parameters: type
     build: Callable[[ControllerContext, object], Controller]
+    tunable: tuple[str, ...] = ()
 
 
 KINDS: dict[str, ControllerKind] = {}
@@ -220,20 +233,28 @@ def _estimator(name: str) -> Callable[[ControllerContext, EstimatorParameters], 
     return build
 
 
-register_kind(ControllerKind("pd", "PD alone (Eq. (19))", PDParameters, _pd))
+register_kind(ControllerKind("pd", "PD alone (Eq. (19))", PDParameters, _pd,
+                             ("kp", "kd", "n")))
+# Computed torque's outer loop has K_p = k_p / I and K_d = k_d / I: tuning k_p and k_d on a
+# log scale searches its natural frequency sqrt(K_p) and damping K_d / (2 sqrt(K_p)).
 register_kind(ControllerKind("computed_torque", "feedback linearisation with a model, exact "
-                             "or wrong", ComputedTorqueParameters, _computed_torque))
+                             "or wrong", ComputedTorqueParameters, _computed_torque,
+                             ("kp", "kd")))
 register_kind(ControllerKind("virtual_sensor", "the paper's virtual sensor: PD minus k "
                              "zeta_hat from the super-twisting observer",
-                             VirtualSensorParameters, _virtual_sensor))
-for _name, _text in (("sto_filtered", "PD + standard super-twisting observer, low-pass "
-                                      "equivalent injection (Davila et al. 2005)"),
-                     ("levant_third_order", "PD + third-order sliding-mode observer (Levant "
-                                            "2003)"),
-                     ("linear_eso", "PD + linear extended-state observer (ADRC, Gao)"),
-                     ("time_delay", "PD + time-delay estimation (Hsia; Youcef-Toumi and "
-                                    "Ito)")):
-    register_kind(ControllerKind(_name, _text, EstimatorParameters, _estimator(_name)))
+                             VirtualSensorParameters, _virtual_sensor,
+                             ("kp", "kd", "lambda1", "lambda2", "kt")))
+for _name, _text, _tunable in (
+        ("sto_filtered", "PD + standard super-twisting observer, low-pass equivalent "
+                         "injection (Davila et al. 2005)", ("kp", "kd", "bandwidth", "rho")),
+        ("levant_third_order", "PD + third-order sliding-mode observer (Levant 2003)",
+         ("kp", "kd", "bandwidth", "rho")),
+        ("linear_eso", "PD + linear extended-state observer (ADRC, Gao)",
+         ("kp", "kd", "bandwidth")),
+        ("time_delay", "PD + time-delay estimation (Hsia; Youcef-Toumi and Ito)",
+         ("kp", "kd", "bandwidth"))):
+    register_kind(ControllerKind(_name, _text, EstimatorParameters, _estimator(_name),
+                                 _tunable))
 
 
 #: The predefined labels a study can name without a table: (kind, parameters, meaning).
@@ -346,6 +367,8 @@ class ControllerSpec:
         kind: a key of :data:`KINDS`, or ``package.module:factory``.
         params: the parameters as given (plain values), after checking.
         factory: the user's callable (None for a built-in kind).
+        tuned: where tuned parameters came from (a ``tuned`` sub-table written by
+            ``delta-pin tune``: objective, confidence interval, trials, seeds), or empty.
 
     """
 
@@ -353,6 +376,7 @@ class ControllerSpec:
     kind: str
     params: tuple[tuple[str, object], ...]
     factory: Callable | None = None
+    tuned: tuple[tuple[str, object], ...] = ()
 
     @property
     def declaration(self) -> type | None:
@@ -360,6 +384,17 @@ class ControllerSpec:
         if self.factory is None:
             return KINDS[self.kind].parameters
         return getattr(self.factory, "parameters", None)
+
+    @property
+    def tunable(self) -> tuple[str, ...]:
+        """The parameters a tuner searches by default (declared with a ``tune`` range)."""
+        if self.factory is None:
+            return KINDS[self.kind].tunable
+        declaration = self.declaration
+        if declaration is None:
+            return ()
+        return tuple(f.name for f in dataclasses.fields(declaration)
+                     if f.metadata.get("tune") is not None)
 
     def resolved(self) -> dict[str, object]:
         """Every parameter with its value, defaults filled in (for records)."""
@@ -370,7 +405,11 @@ class ControllerSpec:
 
     def describe(self) -> dict[str, object]:
         """The spec as plain data, for records and fingerprints."""
-        return {"label": self.label, "type": self.kind, "params": self.resolved()}
+        out: dict[str, object] = {"label": self.label, "type": self.kind,
+                                  "params": self.resolved()}
+        if self.tuned:
+            out["tuned"] = dict(self.tuned)
+        return out
 
     def with_parameter(self, name: str, value: object) -> ControllerSpec:
         """The same controller with one parameter changed (a gain axis)."""
@@ -407,7 +446,11 @@ def spec_from_table(label: str, table: Mapping[str, object], search: Path | None
     if not isinstance(table, Mapping):
         raise ConfigError(where, "must be a table with a 'type' key")
     kind = table.get("type")
-    rest = {k: v for k, v in table.items() if k != "type"}
+    tuned = table.get("tuned", {})
+    if not isinstance(tuned, Mapping):
+        raise ConfigError(f"{where}.tuned", "must be a table (written by delta-pin tune)")
+    tuned = tuple((k, tuple(v) if isinstance(v, list) else v) for k, v in tuned.items())
+    rest = {k: v for k, v in table.items() if k not in ("type", "tuned")}
     if callable(kind):  # a study built in Python may pass the factory itself
         factory = kind
         kind = f"{getattr(factory, '__module__', '?')}:{getattr(factory, '__qualname__', '?')}"
@@ -416,13 +459,13 @@ def spec_from_table(label: str, table: Mapping[str, object], search: Path | None
                                            f"({', '.join(KINDS)}) or 'package.module:factory'")
     elif kind in KINDS:
         check_parameters(KINDS[kind].parameters, rest, where)
-        return ControllerSpec(label, kind, tuple(rest.items()))
+        return ControllerSpec(label, kind, tuple(rest.items()), None, tuned)
     else:
         factory = import_factory(kind, f"{where}.type", search)
     declaration = getattr(factory, "parameters", None)
     if declaration is not None:
         check_parameters(declaration, rest, where)
-    return ControllerSpec(label, kind, tuple(rest.items()), factory)
+    return ControllerSpec(label, kind, tuple(rest.items()), factory, tuned)
 
 
 def predefined_spec(label: str) -> ControllerSpec:

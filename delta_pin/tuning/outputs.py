@@ -1,0 +1,199 @@
+"""What a tuning writes: ``tuned.toml``, ``trials.csv``, its figures and its report.
+
+``tuned.toml`` is a ``[controllers.<label>]`` fragment: the controller's kind and fixed
+parameters, the best tuned ones, and a ``tuned`` sub-table saying where they came from (the
+objective with its 95 % confidence interval over the seeds, the hand rule's on the same
+seeds, the trial count, the seeds and the sampler's seed). A study takes it with
+``include = ["tuned/*.toml"]``; every record then keeps that provenance.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import warnings
+from pathlib import Path
+
+from ..report_document import write_markdown_and_html
+from .tuner import TuningResult
+
+#: TOML can hold these as they are.
+_PLAIN = (bool, int, float, str)
+
+
+def _toml_value(value: object) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value) if math.isfinite(value) else "nan"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    raise TypeError(f"{value!r} cannot be written as TOML")
+
+
+def provenance(result: TuningResult) -> dict[str, object]:
+    """The ``tuned`` sub-table: where the parameters came from."""
+    plan = result.plan
+    best, half = result.best_error_ci()
+    hand, hand_half = result.hand_rule_error_ci()
+    return {"objective": ",".join(plan.objectives), "error_mm": best,
+            "error_ci95_mm": half, "hand_rule_error_mm": hand,
+            "hand_rule_error_ci95_mm": hand_half,
+            "hand_rule_failure": result.hand_rule_failure or "", "trials": len(result.trials),
+            "seeds": list(plan.seeds), "sampler_seed": plan.seed,
+            "parameters": [d.name for d in plan.dimensions],
+            "source": f"delta-pin tune --controller {plan.label} ({plan.study_name})"}
+
+
+def tuned_fragment(result: TuningResult) -> str:
+    """The ``[controllers.<label>]`` fragment of the best parameters."""
+    plan = result.plan
+    spec = plan.config.setup.controller(plan.label)
+    if spec.factory is not None and not isinstance(spec.kind, str):
+        raise TypeError("a factory passed as a function cannot be written to a file")
+    params = {**dict(spec.params), **result.best_params}
+    lines = [f"# Tuned by delta-pin tune on study {plan.config.name!r} "
+             f"({plan.config.source or 'built in Python'}).",
+             f"[controllers.{plan.label}]", f"type = {_toml_value(spec.kind)}"]
+    lines += [f"{k} = {_toml_value(v)}" for k, v in params.items() if isinstance(v, _PLAIN)]
+    lines.append("")
+    lines.append(f"[controllers.{plan.label}.tuned]")
+    lines += [f"{k} = {_toml_value(v)}" for k, v in provenance(result).items()]
+    return "\n".join(lines) + "\n"
+
+
+def write_trials_csv(result: TuningResult, path: Path) -> Path:
+    """One row per trial: number, state, parameters, objectives, per-seed errors, failure."""
+    names = [d.name for d in result.plan.dimensions]
+    objectives = list(result.plan.objectives)
+    with open(path, "w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(["number", "state", *names, *objectives, "errors_mm", "failure"])
+        for t in result.trials:
+            values = t.values or [math.nan] * len(objectives)
+            writer.writerow([t.number, t.state.name, *(repr(t.params.get(n)) for n in names),
+                             *(repr(v) for v in values),
+                             " ".join(repr(e) for e in t.user_attrs.get("errors_mm", [])),
+                             t.user_attrs.get("failure") or ""])
+    return path
+
+
+def _figures(result: TuningResult, out: Path) -> list[tuple[str, str]]:
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from .. import plotting  # noqa: F401  (file backend)
+
+    plan = result.plan
+    figures = []
+    numbers = np.array([t.number for t in result.trials])
+    errors = np.array([t.values[0] if t.values else np.nan for t in result.trials])
+    failed = np.array([bool(t.user_attrs.get("failure")) for t in result.trials])
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    ax.semilogy(numbers[~failed], errors[~failed], "o", ms=4, label="trial")
+    if failed.any():
+        ax.semilogy(numbers[failed], errors[failed], "x", color="tab:red",
+                    label="failed (penalty)")
+    ax.semilogy(numbers, np.minimum.accumulate(np.where(np.isnan(errors), np.inf, errors)),
+                "k-", lw=1.2, label="best so far")
+    if not result.hand_rule_failure:
+        ax.axhline(result.hand_rule.values[0], color="tab:gray", ls=":", label="hand rule")
+    ax.set_xlabel("trial")
+    ax.set_ylabel("last-second platform error RMS, mean over seeds [mm]")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    ax.set_title(f"Tuning {plan.label}: {len(plan.seeds)} seeds a trial, TPE", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(out / "history.png", dpi=110)
+    plt.close(fig)
+    figures.append(("history.png", "Optimisation history"))
+
+    if len(plan.dimensions) > 1 and len(result.trials) >= 4:
+        import optuna
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            study = optuna.create_study(directions=["minimize"] * len(plan.objectives))
+            study.add_trials([t for t in result.trials if t.values is not None])
+            importance = optuna.importance.get_param_importances(
+                study, evaluator=optuna.importance.PedAnovaImportanceEvaluator(),
+                target=lambda t: t.values[0])
+        fig, ax = plt.subplots(figsize=(7, 0.5 * len(importance) + 1.5))
+        names = list(importance)
+        ax.barh(names[::-1], [importance[n] for n in names][::-1], color="tab:blue")
+        ax.set_xlabel("importance for the error (PED-ANOVA, normalised) [-]")
+        ax.set_title(f"Which of {plan.label}'s parameters matter", fontsize=10)
+        fig.tight_layout()
+        fig.savefig(out / "importance.png", dpi=110)
+        plt.close(fig)
+        figures.append(("importance.png", "Parameter importance"))
+
+    if len(plan.objectives) == 2:
+        ok = [t for t in result.trials if t.values and not t.user_attrs.get("failure")]
+        fig, ax = plt.subplots(figsize=(7, 5))
+        ax.scatter([t.values[0] for t in ok], [t.values[1] for t in ok], s=14, color="0.6",
+                   label="trial")
+        front = sorted(result.best, key=lambda t: t.values[0])
+        ax.plot([t.values[0] for t in front], [t.values[1] for t in front], "o-",
+                color="tab:red", label="Pareto front")
+        ax.set_xscale("log")
+        ax.set_xlabel("last-second platform error RMS [mm]")
+        unit = "N·m"
+        ax.set_ylabel(f"{plan.objectives[1]} (mean over seeds) [{unit}]")
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=8)
+        ax.set_title(f"{plan.label}: error against {plan.objectives[1]}", fontsize=10)
+        fig.tight_layout()
+        fig.savefig(out / "pareto.png", dpi=110)
+        plt.close(fig)
+        figures.append(("pareto.png", "Pareto front"))
+    return figures
+
+
+def write_tuning(result: TuningResult, out: str | Path, command: str = "delta-pin tune"
+                 ) -> list[Path]:
+    """``tuned.toml``, ``trials.csv``, the figures, ``report.md`` and ``report.html``."""
+    out = Path(out)
+    plan = result.plan
+    paths = [out / "tuned.toml"]
+    paths[0].write_text(tuned_fragment(result))
+    paths.append(write_trials_csv(result, out / "trials.csv"))
+    figures = _figures(result, out)
+    paths += [out / name for name, _ in figures]
+    best, half = result.best_error_ci()
+    hand, hand_half = result.hand_rule_error_ci()
+    failed = sum(bool(t.user_attrs.get("failure")) for t in result.trials)
+    rows = [[d.name, f"{d.low:g}", f"{d.high:g}", "log" if d.log else "linear", d.unit,
+             f"{result.hand_rule.params[d.name]:.4g}", f"{result.best_params[d.name]:.4g}"]
+            for d in plan.dimensions]
+    blocks: list[tuple] = [
+        ("h1", f"Tuning {plan.label} on study '{plan.config.name}'"),
+        ("p", f"Written by `{command}`: {len(result.trials)} trials of Optuna's TPE sampler "
+              f"(seed {plan.seed}; the first trial is the hand rule), each the study's "
+              f"nominal scenario ({plan.config.duration:g} s, noise "
+              f"{plan.config.noise_variance:g} rad², path {plan.config.trajectory}) on "
+              f"{len(plan.seeds)} noise seeds shared by every trial. Objective: "
+              f"{', '.join(plan.objectives)}; {failed} trials failed (a run stopped or a "
+              "torque exceeded the motors' limit) and scored the penalty."),
+        ("table", ["", "last-second error, mean over seeds [mm]", "95% CI half-width [mm]"],
+         [["hand rule", *((f"fails: {result.hand_rule_failure}", "-")
+                          if result.hand_rule_failure else (f"{hand:.3f}", f"{hand_half:.3f}"))],
+          ["tuned", f"{best:.3f}", f"{half:.3f}"]]),
+        ("h2", "Parameters"),
+        ("table", ["parameter", "low", "high", "scale", "unit", "hand rule", "tuned"], rows),
+    ]
+    if len(plan.objectives) == 2:
+        blocks += [("h2", "Pareto front"),
+                   ("table", ["trial", *plan.objectives, *[d.name for d in plan.dimensions]],
+                    [[str(t.number), *(f"{v:.4g}" for v in t.values),
+                      *(f"{t.params[d.name]:.4g}" for d in plan.dimensions)]
+                     for t in result.best])]
+    blocks.append(("h2", "Figures"))
+    for name, caption in figures:
+        blocks += [("h3", caption), ("img", name, caption)]
+    paths += write_markdown_and_html(blocks, out, title=f"delta-pin tuning {plan.label}")
+    return paths
