@@ -58,3 +58,52 @@ def test_tuning_refuses_bad_values():
 
     with pytest.raises(ParameterError, match="bandwidth"):
         EstimatorTuning(bandwidth=-1.0)
+
+
+#: Coefficients of a characteristic polynomial, against their definition.
+POLE_COEFFICIENT_TOL = 1e-9
+
+
+@pytest.mark.parametrize("bandwidth", [50.0, 236.4, 900.0])
+def test_the_eso_error_has_a_triple_pole_at_exp_minus_w_t(bandwidth):
+    """(s + w)^3 sampled at T: the observer error e+ = (Phi - L c) e has (z - exp(-w T))^3.
+
+    The characteristic polynomial's coefficients are compared (a triple root itself is
+    only known to about the cube root of round-off); a factor of two in w moves them by
+    far more than the bound.
+    """
+    est = ESTIMATORS["linear_eso"](np.diag(INERTIA), EstimatorTuning(bandwidth=bandwidth))
+    est.estimate(np.zeros(3))
+    est.propagate(np.zeros(3), PERIOD)
+    error_map = est._phi - np.outer(est._gain, [1.0, 0.0, 0.0])
+    beta = np.exp(-bandwidth * PERIOD)
+    np.testing.assert_allclose(np.poly(error_map), [1.0, -3 * beta, 3 * beta**2, -beta**3],
+                               rtol=0, atol=POLE_COEFFICIENT_TOL)
+
+
+@pytest.mark.parametrize("bandwidth", [50.0, 236.4, 900.0])
+def test_the_tde_filter_has_a_double_pole_at_exp_minus_w_t(bandwidth):
+    """Its critically damped low-pass w^2 / (s + w)^2, sampled exactly: (z - exp(-w T))^2,
+    and unit gain at zero frequency (a constant disturbance passes unchanged)."""
+    est = ESTIMATORS["time_delay"](np.diag(INERTIA), EstimatorTuning(bandwidth=bandwidth))
+    est.estimate(np.zeros(3))
+    est.propagate(np.zeros(3), PERIOD)
+    beta = np.exp(-bandwidth * PERIOD)
+    np.testing.assert_allclose(np.poly(est._phi), [1.0, -2 * beta, beta**2], rtol=0,
+                               atol=POLE_COEFFICIENT_TOL)
+    dc = np.linalg.solve(np.eye(2) - est._phi, est._gamma)[0]
+    assert dc == pytest.approx(1.0, abs=1e-9)
+
+
+@pytest.mark.parametrize("rho", [300.0, 5000.0])
+def test_the_sliding_mode_gains_are_the_published_ones(rho):
+    """Super-twisting: Levant's (1.5 sqrt(rho), 1.1 rho) (Int. J. Control 2003); the
+    third-order observer: L = rho w_o / 100, the rule the README derives. Values typed from
+    the sources, so a factor of two in any gain fails."""
+    tuning = EstimatorTuning(bandwidth=236.4, rho=rho)
+    sto = ESTIMATORS["sto_filtered"](np.diag(INERTIA), tuning)
+    assert sto.gains.lambda1 == pytest.approx(1.5 * rho**0.5, rel=1e-12)
+    assert sto.gains.lambda2 == pytest.approx(1.1 * rho, rel=1e-12)
+    assert sto.gains.z2_form == "standard"
+    levant = ESTIMATORS["levant_third_order"](np.diag(INERTIA), tuning)
+    assert levant.lipschitz == pytest.approx(rho * 236.4 / 100.0, rel=1e-12)

@@ -243,3 +243,43 @@ def test_pd_gains_refuse_bad_values_by_name():
     g = PDGains.for_poles(np.array([2.0, 4.0]), 10.0, 0.5)
     np.testing.assert_allclose(g.kp, [200.0, 400.0])
     np.testing.assert_allclose(g.kd, [20.0, 40.0])
+
+
+#: The Stribeck torque recovered from the plants' accelerations, against Section 6's law.
+STRIBECK_RECOVERY_NM = 1e-9
+
+
+@pytest.mark.parametrize("backend", ["python", "native"])
+def test_the_plants_apply_the_stribeck_term_of_section_6(distributed, backend):
+    """Table I makes the Stribeck term vanish (gamma2 = gamma3); with gamma3 = 30 it lives.
+
+    The friction torque is read off each plant's own accelerations, tau_F = -K^-1 (a_A - a_B)
+    with K the plant's response to unit torques, and compared with the paper's law
+    gamma1 (tanh(gamma2 w) - tanh(gamma3 w)) written here from Section 6.
+    """
+    from delta_pin import FrictionParameters
+    from delta_pin.simulation.simulator import make_plant
+
+    if backend == "native":
+        from delta_pin.kernel import kernel_status
+
+        if kernel_status() != "available":
+            pytest.skip(f"compiled kernel {kernel_status()}")
+    g1, g2, g3 = np.array([0.7, 0.6, 5.0]), 10.0, 30.0
+    live = FrictionParameters().replace(gamma1=tuple(g1), gamma3=(g3, g3, g3))
+    dead = live.replace(gamma1=(0.0, 0.0, 0.0))
+    w = np.array([0.05, -0.08, 0.12])  # rad/s, where tanh(10 w) - tanh(30 w) is large
+    state = distributed.full_state(np.array([0.2, -0.1, 0.3]), w)
+    act = distributed.idx_act
+    plant_live, used = make_plant(distributed, live, backend)
+    plant_dead, _ = make_plant(distributed, dead, backend)
+    assert used == backend
+    tau = np.array([0.4, -0.3, 0.2])
+    a_live = plant_live.acceleration(state.q, state.v, tau)[act]
+    a_dead = plant_dead.acceleration(state.q, state.v, tau)[act]
+    k = np.column_stack([plant_dead.acceleration(state.q, state.v, tau + e)[act] - a_dead
+                         for e in np.eye(3)])
+    recovered = -np.linalg.solve(k, a_live - a_dead)
+    expected = g1 * (np.tanh(g2 * w) - np.tanh(g3 * w))  # Section 6, the Stribeck term
+    assert np.max(np.abs(expected)) > 0.1  # the term is live here
+    np.testing.assert_allclose(recovered, expected, rtol=0, atol=STRIBECK_RECOVERY_NM)
