@@ -283,3 +283,54 @@ def test_the_plants_apply_the_stribeck_term_of_section_6(distributed, backend):
     expected = g1 * (np.tanh(g2 * w) - np.tanh(g3 * w))  # Section 6, the Stribeck term
     assert np.max(np.abs(expected)) > 0.1  # the term is live here
     np.testing.assert_allclose(recovered, expected, rtol=0, atol=STRIBECK_RECOVERY_NM)
+
+
+#: After every period the state is on the closures to round-off (the multirate assembly
+#: stops at 1e-14 m; one Newton step of the rk4 projection reaches 2e-16 m), and its
+#: velocity is in the closures' tangent space (|J v| measured at 1.5e-15 m/s).
+CLOSURE_AFTER_PERIOD_M = 1e-13
+TANGENT_VELOCITY_M_S = 1e-13
+#: The rk4 scheme's drift over one period, before its projection.
+DRIFT_BEFORE_PROJECTION_M = 1e-10
+
+
+class _Checked:
+    """A plant that measures, after every period, the closure residual and J v."""
+
+    def __init__(self, plant, model):
+        self.plant, self.model = plant, model
+        self.after, self.tangent, self.before = [], [], []
+
+    def _check(self, out):
+        jac = self.model._closure_jacobian(out.q)
+        self.after.append(float(np.linalg.norm(self.model._residual_from_data())))
+        self.tangent.append(float(np.linalg.norm(jac @ out.v)))
+        self.before.append(out.residual_before)
+        return out
+
+    def advance(self, *args, **kwargs):
+        return self._check(self.plant.advance(*args, **kwargs))
+
+
+@pytest.mark.parametrize("backend", ["python", "native"])
+@pytest.mark.parametrize("scheme", ["rk4", "multirate"])
+def test_every_period_ends_on_the_closures_with_a_tangent_velocity(distributed, backend,
+                                                                   scheme):
+    from delta_pin.simulation.simulator import make_plant
+
+    if backend == "native":
+        from delta_pin.kernel import kernel_status
+
+        if kernel_status() != "available":
+            pytest.skip(f"compiled kernel {kernel_status()}")
+    plant, _ = make_plant(distributed, FrictionParameters(), backend)
+    checked = _Checked(plant, distributed)
+    if scheme == "multirate":
+        checked.advance_multirate = lambda *a, **k: checked._check(
+            plant.advance_multirate(*a, **k))
+    simulate(distributed, VirtualSensorController(distributed.known_inertia),
+             settings=SimulationSettings(duration=1.0, scheme=scheme), plant=checked)
+    assert len(checked.after) == 1000
+    assert max(checked.after) < CLOSURE_AFTER_PERIOD_M
+    assert max(checked.tangent) < TANGENT_VELOCITY_M_S
+    assert max(checked.before) < DRIFT_BEFORE_PROJECTION_M
