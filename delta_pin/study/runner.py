@@ -230,13 +230,9 @@ def _local(tasks: Iterator[RunTask], setup, workers: int, cleanup: list) -> Iter
                 proc.join(5)
 
     cleanup.append(stop)
-
-    def done_of(pending: set) -> tuple[set, set]:
-        finished, rest = wait(pending, return_when=FIRST_COMPLETED)
-        return finished, rest
-
     for future in _bounded(lambda t: pool.submit(execute, t, setup), tasks,
-                           IN_FLIGHT_PER_WORKER * workers, done_of):
+                           IN_FLIGHT_PER_WORKER * workers,
+                           lambda pending: wait(pending, return_when=FIRST_COMPLETED)):
         yield future.result()
     pool.shutdown(wait=True)
     cleanup.remove(stop)
@@ -285,22 +281,16 @@ def _ship_user_modules(setup) -> None:
 
 def _dask(tasks: Iterator[RunTask], setup, client, address: str, cleanup: list
           ) -> Iterator[dict]:
-    from dask.distributed import as_completed as dask_completed
+    from dask.distributed import wait as dask_wait
 
     cleanup.append(client.close)
     _ship_user_modules(setup)
     _wait_for_dask_workers(client, address)
     window = IN_FLIGHT_PER_WORKER * max(len(client.scheduler_info()["workers"]), 1)
-    stream = dask_completed()
-    pending = 0
     try:
-        for task in tasks:
-            stream.add(client.submit(execute, task, setup, pure=False))
-            pending += 1
-            if pending >= window:
-                yield next(stream).result()
-                pending -= 1
-        for future in stream:
+        for future in _bounded(lambda t: client.submit(execute, t, setup, pure=False), tasks,
+                               window, lambda pending: dask_wait(
+                                   pending, return_when="FIRST_COMPLETED")):
             yield future.result()
     except (_Signalled, GeneratorExit):
         raise
