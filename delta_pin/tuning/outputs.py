@@ -82,6 +82,21 @@ def write_trials_csv(result: TuningResult, path: Path) -> Path:
     return path
 
 
+def _save(fig, ax, out: Path, name: str, caption: str, title: str, legend: bool = True
+          ) -> tuple[str, str]:
+    """Finish a figure (grid, legend, title), write it as PNG, close it."""
+    import matplotlib.pyplot as plt
+
+    ax.grid(alpha=0.3, which="both")
+    if legend:
+        ax.legend(fontsize=8)
+    ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(out / name, dpi=110)
+    plt.close(fig)
+    return name, caption
+
+
 def _figures(result: TuningResult, out: Path) -> list[tuple[str, str]]:
     import matplotlib.pyplot as plt
     import numpy as np
@@ -104,13 +119,8 @@ def _figures(result: TuningResult, out: Path) -> list[tuple[str, str]]:
         ax.axhline(result.hand_rule.values[0], color="tab:gray", ls=":", label="hand rule")
     ax.set_xlabel("trial")
     ax.set_ylabel("last-second platform error RMS, mean over seeds [mm]")
-    ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=8)
-    ax.set_title(f"Tuning {plan.label}: {len(plan.seeds)} seeds a trial, TPE", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(out / "history.png", dpi=110)
-    plt.close(fig)
-    figures.append(("history.png", "Optimisation history"))
+    figures.append(_save(fig, ax, out, "history.png", "Optimisation history",
+                         f"Tuning {plan.label}: {len(plan.seeds)} seeds a trial, TPE"))
 
     if len(plan.dimensions) > 1 and len(result.trials) >= 4:
         import optuna
@@ -126,11 +136,8 @@ def _figures(result: TuningResult, out: Path) -> list[tuple[str, str]]:
         names = list(importance)
         ax.barh(names[::-1], [importance[n] for n in names][::-1], color="tab:blue")
         ax.set_xlabel("importance for the error (PED-ANOVA, normalised) [-]")
-        ax.set_title(f"Which of {plan.label}'s parameters matter", fontsize=10)
-        fig.tight_layout()
-        fig.savefig(out / "importance.png", dpi=110)
-        plt.close(fig)
-        figures.append(("importance.png", "Parameter importance"))
+        figures.append(_save(fig, ax, out, "importance.png", "Parameter importance",
+                             f"Which of {plan.label}'s parameters matter", legend=False))
 
     if len(plan.objectives) == 2:
         ok = [t for t in result.trials if t.values and not t.user_attrs.get("failure")]
@@ -142,15 +149,9 @@ def _figures(result: TuningResult, out: Path) -> list[tuple[str, str]]:
                 color="tab:red", label="Pareto front")
         ax.set_xscale("log")
         ax.set_xlabel("last-second platform error RMS [mm]")
-        unit = "N·m"
-        ax.set_ylabel(f"{plan.objectives[1]} (mean over seeds) [{unit}]")
-        ax.grid(alpha=0.3, which="both")
-        ax.legend(fontsize=8)
-        ax.set_title(f"{plan.label}: error against {plan.objectives[1]}", fontsize=10)
-        fig.tight_layout()
-        fig.savefig(out / "pareto.png", dpi=110)
-        plt.close(fig)
-        figures.append(("pareto.png", "Pareto front"))
+        ax.set_ylabel(f"{plan.objectives[1]} (mean over seeds) [N·m]")
+        figures.append(_save(fig, ax, out, "pareto.png", "Pareto front",
+                             f"{plan.label}: error against {plan.objectives[1]}"))
     return figures
 
 
