@@ -351,3 +351,17 @@ def test_the_readme_example_study_runs(tmp_path):
         if str(tmp_path) in sys.path:
             sys.path.remove(str(tmp_path))
     assert all(r["error"] is None for r in records), [r["error"] for r in records]
+
+
+def test_the_trajectory_sweep_runs_every_built_in_path(tmp_path):
+    """The circle, the 0.5 s circle and pick-and-place, by index and by name."""
+    data = _study(study={"duration": 0.3},
+                  sweep=[{"kind": "trajectory", "levels": [0, "fast_circle", 2]}])
+    records = run_study(parse_config(data), tmp_path, progress=False)
+    assert [r["task"]["trajectory"] for r in records] == ["circle", "fast_circle",
+                                                          "pick_and_place"]
+    assert [r["spec"]["trajectory"].get("period_s") for r in records[:2]] == [2.0, 0.5]
+    assert records[2]["spec"]["trajectory"]["cycle_s"] == 0.5
+    errors = [r["metrics"]["ee_error_rms_mm"] for r in records]
+    assert all(r["error"] is None for r in records)
+    assert errors[0] < errors[1] < errors[2]  # faster paths, larger PD errors
