@@ -334,6 +334,11 @@ def declared_parameter(declaration: type, name: str, where: str) -> dataclasses.
 # --- user factories ----------------------------------------------------------------------
 
 
+def callable_name(factory: Callable) -> str:
+    """A callable as ``module:qualname``, the form ``type`` takes in a study file."""
+    return f"{getattr(factory, '__module__', '?')}:{getattr(factory, '__qualname__', '?')}"
+
+
 def import_factory(spec: str, where: str, search: Path | None = None) -> Callable:
     """The callable ``package.module:factory``; ``search`` (the study's folder) is importable.
 
@@ -453,7 +458,7 @@ def spec_from_table(label: str, table: Mapping[str, object], search: Path | None
     rest = {k: v for k, v in table.items() if k not in ("type", "tuned")}
     if callable(kind):  # a study built in Python may pass the factory itself
         factory = kind
-        kind = f"{getattr(factory, '__module__', '?')}:{getattr(factory, '__qualname__', '?')}"
+        kind = callable_name(factory)
     elif not isinstance(kind, str):
         raise ConfigError(f"{where}.type", f"{kind!r}; expected a built-in kind "
                                            f"({', '.join(KINDS)}) or 'package.module:factory'")

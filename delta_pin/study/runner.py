@@ -51,6 +51,7 @@ from .grid import (
     run_spec,
     task_dict,
 )
+from .kinds import callable_name
 
 #: Plans with more runs than this need an explicit confirmation (``--yes``).
 CONFIRM_ABOVE = 10_000
@@ -157,7 +158,7 @@ def _context() -> multiprocessing.context.BaseContext:
 _PR_SET_PDEATHSIG = 1
 
 
-def _worker_init(parent: int) -> None:
+def prepare_worker(parent: int) -> None:
     """Set up a local worker: the parent handles SIGINT; the worker dies with the parent."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
@@ -217,7 +218,7 @@ def _local(tasks: Iterator[RunTask], setup, workers: int, cleanup: list) -> Iter
             yield execute(task, setup)
         return
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=_context(),
-                               initializer=_worker_init, initargs=(os.getpid(),))
+                               initializer=prepare_worker, initargs=(os.getpid(),))
 
     def stop() -> None:
         processes = list((getattr(pool, "_processes", None) or {}).values())
@@ -384,7 +385,7 @@ def plan_study(config: StudyConfig, out: Path, workers: int, backend: str, where
 def _json_default(value: object) -> object:
     """A callable in a study built in Python (a factory) as its ``module:name``."""
     if callable(value):
-        return f"{getattr(value, '__module__', '?')}:{getattr(value, '__qualname__', '?')}"
+        return callable_name(value)
     raise TypeError(f"{type(value).__name__} is not JSON serializable")
 
 
@@ -425,13 +426,7 @@ def check_folder_study(config: StudyConfig, out: Path, overwrite: bool = False) 
 
 def stored_records(config: StudyConfig, out: str | Path) -> list[dict]:
     """The records already stored in ``out`` for this study, in grid order (no runs)."""
-    out = Path(out)
-    records = []
-    for task in iter_tasks(config):
-        record, _ = read_record(_record_path(out, task), task, config.setup)
-        if record is not None:
-            records.append(record)
-    return records
+    return list(existing_records(Path(out), iter_tasks(config), config.setup).values())
 
 
 def run_study(config: StudyConfig, out: str | Path, workers: int = 1,

@@ -77,8 +77,7 @@ def evaluate(config: StudyConfig, spec: ControllerSpec, seeds: tuple[int, ...],
              objectives: tuple[str, ...], limit: np.ndarray) -> TrialOutcome:
     """Run ``spec`` at the nominal point once per seed; the trial's objectives."""
     setup = dataclasses.replace(config.setup, controllers=tuple(
-        spec if s.label == spec.label else s for s in config.setup.controllers) + (
-        () if any(s.label == spec.label for s in config.setup.controllers) else (spec,)))
+        s for s in config.setup.controllers if s.label != spec.label) + (spec,))
     errors, torques, chatter, failure = [], [], [], None
     for seed in seeds:
         record = execute(nominal_task(config, spec.label, seed), setup)

@@ -53,8 +53,6 @@ def tuned_fragment(result: TuningResult) -> str:
     """The ``[controllers.<label>]`` fragment of the best parameters."""
     plan = result.plan
     spec = plan.config.setup.controller(plan.label)
-    if spec.factory is not None and not isinstance(spec.kind, str):
-        raise TypeError("a factory passed as a function cannot be written to a file")
     params = {**dict(spec.params), **result.best_params}
     lines = [f"# Tuned by delta-pin tune on study {plan.config.name!r} "
              f"({plan.config.source or 'built in Python'}).",

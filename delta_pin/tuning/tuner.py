@@ -196,9 +196,9 @@ def _work(plan: TuningPlan, worker: int, progress: bool) -> None:
 
 def _worker_main(plan: TuningPlan, worker: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    from ..study.runner import _worker_init
+    from ..study.runner import prepare_worker
 
-    _worker_init(os.getppid())
+    prepare_worker(os.getppid())
     try:
         _work(plan, worker, False)
     except Exception as exc:  # one line from the worker; the parent reports its status
