@@ -160,6 +160,32 @@ def _load_friction(spec: str, n_joints: int) -> object:
     return FrictionParameters.from_dict(data)
 
 
+def _read_joint_log(args: argparse.Namespace, model: object) -> object:
+    """The log of ``validate``: a ROS 2 bag with its topic options, or a CSV/NPZ file."""
+    from .bags import JOINT_TOPIC, is_bag, read_bag
+    from .logs import read_log
+
+    n_joints = int(model.known_inertia.shape[0])  # type: ignore[attr-defined]
+    bag_options = {"--topic": args.topic, "--joint-names": args.joint_names,
+                   "--estimate-topic": args.estimate_topic,
+                   "--resample": args.resample or None}
+    if not is_bag(args.log):
+        given = [name for name, value in bag_options.items() if value is not None]
+        if given:
+            raise ParameterError(given[0], bag_options[given[0]],
+                                 f"nothing for {args.log}: the bag options are for ROS 2 "
+                                 "bags (a rosbag2 folder, .mcap or .db3)")
+        return read_log(args.log, n_joints, args.time_unit)
+    if args.time_unit is not None:
+        raise ParameterError("--time-unit", args.time_unit,
+                             "nothing for a ROS 2 bag (its stamps are in nanoseconds)")
+    names = None if args.joint_names is None else [
+        n.strip() for n in args.joint_names.split(",")]
+    return read_bag(args.log, n_joints, args.topic or JOINT_TOPIC, joint_names=names,
+                    default_names=getattr(model, "actuated_names", ()),
+                    estimate_topic=args.estimate_topic, resample=args.resample)
+
+
 def _cmd_validate(args: argparse.Namespace) -> int:
     from .validation import ValidationSettings, validate, write_validation
 
@@ -169,7 +195,10 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     settings = ValidationSettings(after=args.after, rho_assumed=args.rho,
                                   lambda1=args.lambda1, lambda2=args.lambda2,
                                   time_unit=args.time_unit)
-    result = validate(args.log, model, friction, settings)  # all checks before any file
+    log = _read_joint_log(args, model)
+    result = validate(log, model, friction, settings)  # all checks before any file
+    for note in log.notes:
+        print(note)
     for path in write_validation(result, out):
         print(f"wrote {path}")
     s = result.summary
@@ -263,6 +292,10 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
     config = load_config(args.config)
     out = _folder("--out", args.out)
+    if args.animate is not None:  # a wrong id is refused before any run
+        from .study.grid import find_task
+
+        find_task(config, args.animate)
     if args.tune_first:
         config = _tune_first(config, out, args)
     if args.report_only:
@@ -274,8 +307,17 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         records = run_study(config, out, workers=args.workers, scheduler=args.scheduler,
                             progress=not args.quiet, confirm=args.yes,
                             overwrite=args.overwrite)
+    view = None
+    if args.animate is not None:
+        from .animation import write_animation
+        from .study.replay import replay
+
+        result, model = replay(config, args.animate)
+        page = write_animation(result, model, out / f"animation_{args.animate}.html",
+                               label=f"{args.animate} (study {config.name})")
+        view = (page.name, args.animate)
     paths = write_study_report(records, config, out, _command_line(args),
-                               planned=count_tasks(config))
+                               planned=count_tasks(config), view=view)
     failed = sum(r["error"] is not None for r in records)
     print(f"{len(records)} runs ({failed} stopped early); wrote {len(paths)} files to {out}")
     for line in ranking_summary(records, config, top=5):
@@ -294,6 +336,62 @@ def _parse_ranges(text: list[str] | None) -> dict[str, tuple[float, float]]:
         except ValueError:
             raise ParameterError("--range", item, "NAME=LOW:HIGH, numbers") from None
     return out
+
+
+def _run_to_show(run: str, model_spec: str | None):
+    """``(result, model, label)`` of ``delta-pin animate``'s RUN: a run's saved data, or a
+    study's record (simulated again from the study's ``study.json``)."""
+    import json
+
+    from .simulation.result import SimulationResult
+
+    path = Path(run)
+    npz, meta = path.with_suffix(".npz"), path.with_suffix(".json")
+    if npz.is_file() and meta.is_file():
+        result = SimulationResult.load(path)
+        model = (result.plant_model() if model_spec is None
+                 else _load_model(model_spec, None, None))
+        return result, model, str(result.config.get("label", path.stem))
+    if not meta.is_file():
+        raise ParameterError("RUN", run, "a run's .npz/.json (reproduce's runs/) or a study "
+                                         "record (compare's runs/<id>.json)")
+    try:
+        record = json.loads(meta.read_text())
+        run_id = record["run_id"]
+        record["task"]
+    except (UnicodeDecodeError, json.JSONDecodeError, KeyError, TypeError):
+        raise ParameterError("RUN", run, "a run's .npz/.json or a study record with run_id "
+                                         "and task") from None
+    if model_spec is not None:
+        raise ParameterError("--model", model_spec, "nothing for a study's run (its robot "
+                                                    "comes from the study)")
+    from .study.replay import replay, stored_study
+
+    config = stored_study(meta.parent.parent)
+    result, model = replay(config, run_id)
+    return result, model, f"{run_id} (study {config.name})"
+
+
+def _cmd_animate(args: argparse.Namespace) -> int:
+    from .animation import AnimationSettings, write_animation
+
+    out = Path(args.out)
+    if out.is_dir():
+        raise ParameterError("--out", args.out, "an HTML file to write (this is a folder)")
+    settings = AnimationSettings(fps=args.fps)  # checked before the run is read
+    result, model, label = _run_to_show(args.run, args.model)
+    path = write_animation(result, model, out, settings, label)
+    print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB, self-contained; open it in a "
+          "browser)")
+    if args.screenshot:
+        from .browser import screenshot
+
+        errors = screenshot(path, args.screenshot)
+        print(f"wrote {args.screenshot} (headless Chromium)")
+        for line in errors:
+            print(f"the page reported: {line}", file=sys.stderr)
+        return 1 if errors else 0
+    return 0
 
 
 def _cmd_tune(args: argparse.Namespace) -> int:
@@ -438,7 +536,8 @@ def build_parser() -> argparse.ArgumentParser:
                 "theta_dot_i, theta_ddot_i, zeta_hat_i), the log's inverse-dynamics residual, "
                 "rho of Eq. (8) and the gain conditions; write summary.json, zeta.csv and "
                 "zeta.png.")
-    p.add_argument("log", help="the log (CSV or NPZ)")
+    p.add_argument("log", help="the log: CSV, NPZ, or a ROS 2 bag (a rosbag2 folder, .mcap "
+                               "or .db3)")
     p.add_argument("--out", default="out/validate", help="output folder")
     _add_model_options(p)
     p.add_argument("--after", type=NON_NEGATIVE, default=0.5,
@@ -447,6 +546,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--time-unit", choices=tuple(TIME_UNITS), default=None,
                    help="the unit of the log's t column; needed when its spacing is outside "
                         "the plausible range for joint logs (10 us to 50 ms in seconds)")
+    p.add_argument("--topic", help="bags: the sensor_msgs/JointState topic (default "
+                                   "/joint_states)")
+    p.add_argument("--joint-names", help="bags: comma-separated joint names, in the model's "
+                                         "order (default: the model's actuated joints)")
+    p.add_argument("--estimate-topic", help="bags: a std_msgs/Float64MultiArray topic of "
+                                            "zeta_hat")
+    p.add_argument("--resample", action="store_true",
+                   help="bags: put irregular stamps on a uniform grid (linear interpolation "
+                        "at the median step) instead of refusing them")
     _add_gain_options(p)
     p.set_defaults(func=_cmd_validate)
 
@@ -483,6 +591,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.add_argument("--report-only", action="store_true",
                    help="write the report from the runs already stored, running none")
+    p.add_argument("--animate", metavar="RUN_ID",
+                   help="also show this run (an id of results.csv) in 3D in report.html, "
+                        "simulated again")
     p.add_argument("--tune-first", action="store_true",
                    help="tune every controller at the nominal point with the same budget "
                         "(delta-pin tune), then run the study with the tuned gains")
@@ -491,6 +602,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seeds", type=POSITIVE_INT, default=3,
                    help="with --tune-first: noise seeds per trial")
     p.set_defaults(func=_cmd_compare)
+
+    p = command("animate", "a run as a 3D animation in one offline HTML page",
+                "Write a self-contained HTML page (meshcat, no network) in which the robot's "
+                "URDF visuals move through a run, with the reference path, the platform's "
+                "path, play/pause and a time slider. RUN is a run's .npz/.json (reproduce's "
+                "runs/) or a study's record (compare's runs/<id>.json: the run is simulated "
+                "again from the folder's study.json).")
+    p.add_argument("run", metavar="RUN", help="the run's .npz or .json (or its stem)")
+    p.add_argument("--out", default="out/animation.html", help="the HTML file to write")
+    p.add_argument("--fps", type=POSITIVE, default=50.0,
+                   help="frames per second of simulated time [Hz]")
+    p.add_argument("--model", help="the plant's model when the run's own cannot be rebuilt "
+                                   "(distributed, lumped or a URDF)")
+    p.add_argument("--screenshot", metavar="PNG",
+                   help="also save a picture of the page's first frame (needs Chromium); "
+                        "exit 1 if the page's scripts report an error")
+    p.set_defaults(func=_cmd_animate)
 
     p = command("tune", "tune one controller of a study with Optuna, on an equal budget",
                 "Tune a controller at the study's nominal point: last-second platform-error "

@@ -43,6 +43,8 @@ class JointLog:
     theta_ddot: np.ndarray | None = None
     zeta_hat: np.ndarray | None = None
     source: str = ""
+    #: How the log was made from its source (its time base, a resampling), for the summary.
+    notes: tuple[str, ...] = ()
 
     @property
     def n_joints(self) -> int:
@@ -142,7 +144,24 @@ def read_log(path: str | Path, n_joints: int, time_unit: str | None = None) -> J
         raise LogError(f"time unit {time_unit!r} is unknown; expected one of "
                        f"{sorted(TIME_UNITS)}", column="t")
     path = Path(path)
-    columns = _read_columns(path)
+    return check_columns(_read_columns(path), n_joints, str(path), time_unit)
+
+
+def time_steps(t: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:
+    """The steps of ``t``, their median and the indices of steps off it by more than
+    :data:`TIME_SPACING_REL` (an irregular log)."""
+    steps = np.diff(t)
+    median = float(np.median(steps))
+    return steps, median, np.flatnonzero(np.abs(steps - median) > TIME_SPACING_REL * median)
+
+
+def check_columns(columns: dict[str, np.ndarray], n_joints: int, source: str,
+                  time_unit: str | None = None, notes: tuple[str, ...] = ()) -> JointLog:
+    """Check named columns (``t``, ``theta_1``..., see the module) and make a JointLog.
+
+    Every reader (CSV, NPZ, ROS 2 bags) ends here, so every format meets the same checks
+    with the same messages; see :func:`read_log` for the checks and ``time_unit``.
+    """
     if "t" not in columns:
         raise LogError(f"missing; the log has {sorted(columns)}", column="t")
     n = len(columns["t"])
@@ -181,9 +200,8 @@ def read_log(path: str | Path, n_joints: int, time_unit: str | None = None) -> J
         raise LogError(f"median sample spacing {median:.6g} is outside the plausible range "
                        f"for joint logs in seconds ({lo:g} to {hi:g} s){hint}", column="t")
     if time_unit is not None:
-        scale = TIME_UNITS[time_unit]
-        t, steps, median = t * scale, steps * scale, median * scale
-    off = np.flatnonzero(np.abs(steps - median) > TIME_SPACING_REL * median)
+        t = t * TIME_UNITS[time_unit]
+    steps, median, off = time_steps(t)
     if len(off):
         raise LogError(f"irregular time spacing: steps from {steps.min():.9g} to "
                        f"{steps.max():.9g} s around a median of {median:.9g} s (first "
@@ -201,7 +219,7 @@ def read_log(path: str | Path, n_joints: int, time_unit: str | None = None) -> J
         raise LogError(f"angle {theta[k, j]:.6g} is beyond +-2 pi: angles must be in rad "
                        "(degrees?)", column=f"theta_{j + 1}", row=int(k))
     return JointLog(t, theta, group("tau"), group("theta_dot"), group("theta_ddot"),
-                    group("zeta_hat"), str(path))
+                    group("zeta_hat"), source, tuple(notes))
 
 
 def write_log(path: str | Path, t: np.ndarray, **groups: np.ndarray | None) -> Path:

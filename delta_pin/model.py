@@ -80,6 +80,7 @@ class DeltaModel:
                  known_inertia: float | np.ndarray | None = None,
                  mass_model: str = "urdf") -> None:
         ext = read_urdf_extensions(text)
+        self.urdf_text = text  # the description it was built from (visuals, for one)
         self.source = source
         self.mass_model = mass_model
         self.parameters = parameters

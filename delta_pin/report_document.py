@@ -1,10 +1,12 @@
 """A report as a list of blocks, written as Markdown and as one self-contained HTML page.
 
 A block is ``("h1" | "h2" | "h3" | "p", text)``, ``("ul", items)``,
-``("table", header, rows)`` or ``("img", file name in the output folder, caption)``. Text
-is Markdown (inline code, emphasis). The HTML page is the same Markdown rendered by
-markdown-it-py (CommonMark with tables), with every figure embedded as a data URI, so the
-two files never say different things.
+``("table", header, rows)``, ``("img", file name in the output folder, caption)`` or
+``("view", an HTML page in the output folder, caption)``. Text is Markdown (inline code,
+emphasis). The HTML page is the same Markdown rendered by markdown-it-py (CommonMark with
+tables), with every figure embedded as a data URI and every view (a run's 3D animation)
+as an inline frame holding the page itself, so the two files never say different things and
+the HTML needs nothing beside it.
 """
 
 from __future__ import annotations
@@ -36,8 +38,9 @@ def plant_backend_text(backends: set, reason: str | None) -> str:
             "4-5x more slowly.")
 
 
-def to_markdown(blocks: list[tuple], image_source=None) -> str:
-    """Blocks as Markdown; ``image_source(name)`` maps an image file to its link target."""
+def to_markdown(blocks: list[tuple], image_source=None, view_source=None) -> str:
+    """Blocks as Markdown; ``image_source(name)`` maps an image file to its link target,
+    ``view_source(name, caption)`` a view to raw HTML (a link to the page when None)."""
     lines = []
     for b in blocks:
         kind = b[0]
@@ -55,6 +58,9 @@ def to_markdown(blocks: list[tuple], image_source=None) -> str:
         elif kind == "img":
             target = b[1] if image_source is None else image_source(b[1])
             lines += [f"![{b[2]}]({target})", ""]
+        elif kind == "view":
+            lines += [f"[{b[2]}]({b[1]})" if view_source is None
+                      else view_source(b[1], b[2]), ""]
     return "\n".join(lines)
 
 
@@ -69,7 +75,12 @@ def to_html(blocks: list[tuple], folder: Path, title: str = "delta-pin report") 
         data = base64.b64encode((folder / name).read_bytes()).decode()
         return f"data:image/png;base64,{data}"
 
-    body = markdown_renderer().render(to_markdown(blocks, embedded))
+    def framed(name: str, caption: str) -> str:  # one line: an HTML block of CommonMark
+        page = html.escape((folder / name).read_text(), quote=True).replace("\n", "&#10;")
+        return (f'<iframe title="{html.escape(caption)}" srcdoc="{page}" '
+                'style="width:100%;height:600px;border:1px solid #bbb"></iframe>')
+
+    body = markdown_renderer().render(to_markdown(blocks, embedded, framed))
     return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(title)}"
             f"</title><style>{_STYLE}</style></head><body>\n{body}</body></html>\n")
 

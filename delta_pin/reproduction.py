@@ -42,6 +42,10 @@ class RunSpec:
     noisy: bool = True
 
 
+#: The 3D animation of the virtual-sensor run, beside the report (and inside report.html).
+ANIMATION_FILE = "virtual_sensor_animation.html"
+
+
 def paper_runs() -> list[RunSpec]:
     """The runs of the reproduction, in the order they are reported."""
     def vs(form: str, adaptive: AdaptiveGain | None = None):
@@ -176,9 +180,18 @@ def write_reproduction(rep: Reproduction, out: str | Path,
     paths.append(metrics)
     for name, rec in rep.runs.items():
         paths += list(rec.result.save(out / "runs" / name))
-    if "virtual_sensor" in rep.runs:  # an example input for `delta-pin validate`
-        paths.append(rep.runs["virtual_sensor"].result.write_joint_log(
-            out / "runs" / "virtual_sensor_log.csv"))
-    paths += write_reports(rep, out, command)
+    view = None
+    if "virtual_sensor" in rep.runs:  # example inputs for `delta-pin validate`, and a view
+        from .animation import write_animation
+
+        result = rep.runs["virtual_sensor"].result
+        model = result.plant_model()
+        paths.append(result.write_joint_log(out / "runs" / "virtual_sensor_log.csv"))
+        paths.append(result.write_joint_bag(out / "runs" / "virtual_sensor_log.mcap",
+                                            model.actuated_names))
+        view = write_animation(result, model, out / ANIMATION_FILE,
+                               label="virtual sensor, the paper's scenario")
+        paths.append(view)
+    paths += write_reports(rep, out, command, view=None if view is None else view.name)
     return paths
 

@@ -274,6 +274,17 @@ def _blocks(rep, command: str) -> list[tuple]:
     return blocks
 
 
-def write_reports(rep, out: Path, command: str = "delta-pin reproduce") -> list[Path]:
-    """Write ``report.md`` and the self-contained ``report.html`` (figures must exist)."""
-    return write_markdown_and_html(_blocks(rep, command), out)
+def write_reports(rep, out: Path, command: str = "delta-pin reproduce",
+                  view: str | None = None) -> list[Path]:
+    """Write ``report.md`` and the self-contained ``report.html`` (figures must exist).
+
+    ``view`` names a run's 3D animation page in ``out``, shown under "The robot".
+    """
+    blocks = _blocks(rep, command)
+    if view is not None:
+        blocks += [("h2", "The robot"),
+                   ("p", "The virtual-sensor run in 3D (Open Controls, then Animations to "
+                         "play it or move through time); the blue line is the reference "
+                         "path, the red one the platform's."),
+                   ("view", view, "the virtual-sensor run in 3D")]
+    return write_markdown_and_html(blocks, out)

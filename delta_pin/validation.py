@@ -74,7 +74,9 @@ def validate(log: JointLog | str | Path, model: object,
     """True zeta along ``log`` from ``model`` (a DeltaModel or SerialModel) and ``friction``.
 
     Args:
-        log: a :class:`JointLog` or the path of a CSV/NPZ log.
+        log: a :class:`JointLog`, the path of a CSV/NPZ log, or of a ROS 2 bag (read with
+            :func:`delta_pin.bags.read_bag`'s defaults: ``/joint_states``, the model's
+            joint names; call it yourself for other topics or resampling).
         model: anything with ``dynamics(theta, theta_dot) -> (M, c, g)`` and
             ``known_inertia``.
         friction: the joints' friction; None for none.
@@ -84,7 +86,10 @@ def validate(log: JointLog | str | Path, model: object,
     settings = settings or ValidationSettings()
     n = _n_joints(model)
     if not isinstance(log, JointLog):
-        log = read_log(log, n, settings.time_unit)
+        from .bags import is_bag, read_bag
+
+        log = (read_bag(log, n, default_names=getattr(model, "actuated_names", ()))
+               if is_bag(log) else read_log(log, n, settings.time_unit))
     if log.n_joints != n:
         raise ParameterError("log", log.source, f"{n} joints as the model has; it has "
                                                 f"{log.n_joints}")
@@ -127,6 +132,8 @@ def validate(log: JointLog | str | Path, model: object,
     gains = assess_gains(settings.lambda1, settings.lambda2, rho)
     summary: dict = {
         "log": log.source,
+        "log_notes": list(log.notes),
+        "resampled": any(note.startswith("resampled") for note in log.notes),
         "samples": samples,
         "dt_s": dt,
         "n_joints": n,

@@ -49,6 +49,9 @@ def files(tmp_path_factory):
                                  'levels = [0.0]\n')
     assert main(["compare", "--config", str(d / "other.toml"), "--out", str(d / "taken"),
                  "--quiet"]) == 0
+    (d / "lonely" / "runs").mkdir(parents=True)  # a study record without its study.json
+    (d / "lonely" / "runs" / "r.json").write_text(
+        next((d / "taken" / "runs").glob("*.json")).read_text())
     return d
 
 
@@ -95,7 +98,20 @@ def _cases(d: Path) -> list[tuple[list[str], str]]:
         (["bench", "--rounds", "0"], "'0'"),
         (["urdf", "--out", str(d / "a_file")], "a_file"),
         (["simulate"], "simulate"),
+        (["validate", good, "--topic", "/joint_states"], "--topic"),
+        (["validate", good, "--resample"], "--resample"),
+        (["animate", str(d / "nothing")], "nothing"),
+        (["animate", str(d / "lonely" / "runs" / "r.json"), "--out", str(d)], str(d)),
+        (["animate", str(d / "lonely" / "runs" / "r.json"), "--out",
+          str(d / "r.html")], "study.json"),
+        (["animate", str(d / "binary.json"), "--out", str(d / "b.html")], "binary.json"),
+        (["animate", str(d / "nothing"), "--fps", "0"], "'0'"),
+        (["compare", "--config", str(d / "mine.toml"), "--out", str(d / "mine"),
+          "--animate", "nosuch"], "nosuch"),
     ]
+
+
+N_CASES = len(_cases(Path("/nowhere")))  # the table only builds paths
 
 
 def _folder_digest(path: Path) -> str:
@@ -111,7 +127,7 @@ def test_table_covers_the_battery(files):
     assert len(_cases(files)) >= 25
 
 
-@pytest.mark.parametrize("index", range(39))
+@pytest.mark.parametrize("index", range(N_CASES))
 def test_bad_invocation_is_one_line_with_status_2(index, files, capsys, monkeypatch):
     monkeypatch.setattr(sys, "argv", ["unrelated", "argv"])
     argv, names = _cases(files)[index]

@@ -1,4 +1,5 @@
 import json
+import re
 import sys
 
 from _markdown import assert_tables_parse, links
@@ -26,6 +27,10 @@ def test_reproduce_writes_figures_metrics_and_reports(tmp_path, monkeypatch):
     report = (tmp_path / "report.md").read_text()
     assert "## Claims" in report and "holds" in report
     page = (tmp_path / "report.html").read_text()
+    # The virtual-sensor run in 3D, inline (its page has scripts of its own: set aside).
+    assert page.count("<iframe title=") == 1
+    assert "[the virtual-sensor run in 3D](virtual_sensor_animation.html)" in report
+    page = re.sub(r'srcdoc="[^"]*"', "", page)
     assert page.count("data:image/png;base64,") == 6
     # The report names the command main() was given, not the process's sys.argv.
     assert f"`delta-pin reproduce --duration 0.4 --out {tmp_path} --quiet`" in report
@@ -37,6 +42,8 @@ def test_reproduce_writes_figures_metrics_and_reports(tmp_path, monkeypatch):
     for target in links(report):
         assert (tmp_path / target).is_file(), target
     assert "Plant backend: " in report
+    # The same run as a ROS 2 bag beside its CSV (tests/test_bags.py checks its content).
+    assert (tmp_path / "runs" / "virtual_sensor_log.mcap").stat().st_size > 1000
     assert {m["plant_backend"] for m in metrics.values()} <= {"native", "python"}
 
 

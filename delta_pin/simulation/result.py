@@ -115,6 +115,37 @@ class SimulationResult:
                          theta_dot=self.theta_dot, theta_ddot=self.theta_ddot,
                          zeta_hat=self.zeta_hat if self.has_estimate else None)
 
+    def write_joint_bag(self, path: str | Path, joint_names) -> Path:
+        """Write the run as a ROS 2 bag (a bare MCAP file): JointState on /joint_states
+        (theta, theta_dot, tau) and, where there is one, zeta_hat on /zeta_hat."""
+        from ..bags import write_bag
+
+        return write_bag(path, self.t, self.theta, self.theta_dot, self.tau, joint_names,
+                         self.zeta_hat if self.has_estimate else None)
+
+    def plant_model(self):
+        """The DeltaModel of the run's plant, rebuilt from its configuration.
+
+        Raises:
+            ParameterError: when the configuration does not say where the plant came from
+                (a model built from text, or a URDF file that has since gone).
+
+        """
+        from ..exceptions import ParameterError
+        from ..model import DeltaModel
+        from ..parameters import DeltaParameters
+
+        plant = self.config.get("plant") or {}
+        source = str(plant.get("source", ""))
+        if source.startswith("generated:") and plant.get("parameters") is not None:
+            return DeltaModel.from_parameters(DeltaParameters(**plant["parameters"]),
+                                              mass_model=source.split(":", 1)[1])
+        if source and Path(source).is_file():
+            return DeltaModel.from_urdf(source)
+        raise ParameterError("the run's plant", source or "not recorded",
+                             "a generated model or a URDF file that exists; name the model "
+                             "with --model")
+
     def equals(self, other: SimulationResult) -> bool:
         """Bit-for-bit equality of every array (NaN equal to NaN)."""
         return all(np.array_equal(getattr(self, f.name), getattr(other, f.name), equal_nan=True)

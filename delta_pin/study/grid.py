@@ -30,7 +30,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..exceptions import ConfigError, DeltaPinError
+from ..exceptions import ConfigError, DeltaPinError, ParameterError
 from ..metrics import compute_metrics
 from ..parameters import FrictionParameters
 from ..simulation.simulator import SimulationSettings, simulate
@@ -201,6 +201,47 @@ def check_controllers(config: StudyConfig) -> None:
                                                       f"({type(exc).__name__}: {exc})") from None
 
 
+def simulate_task(task: RunTask, setup: StudySetup | None = None):
+    """Run one task's simulation; return ``(result, plant model)``.
+
+    Raises:
+        DeltaPinError: when the run stops early; its ``partial`` holds what it had logged.
+
+    """
+    setup = setup or DEFAULT_SETUP
+    # Fresh models for every run: a model's warm-start state must not carry from one run
+    # to the next, or results would depend on which worker ran what before.
+    plant = setup.robot.plant_model(task.payload)
+    friction = setup.robot.friction_parameters.scaled(task.friction_factor)
+    settings = SimulationSettings(duration=task.duration, sample_period=task.sample_period,
+                                  noise_variance=task.noise_variance, seed=task.seed,
+                                  scheme=task.scheme)
+    reference = _reference(setup.trajectory(task.trajectory), setup.robot, task.duration,
+                           task.sample_period)
+    controller = controller_spec(task, setup).build(_context(task, setup, plant, friction))
+    result = simulate(plant, controller, reference, settings, friction,
+                      known_inertia=setup.robot.known_inertia, label=task.run_id)
+    return result, plant
+
+
+def find_task(config: StudyConfig, run_id: str) -> RunTask:
+    """The task of ``config`` whose run id is ``run_id``.
+
+    Raises:
+        ParameterError: naming the id and a few of the study's.
+
+    """
+    first = []
+    for task in iter_tasks(config):
+        if task.run_id == run_id:
+            return task
+        if len(first) < 3:
+            first.append(task.run_id)
+    raise ParameterError("run id", run_id, f"a run of study {config.name!r} (its "
+                                           f"{count_tasks(config)} runs are named like "
+                                           f"{', '.join(first)}; see results.csv)")
+
+
 def execute(task: RunTask, setup: StudySetup | None = None) -> dict:
     """Run one task; return its record (metrics, or the error that stopped it)."""
     setup = setup or DEFAULT_SETUP
@@ -208,19 +249,8 @@ def execute(task: RunTask, setup: StudySetup | None = None) -> dict:
     record = {"run_id": task.run_id, "task": task_dict(task), "metrics": None, "error": None}
     try:
         record["spec"] = run_spec(task, setup)
-        # Fresh models for every run: a model's warm-start state must not carry from one run
-        # to the next, or results would depend on which worker ran what before.
-        plant = setup.robot.plant_model(task.payload)
-        friction = setup.robot.friction_parameters.scaled(task.friction_factor)
-        settings = SimulationSettings(duration=task.duration, sample_period=task.sample_period,
-                                      noise_variance=task.noise_variance, seed=task.seed,
-                                      scheme=task.scheme)
-        reference = _reference(setup.trajectory(task.trajectory), setup.robot, task.duration,
-                               task.sample_period)
-        controller = controller_spec(task, setup).build(_context(task, setup, plant, friction))
         try:
-            result = simulate(plant, controller, reference, settings, friction,
-                              known_inertia=setup.robot.known_inertia, label=task.run_id)
+            result, _ = simulate_task(task, setup)
             record["plant_backend"] = result.config["plant_backend"]
             record["metrics"] = compute_metrics(result).to_dict()
         except DeltaPinError as exc:

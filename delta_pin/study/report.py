@@ -260,11 +260,13 @@ def ranking_summary(records: list[dict], config: StudyConfig, top: int = 5) -> l
 
 
 def write_study_report(records: list[dict], config: StudyConfig, out: str | Path,
-                       command: str = "", planned: int | None = None) -> list[Path]:
+                       command: str = "", planned: int | None = None,
+                       view: tuple[str, str] | None = None) -> list[Path]:
     """``results.csv``, the figures, ``report.md`` and ``report.html`` into ``out``.
 
     ``planned`` is the grid's size; when fewer records are given (a study still running
-    or interrupted), the report says how many of them it covers.
+    or interrupted), the report says how many of them it covers. ``view`` is a run's 3D
+    animation in ``out`` and the run's id, shown at the end.
     """
     from ..kernel import kernel_error
 
@@ -308,6 +310,13 @@ def write_study_report(records: list[dict], config: StudyConfig, out: str | Path
     ]
     for name, caption in figures:
         blocks += [("h3", caption), ("img", name, caption)]
+    if view is not None:
+        page, run_id = view
+        blocks += [("h2", f"The robot: run `{run_id}`"),
+                   ("p", "Simulated again from its task (Open Controls, then Animations to "
+                         "play it); the blue line is the reference path, the red one the "
+                         "platform's."),
+                   ("view", page, f"run {run_id} in 3D")]
     paths += write_markdown_and_html(blocks, out, title=f"delta-pin study {config.name}")
     return paths
 
