@@ -115,6 +115,8 @@ def _load_model(spec: str, joints: str | None, inertia: str | None) -> object:
                                                        "number per joint [kg m^2]") from None
         if not all(math.isfinite(x) and x > 0 for x in known):
             raise ParameterError("--inertia", inertia, "positive inertias [kg m^2]")
+    if spec.endswith(".toml"):  # a [robot] table (as `delta-pin identify` writes)
+        return _robot_file(spec)[0]
     if spec in ("distributed", "lumped"):
         if joints:
             raise ParameterError("--joints", joints, "nothing for the Delta models")
@@ -136,11 +138,15 @@ def _load_model(spec: str, joints: str | None, inertia: str | None) -> object:
     return SerialModel(path, joints=names, known_inertia=known)
 
 
-def _load_friction(spec: str, n_joints: int) -> object:
+def _load_friction(spec: str | None, n_joints: int, model_spec: str = "") -> object:
     import json
 
     from .parameters import FrictionParameters
 
+    if spec is None:  # the robot file's own friction, else Table I
+        if model_spec.endswith(".toml"):
+            return _robot_file(model_spec)[1]
+        spec = "default"
     if spec == "none":
         return FrictionParameters.none(n_joints)
     if spec == "default":
@@ -191,7 +197,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 
     out = _folder("--out", args.out)
     model = _load_model(args.model, args.joints, args.inertia)
-    friction = _load_friction(args.friction, int(model.known_inertia.shape[0]))
+    friction = _load_friction(args.friction, int(model.known_inertia.shape[0]), args.model)
     settings = ValidationSettings(after=args.after, rho_assumed=args.rho,
                                   lambda1=args.lambda1, lambda2=args.lambda2,
                                   time_unit=args.time_unit)
@@ -220,7 +226,7 @@ def _cmd_gains(args: argparse.Namespace) -> int:
         from .validation import validate
 
         model = _load_model(args.model, args.joints, args.inertia)
-        friction = _load_friction(args.friction, int(model.known_inertia.shape[0]))
+        friction = _load_friction(args.friction, int(model.known_inertia.shape[0]), args.model)
         rho = validate(args.log, model, friction).summary["rho_measured"]
         origin = f"measured on {args.log}"
     elif args.simulate:
@@ -394,6 +400,148 @@ def _cmd_animate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _identification_model(spec: str):
+    """``(model, friction)`` for excite/identify: distributed, lumped, a Delta URDF or a
+    robot TOML (``[robot]``, as identify writes)."""
+    from .parameters import FrictionParameters
+
+    if spec.endswith(".toml"):
+        return _robot_file(spec)
+    model = _load_model(spec, None, None)
+    if not getattr(model, "closures", None):
+        raise ParameterError("--model", spec, "a closed chain (a Delta URDF with loop_joint "
+                                              "closures); identification here is for "
+                                              "closed chains")
+    return model, FrictionParameters()
+
+
+def _robot_file(spec: str):
+    """The model and friction of a TOML file's ``[robot]`` table."""
+    import tomllib
+
+    from .study.robot import parse_robot
+
+    path = Path(spec)
+    if not path.is_file():
+        raise ParameterError("--model", spec, "an existing robot TOML file")
+    try:
+        data = tomllib.loads(path.read_text())
+    except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise ParameterError("--model", spec, f"a TOML file with a [robot] table ({exc})"
+                             ) from None
+    if "robot" not in data:
+        raise ParameterError("--model", spec, "a TOML file with a [robot] table")
+    robot = parse_robot(data["robot"], path.parent)
+    return robot.nominal_model, robot.friction_parameters
+
+
+def _friction_shape(text: str | None, friction):
+    from .identification import FrictionShape
+
+    if text is None:
+        return FrictionShape.of(friction)
+    values = {}
+    for item in text.split(";"):
+        name, _, numbers = item.partition("=")
+        name = name.strip()
+        if name not in ("gamma2", "gamma3", "gamma5"):
+            raise ParameterError("--friction-shape", text, "gamma2=..., gamma3=... or "
+                                                           "gamma5=... (three values each)")
+        try:
+            values[name] = tuple(float(x) for x in numbers.split(","))
+        except ValueError:
+            raise ParameterError("--friction-shape", text, "comma-separated numbers after "
+                                                           f"{name}=") from None
+    base = FrictionShape.of(friction)
+    return FrictionShape(values.get("gamma2", base.gamma2), values.get("gamma3", base.gamma3),
+                         values.get("gamma5", base.gamma5))
+
+
+def _cmd_excite(args: argparse.Namespace) -> int:
+    import json
+
+    import numpy as np
+
+    from .identification import ClosedChainRegressor
+    from .identification.excitation import (ExcitationSettings, design_excitation,
+                                            regressor_condition, simulate_excitation,
+                                            write_trajectory)
+    from .identification.fit import structure
+    from .trajectories import Circle, joint_reference
+
+    settings = ExcitationSettings(period=args.period, harmonics=args.harmonics,
+                                  iterations=args.iterations, seed=args.seed)
+    if args.simulate and Path(args.simulate).is_dir():
+        raise ParameterError("--simulate", args.simulate, "a log file to write (a folder)")
+    model, friction = _identification_model(args.model)
+    regressor = ClosedChainRegressor(model, _friction_shape(None, friction))
+    base = structure(regressor)
+    design = design_excitation(regressor, base, friction, settings)
+    path = write_trajectory(design.trajectory, args.duration, args.sample_period, args.out)
+    t = (np.arange(settings.samples) * 2.0 / settings.samples)
+    circle = joint_reference(Circle(), model.geometry, t)
+    circle_cond = regressor_condition(regressor, base, circle.theta, circle.theta_dot,
+                                      circle.theta_ddot)
+    info = {"trajectory": design.trajectory.as_dict(), "duration_s": args.duration,
+            "condition_number": design.condition_number,
+            "condition_number_paper_circle": circle_cond,
+            "base_parameters": base.rank,
+            "peak_velocity_rad_s": design.peak_velocity.tolist(),
+            "peak_torque_n_m": design.peak_torque.tolist(),
+            "position_range_rad": design.position_range.tolist(), "limits": design.limits,
+            "evaluations": design.evaluations}
+    meta = path.with_suffix(".json")
+    meta.write_text(json.dumps(info, indent=2) + "\n")
+    print(f"wrote {path} and {meta}: condition number of the base regressor "
+          f"{design.condition_number:.4g} (the paper's circle: {circle_cond:.3g}); peak "
+          f"velocity {design.peak_velocity.max():.3g} rad/s, peak torque "
+          f"{design.peak_torque.max():.3g} N m")
+    if args.simulate:
+        from .model import DeltaModel
+        from .parameters import DeltaParameters
+
+        if args.model in ("distributed", "lumped"):
+            plant = DeltaModel.from_parameters(
+                DeltaParameters().replace(payload_mass=args.payload), mass_model=args.model)
+        elif args.payload:
+            raise ParameterError("--payload", args.payload, "a model given by parameters "
+                                                            "(distributed or lumped)")
+        else:
+            plant = model
+        true_friction = friction.scaled(args.friction_scale)
+        result = simulate_excitation(design.trajectory, plant, true_friction, args.duration,
+                                     args.noise, args.seed, args.sample_period)
+        log = result.write_joint_log(args.simulate, measured=not args.with_rates)
+        print(f"wrote {log}: the excitation on the exact plant (payload {args.payload:g} kg, "
+              f"friction x {args.friction_scale:g}, angle noise {args.noise:g} rad^2)")
+    return 0
+
+
+def _cmd_identify(args: argparse.Namespace) -> int:
+    from .identification.fit import IdentificationSettings, identify
+    from .identification.outputs import write_identification
+    from .logs import read_log
+
+    out = _folder("--out", args.out)
+    model, friction = _identification_model(args.model)
+    shape = _friction_shape(args.friction_shape, friction)
+    settings = IdentificationSettings(decimate=args.decimate, holdout=args.holdout,
+                                      max_relative_std=args.max_rel_std,
+                                      keep_nominal=args.keep_nominal, bounded=args.bounded)
+    log = read_log(args.log, 3, args.time_unit)
+    result = identify(log, model, friction, shape, settings)  # every check before a file
+    paths = write_identification(result, model, out, _command_line(args))
+    hold = ", ".join(f"{x:.3g}" for x in result.rms("holdout"))
+    print(f"{result.base.rank} base parameters ({len(result.kept_nominal)} kept nominal); "
+          f"held-out torque RMS error [{hold}] N m; condition number "
+          f"{result.condition_number:.4g}")
+    f = result.friction
+    print("Coulomb " + ", ".join(f"{x:.4g}" for x in f.gamma4) + " N m; viscous "
+          + ", ".join(f"{x:.4g}" for x in f.gamma6) + " N m s/rad")
+    print(f"wrote {len(paths)} files to {out} (robot: {out / 'robot.toml'})")
+    return 0
+
+
 def _cmd_tune(args: argparse.Namespace) -> int:
     from .study import load_config
     from .tuning import tune, write_tuning
@@ -467,13 +615,15 @@ class _Help(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpF
 def _add_model_options(p: argparse.ArgumentParser, prefix: str = "") -> None:
     """The options that choose the model, its known I and its friction."""
     p.add_argument("--model", default="distributed",
-                   help=prefix + "distributed, lumped, or a URDF (with loop_joint closures for "
-                                 "a Delta; a serial arm otherwise)")
+                   help=prefix + "distributed, lumped, a URDF (with loop_joint closures for "
+                                 "a Delta; a serial arm otherwise) or a robot TOML ([robot], "
+                                 "as identify writes)")
     p.add_argument("--joints", help=prefix + "comma-separated joint names of a serial URDF")
     p.add_argument("--inertia", help=prefix + "the known I: one value or one per joint "
                                               "[kg m^2]")
-    p.add_argument("--friction", default="default",
-                   help=prefix + "default (Table I), none, or a JSON file with gamma1..gamma6")
+    p.add_argument("--friction", default=None,
+                   help=prefix + "default (Table I), none, or a JSON file with gamma1..gamma6 "
+                                 "(by default: a robot TOML's friction, else Table I)")
 
 
 def _add_gain_options(p: argparse.ArgumentParser) -> None:
@@ -619,6 +769,63 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also save a picture of the page's first frame (needs Chromium); "
                         "exit 1 if the page's scripts report an error")
     p.set_defaults(func=_cmd_animate)
+
+    p = command("excite", "design a periodic excitation for identification",
+                "Design a finite Fourier series per joint that starts at rest and minimises "
+                "the condition number of the base regressor, within the joints' position "
+                "limits, the motors' velocity and effort limits and the closures; write it "
+                "as a CSV trajectory (and its design as JSON). --simulate also runs it on "
+                "the exact plant and writes the log.")
+    p.add_argument("--out", default="out/excitation.csv", help="the trajectory CSV")
+    p.add_argument("--model", default="distributed",
+                   help="distributed, lumped, a Delta URDF or a robot TOML")
+    p.add_argument("--duration", type=POSITIVE, default=20.0, help="length [s]")
+    p.add_argument("--period", type=POSITIVE, default=2.0, help="fundamental period [s]")
+    p.add_argument("--harmonics", type=_number(int, lambda v: v >= 2, "an integer >= 2"),
+                   default=5, help="harmonics per joint")
+    p.add_argument("--iterations", type=NATURAL_INT, default=300,
+                   help="local-search evaluations")
+    p.add_argument("--sample-period", type=POSITIVE, default=1e-3, help="[s]")
+    p.add_argument("--seed", type=NATURAL_INT, default=0, help="random seed")
+    p.add_argument("--simulate", metavar="LOG", help="also run it on the exact plant and "
+                                                     "write the log here (CSV)")
+    p.add_argument("--payload", type=NON_NEGATIVE, default=0.0,
+                   help="with --simulate: the plant's payload [kg]")
+    p.add_argument("--friction-scale", type=NON_NEGATIVE, default=1.0,
+                   help="with --simulate: the plant's friction levels times this")
+    p.add_argument("--noise", type=NON_NEGATIVE, default=0.0,
+                   help="with --simulate: noise variance of the logged angles [rad^2]")
+    p.add_argument("--with-rates", action="store_true",
+                   help="with --simulate: also log the true rates and accelerations")
+    p.set_defaults(func=_cmd_excite)
+
+    p = command("identify", "identify a Delta's inertial and friction parameters from a log",
+                "Fit the base parameters of the closed-chain regressor (and the friction "
+                "levels) to a joint log by weighted least squares, with their standard "
+                "deviations and a held-out cross-validation; write the identified robot "
+                "(identified.urdf, friction.json, robot.toml for compare and validate "
+                "--model), base_parameters.csv, summary.json, residuals.png, report.md/html.")
+    p.add_argument("log", help="the log (CSV or NPZ: t, theta_i, tau_i)")
+    p.add_argument("--out", default="out/identify", help="output folder")
+    p.add_argument("--model", default="distributed",
+                   help="the nominal model: distributed, lumped, a Delta URDF or robot TOML")
+    p.add_argument("--friction-shape", help="the fixed shape, e.g. 'gamma5=50,100,10' "
+                                            "(default: the model's friction)")
+    p.add_argument("--decimate", type=POSITIVE_INT, default=5,
+                   help="fit every n-th sample")
+    p.add_argument("--holdout", type=_number(float, lambda v: 0 <= v < 0.9,
+                                             "a fraction from 0 to 0.9"),
+                   default=0.2, help="fraction held out at the log's end")
+    p.add_argument("--max-rel-std", type=POSITIVE, default=0.1,
+                   help="largest relative standard deviation of an identified parameter")
+    p.add_argument("--keep-nominal", action="store_true",
+                   help="keep poorly identified base parameters at their nominal values "
+                        "(reported) instead of refusing the log")
+    p.add_argument("--bounded", action="store_true",
+                   help="bounded least squares: masses, armatures, friction levels >= 0")
+    p.add_argument("--time-unit", choices=("s", "ms", "us", "ns"), default=None,
+                   help="the unit of the log's t column")
+    p.set_defaults(func=_cmd_identify)
 
     p = command("tune", "tune one controller of a study with Optuna, on an equal budget",
                 "Tune a controller at the study's nominal point: last-second platform-error "

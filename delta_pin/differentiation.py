@@ -13,6 +13,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.signal
 
 from .exceptions import ParameterError
 
@@ -41,32 +42,45 @@ class SavitzkyGolay:
         return np.linalg.pinv(np.vander(offsets, self.order + 1, increasing=True))
 
     def derivative(self, x: np.ndarray, dt: float, n: int) -> np.ndarray:
-        """The ``n``-th derivative of the columns of ``x`` sampled every ``dt`` [s]."""
+        """The ``n``-th derivative of the columns of ``x`` sampled every ``dt`` [s].
+
+        scipy.signal.savgol_filter, centred; in the first and last half-windows the end
+        windows' polynomials are evaluated (``mode="interp"``).
+        """
         x = np.asarray(x, dtype=float)
         if x.shape[0] < self.window:
             raise ParameterError("samples", x.shape[0], f"at least window = {self.window}")
-        half = self.window // 2
-        offsets = np.arange(-half, half + 1, dtype=float)
-        fit = self._fit(offsets)
-        scale = math.factorial(n) / dt**n
-        centre = fit[n] * scale  # derivative at offset 0
-        out = np.empty_like(x)
+        return scipy.signal.savgol_filter(x, self.window, self.order, deriv=n, delta=dt,
+                                          axis=0, mode="interp")
+
+    def matched_kernel(self, n: int) -> np.ndarray:
+        """The smoothing kernel the ``n``-th derivative estimate applies to the true
+        ``n``-th derivative: derivative(x, dt, n) = kernel * x^(n), up to the difference
+        between sampled and continuous derivatives.
+
+        The filter's coefficients c annihilate polynomials of degree below n, so they are
+        the n-th difference of a kernel g of 2 (half - 1) + 1 + ... samples, found by
+        summing c n times; g sums to one. Smoothing a signal that the n-th derivative enters
+        linearly (a torque, against an acceleration) with g puts both through the same
+        filter, at every frequency, not only at the same bandwidth.
+        """
+        if not (isinstance(n, int) and 0 <= n <= self.order):
+            raise ParameterError("n", n, f"a derivative order from 0 to {self.order}")
+        c = scipy.signal.savgol_coeffs(self.window, self.order, deriv=n, use="dot")
+        g = c
+        for _ in range(n):
+            g = np.cumsum(g)[:-1]
+        return g / np.sum(g)
+
+    def smooth_matched(self, x: np.ndarray, n: int) -> np.ndarray:
+        """``x`` (columns along axis 0) smoothed with :meth:`matched_kernel` ``(n)``; the
+        first and last half-windows are not meaningful."""
+        g = self.matched_kernel(n)
+        x = np.asarray(x, dtype=float)
         flat = x.reshape(x.shape[0], -1)
-        res = out.reshape(x.shape[0], -1)
-        for j in range(flat.shape[1]):
-            res[:, j] = np.convolve(flat[:, j], centre[::-1], mode="same")
-        # The first and last half-windows: evaluate the end windows' polynomials there.
-        powers = np.arange(self.order + 1)
-        for edge, rows in ((slice(0, self.window), range(half)),
-                           (slice(-self.window, None), range(x.shape[0] - half, x.shape[0]))):
-            coeffs = fit @ flat[edge]  # (order + 1, columns)
-            start = 0 if edge.start == 0 else x.shape[0] - self.window
-            for r in rows:
-                u = float(r - start - half)
-                basis = np.array([math.factorial(p) / math.factorial(p - n) * u ** (p - n)
-                                  if p >= n else 0.0 for p in powers])
-                res[r] = basis @ coeffs / dt**n
-        return out
+        out = np.column_stack([np.convolve(flat[:, j], g[::-1], mode="same")
+                               for j in range(flat.shape[1])])
+        return out.reshape(x.shape)
 
     def bandwidth_hz(self, dt: float, n: int = 1) -> float:
         """Frequency [Hz] where the filter's gain is 3 dB below the ideal (i w)^n."""

@@ -9,18 +9,22 @@ ZETA = np.array([0.3, -0.2, 0.1])  # N m, constant
 PERIOD = 1e-3
 
 
+#: Where the joints are held: away from zero, so that a sign error on theta shows.
+HOLD = np.array([0.4, -0.3, 0.6])
+
+
 def _double_integrator(estimator, seconds=2.0):
     """I theta_ddot = tau + zeta, stepped exactly under a zero-order hold of tau."""
-    theta = np.zeros(3)
+    theta = HOLD.copy()
     rate = np.zeros(3)
     estimator.reset()
     out = []
     for k in range(int(seconds / PERIOD)):
         zeta_hat = estimator.estimate(theta.copy())
         # A stabilising PD (30 rad/s, critically damped) on the estimator-free loop, so the
-        # joints stay near zero, plus a sine to excite them.
+        # joints stay near HOLD, plus a sine to excite them.
         tau = (0.05 * np.sin(2 * np.pi * 1.5 * k * PERIOD + np.arange(3))
-               - INERTIA * (900.0 * theta + 60.0 * rate))
+               - INERTIA * (900.0 * (theta - HOLD) + 60.0 * rate))
         estimator.propagate(tau, PERIOD)
         acc = (tau + ZETA) / INERTIA
         theta = theta + PERIOD * rate + 0.5 * PERIOD**2 * acc
@@ -29,17 +33,37 @@ def _double_integrator(estimator, seconds=2.0):
     return np.array(out)
 
 
-@pytest.mark.parametrize("name, tolerance", [
-    ("linear_eso", 1e-6),  # exact sampled model: converges to the constant
-    ("time_delay", 1e-6),  # exact one-sample estimate, unit-gain filter
-    ("levant_third_order", 2e-2),  # sliding modes chatter at the sample period
-    ("sto_filtered", 2e-2),
-])
-def test_estimator_finds_a_constant_disturbance(name, tolerance):
+#: The ESO's and the TDE's models are the plant's exact sampling for a constant zeta: their
+#: errors decay as k exp(-w T k) (w T = 0.236), below 1e-100 after the first second, so
+#: what is left is round-off: the TDE's I (theta_k - 2 theta_k-1 + theta_k-2) / T^2 turns
+#: 1e-16 rad into about 1e-14 N m.
+EXACT_TOL = 1e-9
+
+
+@pytest.mark.parametrize("name", ["linear_eso", "time_delay"])
+def test_the_linear_estimators_are_exact_for_a_constant_disturbance(name):
+    """Every sample of the last half second, not an average: a wrong model term (a
+    coefficient of Phi or Gamma, a torque from the wrong sample) leaves an error that
+    follows the torque."""
     est = ESTIMATORS[name](np.diag(INERTIA), EstimatorTuning())
     zeta_hat = _double_integrator(est)
-    late = np.mean(zeta_hat[-500:], axis=0)
-    np.testing.assert_allclose(late, ZETA, atol=tolerance * 10, rtol=tolerance)
+    assert np.max(np.abs(zeta_hat[-500:] - ZETA)) < EXACT_TOL
+
+
+def test_the_sliding_mode_estimators_find_a_constant_disturbance():
+    """They chatter at the sample period, and the mean of the last half second is bounded
+    by that chatter: the third-order observer's I x3 moves by I 1.1 L T a sample and
+    limit-cycles within half of it; the filtered STO's z2 switches by 2 I l2, which a
+    500-sample mean resolves to 2 I l2 / 500."""
+    tuning = EstimatorTuning()
+    levant = ESTIMATORS["levant_third_order"](np.diag(INERTIA), tuning)
+    bound = 0.5 * INERTIA * 1.1 * levant.lipschitz * PERIOD
+    late = np.mean(_double_integrator(levant)[-500:], axis=0)
+    assert np.all(np.abs(late - ZETA) < bound), (late - ZETA, bound)
+    sto = ESTIMATORS["sto_filtered"](np.diag(INERTIA), tuning)
+    bound = 2 * INERTIA * sto.gains.lambda2 / 500
+    late = np.mean(_double_integrator(sto)[-500:], axis=0)
+    assert np.all(np.abs(late - ZETA) < bound), (late - ZETA, bound)
 
 
 def test_paper_observer_standard_form_averages_to_the_disturbance():
@@ -53,11 +77,75 @@ def test_paper_observer_standard_form_averages_to_the_disturbance():
     np.testing.assert_allclose(np.mean(zeta_hat[-1000:], axis=0), ZETA, atol=0.15)
 
 
-def test_tuning_refuses_bad_values():
+@pytest.mark.parametrize("field", ["bandwidth", "rho"])
+def test_tuning_refuses_bad_values(field):
     from delta_pin import ParameterError
 
-    with pytest.raises(ParameterError, match="bandwidth"):
-        EstimatorTuning(bandwidth=-1.0)
+    for bad in (-1.0, 0.0, float("inf"), float("nan")):
+        with pytest.raises(ParameterError, match=f"{field}={bad} is invalid: expected a "
+                                                 "positive finite number"):
+            EstimatorTuning(**{field: bad})
+    assert getattr(EstimatorTuning(**{field: 0.5}), field) == 0.5  # small is allowed
+
+
+@pytest.mark.parametrize("name", sorted(ESTIMATORS) + ["paper"])
+def test_the_inertia_may_be_a_scalar_a_vector_or_a_diagonal_matrix(name):
+    from delta_pin import ParameterError
+
+    make = (lambda i: SuperTwistingObserver(i)) if name == "paper" else ESTIMATORS[name]
+    runs = [_double_integrator(make(form), seconds=0.2)
+            for form in (np.diag(INERTIA), INERTIA, list(INERTIA))]
+    assert all(np.array_equal(runs[0], r) for r in runs[1:])
+    equal = [_double_integrator(make(form), seconds=0.2)
+             for form in (5e-3, np.full(3, 5e-3), np.diag(np.full(3, 5e-3)))]
+    assert all(np.array_equal(equal[0], r) for r in equal[1:])
+    for bad in (np.ones((3, 3)), [1.0, -1.0, 1.0], 0.0):
+        with pytest.raises(ParameterError, match="known_inertia="):
+            make(bad)
+
+
+@pytest.mark.parametrize("bandwidth", [50.0, 236.4, 900.0])
+def test_the_filtered_sto_low_pass_is_the_sampled_first_order_lag(bandwidth, monkeypatch):
+    """1 / (s / w + 1) under a constant input u: y(t) = u (1 - exp(-w t)), exactly at the
+    samples for the exact discretisation. The observer itself is held still, so z2 is the
+    filter's constant input."""
+    monkeypatch.setattr(SuperTwistingObserver, "propagate", lambda self, tau, period: None)
+    est = ESTIMATORS["sto_filtered"](np.diag(INERTIA), EstimatorTuning(bandwidth=bandwidth))
+    est.z2 = np.array([1.0, -2.0, 0.5])
+    for k in range(1, 41):
+        est.propagate(np.zeros(3), PERIOD)
+        np.testing.assert_allclose(est.filtered,
+                                   est.z2 * (1 - np.exp(-bandwidth * k * PERIOD)),
+                                   rtol=1e-12, atol=0)
+
+
+def test_the_third_order_observer_steps_levants_differentiator():
+    """One explicit-Euler step of Levant's third-order differentiator in its non-recursive
+    form with the input-driven second state (Levant, Int. J. Control 76(9/10), 2003; the
+    coefficients 3, 1.5, 1.1 of his Eq. for n = 2), written here from the source:
+    with e = x1 - theta,
+        x1' = x2 - 3 L^(1/3) |e|^(2/3) sign(e)
+        x2' = tau / I + x3 - 1.5 L^(2/3) |e|^(1/3) sign(e)
+        x3' = -1.1 L sign(e),
+    from random states, for both signs of e."""
+    rng = np.random.default_rng(4)
+    est = ESTIMATORS["levant_third_order"](np.diag(INERTIA), EstimatorTuning())
+    lip = est.lipschitz
+    for _ in range(20):
+        x1, x2, x3 = rng.normal(size=(3, 3)) * [[0.1], [2.0], [50.0]]
+        theta, tau = rng.normal(size=3) * 0.1, rng.normal(size=3)
+        est.reset()
+        est.estimate(x1)  # the first measurement sets x1_hat
+        est.x2_hat, est.x3_hat = x2.copy(), x3.copy()
+        est.estimate(theta)
+        est.propagate(tau, PERIOD)
+        e = x1 - theta
+        f1 = x2 - 3.0 * np.cbrt(lip) * np.abs(e) ** (2 / 3) * np.sign(e)
+        f2 = tau / INERTIA + x3 - 1.5 * np.cbrt(lip) ** 2 * np.cbrt(np.abs(e)) * np.sign(e)
+        f3 = -1.1 * lip * np.sign(e)
+        np.testing.assert_allclose(est.x1_hat, x1 + PERIOD * f1, rtol=1e-13, atol=1e-15)
+        np.testing.assert_allclose(est.x2_hat, x2 + PERIOD * f2, rtol=1e-13, atol=1e-13)
+        np.testing.assert_allclose(est.x3_hat, x3 + PERIOD * f3, rtol=1e-13, atol=1e-12)
 
 
 #: Coefficients of a characteristic polynomial, against their definition.
@@ -102,6 +190,8 @@ def test_the_sliding_mode_gains_are_the_published_ones(rho):
     the sources, so a factor of two in any gain fails."""
     tuning = EstimatorTuning(bandwidth=236.4, rho=rho)
     sto = ESTIMATORS["sto_filtered"](np.diag(INERTIA), tuning)
+    # It starts at theta = 0, not the paper's 0.5 rad, and records the rho it was built for.
+    assert sto.gains.x1_hat0 == 0.0 and sto.gains.rho == rho
     assert sto.gains.lambda1 == pytest.approx(1.5 * rho**0.5, rel=1e-12)
     assert sto.gains.lambda2 == pytest.approx(1.1 * rho, rel=1e-12)
     assert sto.gains.z2_form == "standard"

@@ -14,9 +14,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg
 
 from ..exceptions import ParameterError
-from .super_twisting import ObserverGains, SuperTwistingObserver
+from .super_twisting import ObserverGains, SuperTwistingObserver, diagonal_inertia
 
 
 @dataclass(frozen=True)
@@ -39,12 +40,6 @@ class EstimatorTuning:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ParameterError(name, value, "a positive finite number")
-
-
-def _diag(known_inertia: np.ndarray) -> np.ndarray:
-    inertia = np.asarray(known_inertia, dtype=float)
-    return (np.diag(inertia) if inertia.ndim == 2
-            else np.broadcast_to(inertia, (3,)).copy() if inertia.ndim == 0 else inertia)
 
 
 class FilteredSuperTwisting(SuperTwistingObserver):
@@ -102,7 +97,7 @@ class LevantDifferentiatorObserver:
 
     def __init__(self, known_inertia: np.ndarray, tuning: EstimatorTuning | None = None
                  ) -> None:
-        self.inertia = _diag(known_inertia)
+        self.inertia = diagonal_inertia(known_inertia)
         self.tuning = tuning or EstimatorTuning()
         self.lipschitz = self.tuning.rho * self.tuning.bandwidth / 100.0
         self.reset()
@@ -112,7 +107,6 @@ class LevantDifferentiatorObserver:
         self.x1_hat = None
         self.x2_hat = np.zeros(n)
         self.x3_hat = np.zeros(n)
-        self._e = np.zeros(n)
 
     def estimate(self, theta: np.ndarray) -> np.ndarray:
         if self.x1_hat is None:
@@ -136,7 +130,7 @@ class _LinearEstimator:
 
     def __init__(self, known_inertia: np.ndarray, tuning: EstimatorTuning | None = None
                  ) -> None:
-        self.inertia = _diag(known_inertia)
+        self.inertia = diagonal_inertia(known_inertia)
         self.tuning = tuning or EstimatorTuning()
         self._phi = None
         self.reset()
@@ -150,7 +144,7 @@ class _LinearEstimator:
         n, m = b.shape
         big = np.zeros((n + m, n + m))
         big[:n, :n], big[:n, n:] = a * sample_period, b * sample_period
-        expm = _expm(big)
+        expm = scipy.linalg.expm(big)
         self._phi, self._gamma = expm[:n, :n], expm[:n, n:]
 
 
@@ -168,8 +162,7 @@ class LinearESO(_LinearEstimator):
     name = "linear_eso"
 
     def reset(self) -> None:
-        self.z = None
-        self._theta = None
+        self.z = None  # the first measurement initialises it (and _theta)
 
     def _matrices(self, sample_period: float) -> None:
         t = sample_period
@@ -238,22 +231,7 @@ class TimeDelayEstimator(_LinearEstimator):
                 self.filter_state = np.zeros((2, len(raw)))  # first raw value is mostly noise
             self.filter_state = self._phi @ self.filter_state + np.outer(self._gamma, raw)
             self._estimate = self.filter_state[0].copy()
-        self._torques = (self._torques + [np.asarray(tau, dtype=float).copy()])[-2:]
-
-
-def _expm(m: np.ndarray) -> np.ndarray:
-    """Matrix exponential by scaling and squaring with a Taylor series (small matrices)."""
-    norm = np.max(np.sum(np.abs(m), axis=1))
-    squarings = max(0, int(math.ceil(math.log2(norm))) + 1) if norm > 0.5 else 0
-    a = m / 2**squarings
-    out = np.eye(len(m))
-    term = np.eye(len(m))
-    for k in range(1, 20):
-        term = term @ a / k
-        out = out + term
-    for _ in range(squarings):
-        out = out @ out
-    return out
+        self._torques = (self._torques + [np.array(tau)])[-2:]
 
 
 ESTIMATORS = {cls.name: cls for cls in (FilteredSuperTwisting, LevantDifferentiatorObserver,

@@ -61,6 +61,27 @@ class ObserverGains:
             self.lambda1**2)
 
 
+def diagonal_inertia(known_inertia) -> np.ndarray:
+    """The known I as one value per joint [kg m^2]: from an (n, n) diagonal matrix, n
+    values, or a scalar for three equal joints.
+
+    Raises:
+        ParameterError: for a matrix that is not diagonal, or a value that is not positive.
+
+    """
+    inertia = np.asarray(known_inertia, dtype=float)
+    if inertia.ndim == 2:
+        if inertia.shape[0] != inertia.shape[1] or np.any(inertia != np.diag(np.diag(inertia))):
+            raise ParameterError("known_inertia", inertia.tolist(), "a diagonal matrix")
+        inertia = np.diag(inertia)
+    elif inertia.ndim == 0:
+        inertia = np.full(3, float(inertia))
+    if inertia.ndim != 1 or not np.all(np.isfinite(inertia) & (inertia > 0)):
+        raise ParameterError("known_inertia", inertia.tolist(),
+                             "positive inertias: a scalar, one per joint, or a diagonal matrix")
+    return inertia.copy()
+
+
 class SuperTwistingObserver:
     """Eqs. (5)-(6) for three decoupled joints, explicit Euler at the sample period.
 
@@ -72,9 +93,7 @@ class SuperTwistingObserver:
     """
 
     def __init__(self, known_inertia: np.ndarray, gains: ObserverGains | None = None) -> None:
-        inertia = np.asarray(known_inertia, dtype=float)
-        self.inertia = (np.diag(inertia) if inertia.ndim == 2
-                        else np.broadcast_to(inertia, (3,)) if inertia.ndim == 0 else inertia)
+        self.inertia = diagonal_inertia(known_inertia)
         self.gains = gains or ObserverGains()
         self.reset()
 

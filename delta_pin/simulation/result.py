@@ -103,14 +103,17 @@ class SimulationResult:
         info = json.loads(meta.read_text())
         return cls(**arrays, config=info["config"], error=info.get("error"))
 
-    def write_joint_log(self, path: str | Path) -> Path:
+    def write_joint_log(self, path: str | Path, measured: bool = False) -> Path:
         """Write the run as a joint log, the format ``delta-pin validate`` reads.
 
         Columns: t, the true theta, theta_dot, theta_ddot, tau and, where there is one,
-        zeta_hat.
+        zeta_hat. With ``measured``: t, the measured (noisy) theta and tau only, what a
+        robot's own log would hold.
         """
         from ..logs import write_log
 
+        if measured:
+            return write_log(path, self.t, theta=self.theta_measured, tau=self.tau)
         return write_log(path, self.t, theta=self.theta, tau=self.tau,
                          theta_dot=self.theta_dot, theta_ddot=self.theta_ddot,
                          zeta_hat=self.zeta_hat if self.has_estimate else None)

@@ -1,0 +1,222 @@
+"""What an identification writes: the identified robot (URDF, friction, a ``[robot]`` table),
+the base parameters with their deviations, residual plots and a report.
+
+The identified URDF is the nominal one with every link's inertial and every motor's rotor
+inertia replaced by a full physical parameter vector that has exactly the identified base
+parameters (the nominal vector moved the least: a minimum-norm change). Any such vector
+gives the same torques, so the file is the identified model, whatever the unidentifiable
+directions hold.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+
+from ..report_document import write_markdown_and_html
+from .fit import IdentificationError, IdentificationResult
+from .regressor import INERTIAL_NAMES
+
+#: Masses and first moments below this are written as zero (round-off of the fit).
+ZERO_MASS = 1e-12
+
+
+def _inertial_xml(values: dict[str, float], indent: str) -> str:
+    m = values["m"]
+    mc = np.array([values["mx"], values["my"], values["mz"]])
+    i_origin = np.array([[values["Ixx"], values["Ixy"], values["Ixz"]],
+                         [values["Ixy"], values["Iyy"], values["Iyz"]],
+                         [values["Ixz"], values["Iyz"], values["Izz"]]])
+    c = mc / m if abs(m) > ZERO_MASS else np.zeros(3)
+    m = m if abs(m) > ZERO_MASS else 0.0
+    # Parallel-axis theorem: I_origin = I_com + m (|c|^2 1 - c c^T).
+    i_com = i_origin - m * (float(c @ c) * np.eye(3) - np.outer(c, c))
+    f = "{:.17g}".format
+    return (f"{indent}<inertial>\n"
+            f"{indent}  <origin xyz=\"{f(c[0])} {f(c[1])} {f(c[2])}\" rpy=\"0 0 0\"/>\n"
+            f"{indent}  <mass value=\"{f(m)}\"/>\n"
+            f"{indent}  <inertia ixx=\"{f(i_com[0, 0])}\" ixy=\"{f(i_com[0, 1])}\" "
+            f"ixz=\"{f(i_com[0, 2])}\" iyy=\"{f(i_com[1, 1])}\" iyz=\"{f(i_com[1, 2])}\" "
+            f"izz=\"{f(i_com[2, 2])}\"/>\n"
+            f"{indent}</inertial>")
+
+
+def identified_urdf(text: str, result: IdentificationResult, bodies: tuple[str, ...],
+                    actuated: tuple[str, ...]) -> str:
+    """``text`` with the identified inertials and rotor inertias."""
+    values = dict(zip(result.names, result.parameters, strict=True))
+    for body in bodies:
+        params = {p: values[f"{body}.{p}"] for p in INERTIAL_NAMES}
+        if params["m"] < -ZERO_MASS:
+            raise IdentificationError(
+                f"the identified parameters give link {body!r} a negative mass "
+                f"({params['m']:.3g} kg): no URDF holds it; fit with --bounded (physically "
+                "consistent masses) or excite the robot more")
+        if abs(params["m"]) <= ZERO_MASS:
+            if any(abs(v) > ZERO_MASS for v in params.values()):
+                raise IdentificationError(f"the identified parameters give link {body!r} "
+                                          "inertia without mass; fit with --bounded")
+            continue  # a massless link stays massless
+        empty = re.search(rf'( *)<link name="{re.escape(body)}"\s*/>', text)
+        if empty is not None:  # a massless link: it gets an inertial if the fit gives one
+            indent = empty.group(1)
+            text = (text[:empty.start()] + f'{indent}<link name="{body}">\n'
+                    + _inertial_xml(params, indent + "  ") + f"\n{indent}</link>"
+                    + text[empty.end():])
+            continue
+        link = re.search(rf'<link name="{re.escape(body)}"\s*>(.*?)</link>', text, re.S)
+        if link is None:
+            raise ValueError(f"link {body!r} not found in the URDF")
+        inner = link.group(1)
+        block = re.search(r"( *)<inertial>.*?</inertial>", inner, re.S)
+        if block is not None:
+            new_inner = (inner[:block.start()] + _inertial_xml(params, block.group(1))
+                         + inner[block.end():])
+        else:
+            new_inner = "\n" + _inertial_xml(params, "    ") + inner
+        text = text[:link.start(1)] + new_inner + text[link.end(1):]
+    for joint in actuated:
+        armature = values[f"armature.{joint}"]
+        trans = re.search(rf'<transmission[^>]*>(?:(?!</transmission>).)*?<joint name="'
+                          rf'{re.escape(joint)}".*?</transmission>', text, re.S)
+        if trans is None:
+            raise ValueError(f"no transmission for joint {joint!r}")
+        block = trans.group(0)
+        ratio = re.search(r'<drake:gear_ratio value="([^"]+)"', block)
+        gear = float(ratio.group(1)) if ratio else 1.0
+        new = re.sub(r'<drake:rotor_inertia value="[^"]+"',
+                     f'<drake:rotor_inertia value="{armature / gear**2:.17g}"', block)
+        text = text[:trans.start()] + new + text[trans.end():]
+    return text
+
+
+def _robot_toml(urdf_name: str, result: IdentificationResult, command: str) -> str:
+    f = result.friction
+
+    def vec(values) -> str:
+        return "[" + ", ".join(f"{float(x):.17g}" for x in values) + "]"
+
+    return (f"# Identified by `{command}`.\n"
+            "# A study takes this [robot] table (copy it into the study file, with the URDF's\n"
+            "# path relative to it); `delta-pin validate --model robot.toml` reads it as is.\n"
+            "[robot]\n"
+            f'urdf = "{urdf_name}"\n\n'
+            "[robot.friction]\n"
+            f"gamma1 = {vec(f.gamma1)}\ngamma2 = {vec(f.gamma2)}\ngamma3 = {vec(f.gamma3)}\n"
+            f"gamma4 = {vec(f.gamma4)}\ngamma5 = {vec(f.gamma5)}\ngamma6 = {vec(f.gamma6)}\n")
+
+
+def _residual_figure(result: IdentificationResult, path: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
+    for j, ax in enumerate(axes):
+        ax.plot(result.t_fit, result.tau_fit[:, j], lw=0.8, label="log (filtered)")
+        ax.plot(result.t_fit, result.tau_model_fit[:, j], lw=0.8, ls="--",
+                label="identified model")
+        if len(result.t_holdout):
+            ax.plot(result.t_holdout, result.tau_holdout[:, j], lw=0.8, color="C2",
+                    label="held out: log")
+            ax.plot(result.t_holdout, result.tau_model_holdout[:, j], lw=0.8, ls="--",
+                    color="C3", label="held out: model")
+        ax.set_ylabel(f"τ{j + 1} [N·m]")
+        ax.grid(alpha=0.3)
+    axes[0].legend(ncol=4, fontsize=8, loc="upper right")
+    axes[-1].set_xlabel("t [s]")
+    rms = ", ".join(f"{x:.3g}" for x in result.rms("holdout"))
+    fig.suptitle(f"Joint torques: the log against the identified model (held-out RMS "
+                 f"[{rms}] N·m)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def summary(result: IdentificationResult) -> dict:
+    """The identification's figures (``summary.json``)."""
+    base = result.base
+    return {
+        "base_parameters": [
+            {"name": base.label(b), "grouping": base.grouping(b),
+             "nominal": float(result.nominal[b]), "estimate": float(result.estimate[b]),
+             "std": float(result.std[b]), "relative_std": float(result.relative_std[b]),
+             "status": "kept nominal" if b in result.kept_nominal else "identified"}
+            for b in range(base.rank)],
+        "unidentifiable": base.unidentifiable_names(),
+        "friction": result.friction.as_dict(),
+        "offset_n_m": result.offset.tolist(),
+        "condition_number": result.condition_number,
+        "residual_sigma_n_m": result.sigma.tolist(),
+        "torque_rms_error_fit_n_m": result.rms("fit").tolist(),
+        "torque_rms_error_holdout_n_m": result.rms("holdout").tolist(),
+        "samples_fit": len(result.t_fit),
+        "samples_holdout": len(result.t_holdout),
+        "notes": list(result.notes),
+    }
+
+
+def write_identification(result: IdentificationResult, model, out: str | Path,
+                         command: str = "delta-pin identify") -> list[Path]:
+    """Write identified.urdf, friction.json, robot.toml, base_parameters.csv, summary.json,
+    residuals.png and report.md/html into ``out``."""
+    from .regressor import ClosedChainRegressor
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    bodies = ClosedChainRegressor(model).bodies
+    urdf = out / "identified.urdf"
+    urdf.write_text(identified_urdf(model.urdf_text, result, bodies, model.actuated_names))
+    friction = out / "friction.json"
+    friction.write_text(json.dumps(result.friction.as_dict(), indent=2) + "\n")
+    robot = out / "robot.toml"
+    robot.write_text(_robot_toml(urdf.name, result, command))
+    data = summary(result)
+    summary_path = out / "summary.json"
+    summary_path.write_text(json.dumps(data, indent=2) + "\n")
+    table = out / "base_parameters.csv"
+    lines = ["name,grouping,nominal,estimate,std,relative_std,status"]
+    lines += [f"{p['name']},\"{p['grouping']}\",{p['nominal']!r},{p['estimate']!r},"
+              f"{p['std']!r},{p['relative_std']!r},{p['status']}"
+              for p in data["base_parameters"]]
+    table.write_text("\n".join(lines) + "\n")
+    figure = _residual_figure(result, out / "residuals.png")
+    rows = [[p["name"], f"`{p['grouping']}`", f"{p['nominal']:.6g}", f"{p['estimate']:.6g}",
+             f"{p['std']:.3g}", f"{100 * p['relative_std']:.2g}%", p["status"]]
+            for p in data["base_parameters"]]
+    hold = ", ".join(f"{x:.3g}" for x in data["torque_rms_error_holdout_n_m"])
+    fit = ", ".join(f"{x:.3g}" for x in data["torque_rms_error_fit_n_m"])
+    f = result.friction
+    blocks = [
+        ("h1", "Identification of the Delta's inertial and friction parameters"),
+        ("p", f"Written by `{command}`: {data['samples_fit']} samples fitted, "
+              f"{data['samples_holdout']} held out. Condition number of the scaled base "
+              f"regressor: {result.condition_number:.4g}."),
+        ("ul", data["notes"]),
+        ("h2", "Cross-validation"),
+        ("p", f"Torque RMS error per joint on the fitted part [{fit}] N·m (the noise floor "
+              f"the model reaches), on the held-out part [{hold}] N·m."),
+        ("img", figure.name, "Joint torques: log against the identified model"),
+        ("h2", "Friction"),
+        ("p", f"Coulomb γ4 = {', '.join(f'{x:.4g}' for x in f.gamma4)} N·m (shape γ5 = "
+              f"{', '.join(f'{x:g}' for x in f.gamma5)} s/rad fixed); viscous γ6 = "
+              f"{', '.join(f'{x:.4g}' for x in f.gamma6)} N·m·s/rad; offsets "
+              f"{', '.join(f'{x:.3g}' for x in result.offset)} N·m."),
+        ("h2", "Base parameters"),
+        ("p", "Each is one physical parameter plus the ones it is grouped with (Gautier's "
+              "base parameters, found by QR with column pivoting). Relative deviation: "
+              "the standard deviation over the larger of the estimate and the parameter's "
+              "significant size."),
+        ("table", ["base parameter", "grouping", "nominal", "identified", "std", "rel. std",
+                   "status"], rows),
+        ("h2", "Unidentifiable"),
+        ("p", "No torque depends on these (never fitted): "
+              + (", ".join(f"`{n}`" for n in data["unidentifiable"]) or "none") + "."),
+    ]
+    paths = write_markdown_and_html(blocks, out, title="delta-pin identification")
+    return [urdf, friction, robot, summary_path, table, figure, *paths]
