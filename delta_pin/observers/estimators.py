@@ -223,7 +223,7 @@ class TimeDelayEstimator(_LinearEstimator):
     def propagate(self, tau: np.ndarray, sample_period: float) -> None:
         if self._phi is None:
             self._matrices(sample_period)
-        if len(self._angles) == 3 and len(self._torques) == 2:
+        if len(self._torques) == 2:  # then three angles are in (one more each sample)
             t0, t1, t2 = self._angles
             raw = (self.inertia * (t2 - 2 * t1 + t0) / sample_period**2
                    - 0.5 * (self._torques[0] + self._torques[1]))

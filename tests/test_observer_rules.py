@@ -1,0 +1,109 @@
+"""The observers' parameter rules and laws against values worked out by hand.
+
+Each rule is checked at its boundary (refused there, accepted just inside) with the message
+naming the field, the value and what was expected; each law at points whose value follows
+from its equation with pencil and paper.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from delta_pin import ParameterError
+from delta_pin.observers import ObserverGains
+from delta_pin.observers.adaptive_gain import AdaptiveGain
+from delta_pin.observers.estimators import ESTIMATORS, EstimatorTuning
+
+REFUSED = [
+    (AdaptiveGain, "kt", 0.0, "a number in (0, 1) (Eq. (18))"),
+    (AdaptiveGain, "kt", 1.0, "a number in (0, 1) (Eq. (18))"),
+    (AdaptiveGain, "kt", -0.5, "a number in (0, 1) (Eq. (18))"),
+    (AdaptiveGain, "e_max", 0.0, "a positive error bound in rad"),
+    (AdaptiveGain, "e_max", math.inf, "a positive error bound in rad"),
+    (AdaptiveGain, "e_max", -1.0, "a positive error bound in rad"),
+    (ObserverGains, "lambda1", 0.0, "a positive finite gain"),
+    (ObserverGains, "lambda2", -1.0, "a positive finite gain"),
+    (ObserverGains, "rho", math.inf, "a positive finite gain"),
+    (ObserverGains, "z2_form", "sign", "one of ('standard', 'as_printed')"),
+]
+ACCEPTED = [(AdaptiveGain, "kt", 0.999), (AdaptiveGain, "kt", 1e-6),
+            (AdaptiveGain, "e_max", 1e-6), (ObserverGains, "lambda1", 0.5),
+            (ObserverGains, "lambda2", 0.5), (ObserverGains, "rho", 0.5)]
+
+
+@pytest.mark.parametrize("cls, field, value, expected", REFUSED)
+def test_a_bad_value_is_refused_with_its_name_and_the_rule(cls, field, value, expected):
+    with pytest.raises(ParameterError) as caught:
+        cls(**{field: value})
+    assert str(caught.value) == f"{field}={value!r} is invalid: expected {expected}"
+
+
+@pytest.mark.parametrize("cls, field, value", ACCEPTED)
+def test_a_value_just_inside_the_rule_is_accepted(cls, field, value):
+    assert getattr(cls(**{field: value}), field) == value
+
+
+def test_the_adaptive_gain_follows_eq_18():
+    """k = 1 - (1 - kt) |e| / e_max in [kt, 1]: with kt = 0.2 and e_max = 0.5 rad, k is 1 at
+    e = 0, 0.6 at |e| = 0.25 rad, 0.2 from |e| = 0.5 rad on."""
+    gain = AdaptiveGain(kt=0.2, e_max=0.5)
+    e = np.array([0.0, -0.25, 0.25, 0.5, -2.0, 0.125])
+    np.testing.assert_allclose(gain(e), [1.0, 0.6, 0.6, 0.2, 0.2, 0.8], rtol=1e-15)
+    assert np.array_equal(AdaptiveGain(enabled=False)(e), np.ones(6))
+
+
+def test_the_papers_condition_15():
+    """lambda2 > rho + 2 rho^2 / lambda1^2 (with lambda1 > 0): at lambda1 = 50, rho = 100 the
+    bound is 100 + 20000 / 2500 = 108."""
+    assert ObserverGains(lambda1=50, lambda2=108.01, rho=100).paper_condition_holds()
+    assert not ObserverGains(lambda1=50, lambda2=108.0, rho=100).paper_condition_holds()
+    gains = ObserverGains(lambda1=50, lambda2=5000, rho=100)
+    # rho + 2 rho^2 / 2500 = 5000 at rho = (-2500 + sqrt(2500^2 + 8 * 2500 * 5000)) / 4
+    # = 1951.94: 1951.9 gives 4999.8, 1952 gives 5000.2.
+    assert gains.paper_condition_holds(1951.9) and not gains.paper_condition_holds(1952.0)
+    assert gains.paper_condition_holds()  # its own rho, 100
+
+
+def test_the_esos_estimation_error_obeys_its_triple_pole():
+    """With no input, the error e_k = (Phi - L c)^k e_0 of a system whose characteristic
+    polynomial is (z - beta)^3 satisfies e_(k+3) = 3 beta e_(k+2) - 3 beta^2 e_(k+1)
+    + beta^3 e_k (Cayley-Hamilton), here for the disturbance component, started from a
+    wrong disturbance estimate of 2 rad/s^2 and the position right. A model that is not
+    the plant's (a coefficient of Phi or Gamma off) leaves a forced part that breaks it."""
+    inertia = np.full(3, 5e-3)
+    period, bandwidth = 1e-3, 236.4
+    est = ESTIMATORS["linear_eso"](np.diag(inertia), EstimatorTuning(bandwidth=bandwidth))
+    accel = 2.0  # the true zeta / I [rad/s^2]; the ESO starts at 0
+    theta, rate, errors, position = np.zeros(3), np.zeros(3), [], []
+    for _ in range(40):
+        errors.append(est.estimate(theta.copy()) / inertia - accel)
+        position.append(est.z[0] - theta)  # the estimate of theta before this sample's
+        est.propagate(np.zeros(3), period)
+        theta, rate = theta + period * rate + 0.5 * period**2 * accel, rate + period * accel
+    beta = math.exp(-bandwidth * period)
+    for e in (np.array(errors)[:, 0], np.array(position)[1:, 0]):
+        residual = e[3:] - 3 * beta * e[2:-1] + 3 * beta**2 * e[1:-2] - beta**3 * e[:-3]
+        assert np.max(np.abs(residual)) < 1e-9 * np.max(np.abs(e))
+
+
+def test_an_eso_started_on_the_true_state_stays_on_it():
+    """Its model is the plant's exact sampling while zeta is constant: from the true state
+    (theta, theta_dot, zeta / I) the innovation is zero at every sample, whatever the
+    torque, so the estimate never moves. A wrong entry of Phi or Gamma predicts another
+    angle, and the innovation moves the estimate at once."""
+    inertia = np.array([4e-3, 5e-3, 6e-3])
+    zeta = np.array([0.3, -0.2, 0.1])
+    period = 1e-3
+    est = ESTIMATORS["linear_eso"](np.diag(inertia), EstimatorTuning())
+    theta, rate = np.array([0.4, -0.3, 0.6]), np.array([1.0, -2.0, 0.5])
+    est.estimate(theta.copy())
+    est.z = np.vstack([theta, rate, zeta / inertia])
+    worst = 0.0
+    for k in range(300):
+        worst = max(worst, float(np.max(np.abs(est.estimate(theta.copy()) - zeta))))
+        tau = 0.2 * np.sin(0.05 * k + np.arange(3))
+        est.propagate(tau, period)
+        acc = (tau + zeta) / inertia
+        theta, rate = theta + period * rate + 0.5 * period**2 * acc, rate + period * acc
+    assert worst < 1e-12
