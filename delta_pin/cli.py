@@ -565,6 +565,20 @@ def _cmd_tune(args: argparse.Namespace) -> int:
 def _cmd_bench(args: argparse.Namespace) -> int:
     from .bench.run import print_bench, run_bench, write_json
 
+    if args.precision:
+        from .bench.precision import precision_markdown, run_precision, targets, write_precision
+
+        if not args.json:
+            raise ParameterError("--precision", "without --json",
+                                 "--json FILE for the points (the plot and tables go beside)")
+        result = run_precision(rounds=args.rounds, mujoco=not args.no_mujoco,
+                               drake=not args.no_drake)
+        print(precision_markdown(result))
+        for what, met, figure in targets(result):
+            print(f"{'met' if met else 'NOT MET'}: {what}: {figure}")
+        for path in write_precision(result, args.json):
+            print(f"wrote {path}")
+        return 0
     result = run_bench(rounds=args.rounds, full=args.full, mujoco=not args.no_mujoco)
     print_bench(result)
     if args.json:
@@ -864,6 +878,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rounds", type=POSITIVE_INT, default=5, help="interleaved repetitions")
     p.add_argument("--full", action="store_true", help="add reproduce and the quick study")
     p.add_argument("--no-mujoco", action="store_true", help="skip the MuJoCo figures")
+    p.add_argument("--precision", action="store_true",
+                   help="work-precision diagrams instead: every engine's error against its "
+                        "cost over a ladder of settings (open loop 1 s, closed loop 5 s; "
+                        "several minutes); needs --json")
+    p.add_argument("--no-drake", action="store_true", help="with --precision: skip Drake")
     p.set_defaults(func=_cmd_bench)
 
     p = command("urdf", "write (or check) the URDFs generated from the parameters",

@@ -75,3 +75,81 @@ def test_a_mujoco_run_records_mujocos_integrator(distributed):
                  plant=MujocoPlant(distributed, timestep=5e-4))
     assert r.config["integration"]["scheme"] == "mujoco"
     assert r.config["integration"]["timestep"] == 5e-4
+
+
+# --- Drake as a third plant, and the work-precision comparison ---------------------------
+
+import dataclasses  # noqa: E402
+
+from delta_pin import DeltaModel, FrictionParameters  # noqa: E402
+
+needs_drake = pytest.mark.skipif(__import__("importlib").util.find_spec("pydrake") is None,
+                                 reason="Drake is not installed (pip install 'delta-pin[drake]')")
+
+
+@needs_drake
+def test_drake_follows_the_exact_plant_open_loop_and_holds_its_closures():
+    """The same torques for 1 s: at 0.25 ms Drake's SAP stays within 1e-4 rad of the exact
+    plant (it converges towards it as its step shrinks) with ball-constraint gaps below
+    1e-8 m; the reference has Drake's own transmissions' reflected inertia."""
+    from delta_pin.bench.crosscheck import TorqueReplay, replay_torques
+    from delta_pin.bench.drake_plant import DrakePlant
+    from delta_pin.simulation.simulator import SimulationSettings, simulate
+
+    model, friction = DeltaModel.from_parameters(), FrictionParameters()
+    torques = replay_torques(model, 1.0)
+    settings = SimulationSettings(duration=1.0, noise_variance=0.0)
+    ours = simulate(model, TorqueReplay(torques), None, settings, friction)
+    errors = []
+    for step in (1e-3, 2.5e-4):
+        plant = DrakePlant(model, friction, timestep=step)
+        run = simulate(model, TorqueReplay(torques), None,
+                       dataclasses.replace(settings, closure_bound=1e-3), friction, plant=plant)
+        errors.append(np.max(np.abs(run.theta - ours.theta)))
+        assert run.config["integration"]["solver"] == "SAP"
+    assert errors[1] < 1e-4 and errors[1] < 0.1 * errors[0]
+    assert np.max(run.closure_residual) < 1e-8
+
+
+@needs_drake
+def test_the_precision_bench_records_points_and_diverged_runs(monkeypatch, tmp_path):
+    import json
+
+    from delta_pin.bench import precision
+
+    monkeypatch.setattr(precision, "CASES", {"open_loop": 0.2})
+    monkeypatch.setattr(precision, "DIVERGED_GAP", 1e-5)  # MuJoCo's 0.8 mm gap: "diverged"
+    chosen = [precision.Setting("delta_pin", "multirate 1 substep", "multirate", 1),
+              precision.Setting("mujoco", "Euler 1 ms", integrator="Euler", timestep=1e-3),
+              precision.Setting("drake", "SAP 1 ms", timestep=1e-3)]
+    result = precision.run_precision(rounds=1, settings=chosen)
+    points = {p["engine"]: p for p in result["points"]}
+    assert set(points) == {"delta_pin", "mujoco", "drake"}
+    assert points["mujoco"]["diverged"] and points["mujoco"]["max_theta_error_rad"] is None
+    assert not points["drake"]["diverged"]
+    assert points["delta_pin"]["max_closure_m"] < 1e-12
+    assert result["references"]["open_loop"]["halving_change_rad"] < precision.REFERENCE_TOL
+    paths = precision.write_precision(result, tmp_path / "p.json")
+    listed = json.loads(paths[0].read_text())
+    assert {tuple(sorted(p)) for p in listed} == {(
+        "case", "cost_s_per_sim_s", "diverged", "engine", "max_closure_m",
+        "max_theta_error_rad", "setting")}
+    assert all(p.exists() for p in paths)
+
+
+def test_a_missing_engine_is_named_and_the_rest_runs(monkeypatch, capsys):
+    import importlib.util
+
+    from delta_pin.bench import precision
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name in ("pydrake", "mujoco") else real(name, *a))
+    monkeypatch.setattr(precision, "CASES", {"open_loop": 0.1})
+    monkeypatch.setattr(precision, "ladder", lambda period, mujoco, drake: [
+        precision.Setting("delta_pin", "multirate 1 substep", "multirate", 1)]
+        + ([precision.Setting("drake", "SAP 1 ms", timestep=1e-3)] if drake else []))
+    result = precision.run_precision(rounds=1)
+    err = capsys.readouterr().err
+    assert "pip install 'delta-pin[drake]'" in err and "pip install 'delta-pin[bench]'" in err
+    assert [p["engine"] for p in result["points"]] == ["delta_pin"]

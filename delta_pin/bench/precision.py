@@ -1,0 +1,329 @@
+"""Work-precision diagrams: each engine's cost against the accuracy it buys.
+
+Numerical analysts compare integrators by the error each reaches per unit of work; here the
+engines (ours, MuJoCo, Drake) are compared the same way, on two cases of the paper's robot:
+
+``open_loop``
+    one torque sequence (a gravity hold plus small sines) replayed for 1 s, every engine
+    fed the same torques whatever it does with them;
+``closed_loop``
+    the paper's PD on the circle for 5 s at 1 ms, without angle noise (noise would make
+    every engine's friction band chatter differently, and the comparison one of noise).
+
+The reference is ours at steps fine enough that halving them moves theta by less than
+:data:`REFERENCE_TOL` (checked, and recorded). Every point is one engine at one setting:
+its wall time per simulated second (the median of interleaved rounds, in one process), its
+largest |theta - theta_ref| over the run, and its largest closure gap. A setting at which an
+engine goes unstable or stops is recorded as diverged, with no error.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.util
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..console import note
+from ..controllers.pd import PDController
+from ..exceptions import DeltaPinError
+from ..model import DeltaModel
+from ..parameters import FrictionParameters
+from ..simulation.simulator import SimulationSettings, simulate
+from ..trajectories import Circle, joint_reference
+from .crosscheck import TorqueReplay, replay_torques
+
+#: Halving the reference's steps moves theta by less than this [rad].
+REFERENCE_TOL = 1e-10
+#: The accuracies at which the engines' costs are compared [rad].
+ACCURACIES = (1e-3, 1e-4, 1e-6)
+#: A closure gap beyond this, or a non-finite state, is a diverged run [m].
+DIVERGED_GAP = 0.05
+CASES = {"open_loop": 1.0, "closed_loop": 5.0}
+#: The open loop holds each torque for 2 ms, so that MuJoCo's 2 ms step fits it.
+OPEN_LOOP_PERIOD = 2e-3
+
+
+@dataclass(frozen=True)
+class Setting:
+    """One engine at one setting."""
+
+    engine: str  # delta_pin, mujoco or drake
+    name: str  # e.g. "multirate 2 substeps", "RK4 0.5 ms"
+    scheme: str | None = None  # ours: multirate or rk4
+    substeps: int | None = None
+    integrator: str | None = None  # MuJoCo's
+    timestep: float | None = None  # MuJoCo's or Drake's [s]
+
+
+def ladder(period: float, mujoco: bool = True, drake: bool = True) -> list[Setting]:
+    """Every setting of the comparison at control period ``period``: ours multirate at 1, 2,
+    4 substeps and rk4 at 250, 125, 62.5 us; MuJoCo's Euler, implicitfast and RK4 at 2, 1,
+    0.5, 0.25, 0.1 ms; Drake's SAP at 1, 0.5, 0.25, 0.1 ms (steps that divide the period)."""
+    out = [Setting("delta_pin", f"multirate {n} substep{'s' if n > 1 else ''}", "multirate", n)
+           for n in (1, 2, 4)]
+    out += [Setting("delta_pin", f"rk4 {dt * 1e6:g} us", "rk4", int(round(period / dt)))
+            for dt in (250e-6, 125e-6, 62.5e-6)]
+
+    def divides(dt: float) -> bool:
+        n = period / dt
+        return abs(n - round(n)) < 1e-9 and round(n) >= 1
+
+    if mujoco:
+        out += [Setting("mujoco", f"{integ} {dt * 1e3:g} ms", integrator=integ, timestep=dt)
+                for integ in ("Euler", "implicitfast", "RK4")
+                for dt in (2e-3, 1e-3, 5e-4, 2.5e-4, 1e-4) if divides(dt)]
+    if drake:
+        out += [Setting("drake", f"SAP {dt * 1e3:g} ms", timestep=dt)
+                for dt in (1e-3, 5e-4, 2.5e-4, 1e-4) if divides(dt)]
+    return out
+
+
+def _case(case: str, model: DeltaModel):
+    """(controller factory, reference or None, settings) of a case."""
+    duration = CASES[case]
+    if case == "open_loop":
+        torques = replay_torques(model, duration, OPEN_LOOP_PERIOD)
+        settings = SimulationSettings(duration=duration, sample_period=OPEN_LOOP_PERIOD,
+                                      noise_variance=0.0)
+        return (lambda: TorqueReplay(torques)), None, settings
+    settings = SimulationSettings(duration=duration, noise_variance=0.0)
+    reference = joint_reference(Circle(), model.geometry, settings.times())
+    return (lambda: PDController()), reference, settings
+
+
+def _plant(setting: Setting, model: DeltaModel, friction: FrictionParameters):
+    if setting.engine == "mujoco":
+        import mujoco
+
+        from .mujoco_plant import MujocoPlant
+
+        plant = MujocoPlant(model, friction, timestep=setting.timestep)
+        opt = plant.mj_model.opt
+        opt.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{setting.integrator.upper()}")
+        opt.tolerance, opt.iterations = 1e-12, 200  # as tight as its solver goes
+        return plant
+    if setting.engine == "drake":
+        from .drake_plant import DrakePlant
+
+        return DrakePlant(model, friction, timestep=setting.timestep)
+    return None  # ours: the simulator makes it from the settings
+
+
+def _run(setting: Setting, case: str, model: DeltaModel, friction: FrictionParameters):
+    """(theta (n, 3) or None if diverged, max closure gap, wall seconds)."""
+    make, reference, settings = _case(case, model)
+    if setting.engine == "delta_pin":
+        settings = dataclasses.replace(settings, scheme=setting.scheme,
+                                       substeps=setting.substeps)
+    else:
+        settings = dataclasses.replace(settings, closure_bound=DIVERGED_GAP)
+    plant = _plant(setting, model, friction)
+    start = time.perf_counter()
+    try:
+        result = simulate(model, make(), reference, settings, friction, plant=plant)
+    except (DeltaPinError, RuntimeError, FloatingPointError):
+        return None, math.nan, time.perf_counter() - start
+    wall = time.perf_counter() - start
+    if result.error or not np.all(np.isfinite(result.theta)):
+        return None, math.nan, wall
+    return result.theta, float(np.max(result.closure_residual)), wall
+
+
+def reference_run(case: str, model: DeltaModel, friction: FrictionParameters
+                  ) -> tuple[np.ndarray, dict]:
+    """Ours (rk4) with the steps halved until theta moves by less than REFERENCE_TOL."""
+    previous, substeps = None, 64  # finer than any setting of the ladder
+    while True:
+        theta, _, _ = _run(Setting("delta_pin", "reference", "rk4", substeps), case, model,
+                           friction)
+        if previous is not None:
+            change = float(np.max(np.abs(theta - previous)))
+            if change < REFERENCE_TOL or substeps >= 512:
+                return theta, {"scheme": "rk4", "substeps": substeps,
+                               "halving_change_rad": change}
+        previous, substeps = theta, substeps * 2
+
+
+def run_precision(rounds: int = 3, mujoco: bool = True, drake: bool = True,
+                  cases: tuple[str, ...] | None = None, settings: list[Setting] | None = None
+                  ) -> dict:
+    """Every point of every case; the engines' timings interleaved over ``rounds``."""
+    cases = tuple(CASES) if cases is None else cases
+    if mujoco and importlib.util.find_spec("mujoco") is None:
+        note("MuJoCo is not installed, so its points are skipped (pip install "
+             "'delta-pin[bench]')")
+        mujoco = False
+    if drake and importlib.util.find_spec("pydrake") is None:
+        note("Drake is not installed, so its points are skipped (pip install "
+             "'delta-pin[drake]')")
+        drake = False
+    model, friction = DeltaModel.from_parameters(), FrictionParameters()
+    points, references = [], {}
+    for case in cases:
+        period = _case(case, model)[2].sample_period
+        chosen = settings if settings is not None else ladder(period, mujoco, drake)
+        theta_ref, info = reference_run(case, model, friction)
+        references[case] = info
+        walls: dict[Setting, list[float]] = {s: [] for s in chosen}
+        outcome: dict[Setting, tuple] = {}
+        for _ in range(rounds):
+            for s in chosen:  # interleaved: each round sees every engine on the same host
+                theta, gap, wall = _run(s, case, model, friction)
+                walls[s].append(wall)
+                outcome[s] = (theta, gap)
+        duration = CASES[case]
+        for s in chosen:
+            theta, gap = outcome[s]
+            diverged = theta is None
+            points.append({
+                "engine": s.engine, "setting": s.name, "case": case,
+                "cost_s_per_sim_s": float(np.median(walls[s])) / duration,
+                "max_theta_error_rad": None if diverged
+                else float(np.max(np.abs(theta - theta_ref))),
+                "max_closure_m": None if diverged else gap,
+                "diverged": diverged,
+            })
+    return {"points": points, "references": references, "rounds": rounds,
+            "accuracies_rad": list(ACCURACIES)}
+
+
+def cheapest(points: list[dict], case: str, engine: str, accuracy: float) -> dict | None:
+    """The cheapest point of ``engine`` in ``case`` whose error is within ``accuracy``."""
+    ok = [p for p in points if p["case"] == case and p["engine"] == engine
+          and not p["diverged"] and p["max_theta_error_rad"] <= accuracy]
+    return min(ok, key=lambda p: p["cost_s_per_sim_s"]) if ok else None
+
+
+def dominated_by_peers(points: list[dict], case: str) -> list[tuple[dict, dict]]:
+    """Pairs (ours, peer) where the peer point is both cheaper and more accurate."""
+    ours = [p for p in points if p["case"] == case and p["engine"] == "delta_pin"
+            and not p["diverged"]]
+    peers = [p for p in points if p["case"] == case and p["engine"] != "delta_pin"
+             and not p["diverged"]]
+    return [(o, p) for o in ours for p in peers
+            if p["cost_s_per_sim_s"] < o["cost_s_per_sim_s"]
+            and p["max_theta_error_rad"] < o["max_theta_error_rad"]]
+
+
+def comparison_rows(points: list[dict]) -> list[list[str]]:
+    """Per case and accuracy: each engine's cheapest setting that reaches it, and our cost
+    ratio to it."""
+    rows = []
+    for case in CASES:
+        for acc in ACCURACIES:
+            ours = cheapest(points, case, "delta_pin", acc)
+            for engine in ("mujoco", "drake"):
+                if not any(p["engine"] == engine and p["case"] == case for p in points):
+                    continue
+                peer = cheapest(points, case, engine, acc)
+                if ours is None or peer is None:
+                    ratio = "ours does not reach it" if ours is None else \
+                        f"{engine} does not reach it"
+                else:
+                    ratio = f"{peer['cost_s_per_sim_s'] / ours['cost_s_per_sim_s']:.3g}x"
+                rows.append([case, f"{acc:g}",
+                             "-" if ours is None else
+                             f"{ours['setting']} ({ours['cost_s_per_sim_s']:.3g} s/s)",
+                             engine, "-" if peer is None else
+                             f"{peer['setting']} ({peer['cost_s_per_sim_s']:.3g} s/s)", ratio])
+    return rows
+
+
+def plot_precision(result: dict, path) -> object:
+    """Error against cost, log-log, one line per engine and integrator, a panel per case."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(CASES), figsize=(13, 5.5))
+    for ax, case in zip(np.atleast_1d(axes), CASES, strict=True):
+        groups: dict[str, list[dict]] = {}
+        for p in result["points"]:
+            if p["case"] == case and not p["diverged"] and p["max_theta_error_rad"] > 0:
+                family = p["engine"] + ": " + p["setting"].split(" ")[0]
+                groups.setdefault(family, []).append(p)
+        for family, pts in sorted(groups.items()):
+            pts = sorted(pts, key=lambda p: p["cost_s_per_sim_s"])
+            style = {"delta_pin": "-o", "mujoco": "--s", "drake": ":^"}[family.split(":")[0]]
+            ax.loglog([p["cost_s_per_sim_s"] for p in pts],
+                      [p["max_theta_error_rad"] for p in pts], style, label=family)
+        for acc in ACCURACIES:
+            ax.axhline(acc, color="grey", lw=0.5, ls=":")
+        ax.set_xlabel("wall time per simulated second [s/s]")
+        ax.set_ylabel("max |θ − θ_ref| over the run [rad]")
+        ax.set_title(f"{case.replace('_', ' ')} ({CASES[case]:g} s)")
+        ax.grid(alpha=0.3, which="both")
+        if groups:
+            ax.legend(fontsize=8)
+    fig.suptitle("Work-precision: error against cost, the exact plant against MuJoCo and "
+                 "Drake")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    fig.savefig(str(path).rsplit(".", 1)[0] + ".pdf")
+    plt.close(fig)
+    return path
+
+
+def precision_markdown(result: dict) -> str:
+    """The points and the comparison as Markdown tables."""
+    lines = ["| case | engine | setting | cost [s per simulated s] | max θ error [rad] | "
+             "max closure gap [m] |", "|---|---|---|---|---|---|"]
+    for p in result["points"]:
+        err = "diverged" if p["diverged"] else f"{p['max_theta_error_rad']:.3g}"
+        gap = "-" if p["diverged"] else f"{p['max_closure_m']:.3g}"
+        lines.append(f"| {p['case']} | {p['engine']} | {p['setting']} | "
+                     f"{p['cost_s_per_sim_s']:.3g} | {err} | {gap} |")
+    lines += ["", "| case | accuracy [rad] | ours, cheapest | peer | peer, cheapest | "
+              "peer cost / ours |", "|---|---|---|---|---|---|"]
+    lines += ["| " + " | ".join(row) + " |" for row in comparison_rows(result["points"])]
+    return "\n".join(lines) + "\n"
+
+
+def write_precision(result: dict, path) -> list:
+    """``path`` (the JSON list of points), and beside it the plot (PNG, PDF) and tables."""
+    import json
+    from pathlib import Path
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(result["points"], indent=2) + "\n")
+    meta = path.with_name(path.stem + "_info.json")
+    meta.write_text(json.dumps({k: v for k, v in result.items() if k != "points"},
+                               indent=2) + "\n")
+    table = path.with_suffix(".md")
+    table.write_text(precision_markdown(result))
+    figure = plot_precision(result, path.with_suffix(".png"))
+    return [path, meta, table, figure, path.with_suffix(".pdf")]
+
+
+def targets(result: dict) -> list[tuple[str, bool, str]]:
+    """The issue's targets: (what, met, the figure)."""
+    points = result["points"]
+    out = []
+    for case in CASES:
+        beaten = dominated_by_peers(points, case)
+        out.append((f"ours on the Pareto front ({case})", not beaten,
+                    "no peer point is cheaper and more accurate" if not beaten else
+                    f"{beaten[0][1]['engine']} {beaten[0][1]['setting']} beats "
+                    f"{beaten[0][0]['setting']}"))
+    ours = cheapest(points, "open_loop", "delta_pin", 1e-4)
+    peers = [cheapest(points, "open_loop", e, 1e-4) for e in ("mujoco", "drake")]
+    peers = [p for p in peers if p is not None]
+    if ours and peers:
+        best = min(peers, key=lambda p: p["cost_s_per_sim_s"])
+        ratio = best["cost_s_per_sim_s"] / ours["cost_s_per_sim_s"]
+        out.append(("at 1e-4 rad open loop, ours >= 5x cheaper than the cheapest peer",
+                    ratio >= 5, f"{ratio:.3g}x ({best['engine']} {best['setting']})"))
+    else:
+        out.append(("at 1e-4 rad open loop, ours >= 5x cheaper than the cheapest peer",
+                    ours is not None, "no peer reaches 1e-4 rad"))
+    gaps = [p["max_closure_m"] for p in points if p["engine"] == "delta_pin"
+            and not p["diverged"]]
+    out.append(("closure <= 1e-12 m for every point of ours", max(gaps) <= 1e-12,
+                f"{max(gaps):.2g} m"))
+    return out
