@@ -15,6 +15,7 @@ import numpy as np
 
 from ..exceptions import ModelError
 from ..model import DeltaModel
+from ..observers.super_twisting import diagonal_inertia
 from ..parameters import FrictionParameters
 from .base import Controller, DirtyDerivative, PDGains, gains_dict
 
@@ -57,8 +58,7 @@ class ComputedTorqueController(Controller):
         self.model = model
         self.friction = friction
         self.pd = pd or PDGains()
-        inertia = model.known_inertia if known_inertia is None else np.asarray(known_inertia)
-        diag = np.diag(inertia) if inertia.ndim == 2 else np.broadcast_to(inertia, (3,))
+        diag = diagonal_inertia(model.known_inertia if known_inertia is None else known_inertia)
         self.kp = np.asarray(self.pd.kp) / diag
         self.kd = np.asarray(self.pd.kd) / diag
         self._rate: DirtyDerivative | None = None
