@@ -1,5 +1,6 @@
 """Identification: the closed-chain regressor, base parameters, excitation and the fit."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -153,6 +154,32 @@ def test_a_noisy_log_gives_the_payload_friction_and_a_better_zeta(design, nomina
         zeta = validate(exact, m, f).zeta
         errors[name] = np.sqrt(np.mean((zeta - run.zeta) ** 2))
     assert errors["identified"] <= 0.1 * errors["nominal"], errors
+
+
+def test_bounded_least_squares_keeps_single_masses_and_levels_non_negative(noiseless_run,
+                                                                         nominal, base):
+    """With the true rates the unbounded fit is exact and already feasible, so the bounds
+    change nothing. On a log whose torques have the wrong sign (a motor wired backwards)
+    the unbounded fit negates every parameter; the bounded one keeps each base parameter
+    that is a single mass or friction level at or above zero."""
+    from delta_pin.identification.fit import _nonnegative
+
+    r = noiseless_run
+    log = JointLog(r.t, r.theta, r.tau, r.theta_dot, r.theta_ddot)
+    free = identify(log, nominal[0], nominal[1], base=base)
+    bounded = identify(log, nominal[0], nominal[1], base=base,
+                       settings=IdentificationSettings(bounded=True))
+    np.testing.assert_allclose(bounded.estimate, free.estimate, rtol=1e-6, atol=1e-9)
+    backwards = JointLog(r.t, r.theta, -r.tau, r.theta_dot, r.theta_ddot)
+    loose = IdentificationSettings(keep_nominal=True, max_relative_std=1e9)
+    single = _nonnegative(base)
+    assert single.sum() == 8  # the two slides' masses and the six friction levels
+    with pytest.raises(IdentificationError, match="joint 1 a negative Coulomb level .*"
+                                                  "or fit with --bounded"):
+        identify(backwards, nominal[0], nominal[1], base=base, settings=loose)
+    held = identify(backwards, nominal[0], nominal[1], base=base,
+                    settings=dataclasses.replace(loose, bounded=True))
+    assert np.all(held.estimate[single] >= 0)
 
 
 def test_bad_logs_are_refused_and_nothing_is_fitted(noiseless_run, nominal, base):

@@ -43,6 +43,8 @@ class IdentificationError(ParameterError):
 #: in a row, is a saturated drive: the log does not show the torque the motor wanted.
 SATURATION_FRACTION = 1e-6
 SATURATED_SAMPLES = 5
+#: A friction level this far below zero is round-off of a bound, not a negative level.
+ROUND_OFF_LEVEL = 1e-12
 #: Random states for the base parameters' structure.
 STRUCTURE_SAMPLES = 120
 #: A base parameter is significant at the value whose column, in general motion, carries
@@ -383,9 +385,22 @@ def _friction_of(regressor: ClosedChainRegressor, pi: np.ndarray,
     s = regressor.shape
     g1 = [values.get(f"stribeck.{i + 1}", 0.0) if s.stribeck(i) else nominal.gamma1[i]
           for i in range(3)]
-    friction = FrictionParameters(
-        gamma1=tuple(g1), gamma2=s.gamma2, gamma3=s.gamma3,
-        gamma4=tuple(values[f"coulomb.{i + 1}"] for i in range(3)), gamma5=s.gamma5,
-        gamma6=tuple(values[f"viscous.{i + 1}"] for i in range(3)))
+    def level(name: str) -> float:  # at a bound of zero a fit may land a few ulp below
+        x = float(values[name])
+        return 0.0 if -ROUND_OFF_LEVEL < x < 0.0 else x
+
+    levels = {"gamma4": tuple(level(f"coulomb.{i + 1}") for i in range(3)),
+              "gamma6": tuple(level(f"viscous.{i + 1}") for i in range(3))}
+    for name, what in (("gamma4", "Coulomb"), ("gamma6", "viscous")):
+        negative = [i for i, x in enumerate(levels[name]) if x < 0]
+        if negative:
+            j = negative[0]
+            raise IdentificationError(
+                f"the fit gives joint {j + 1} a negative {what} level "
+                f"({levels[name][j]:.4g}): friction that drives the joint; check the "
+                "torques' sign and units, or fit with --bounded")
+    friction = FrictionParameters(gamma1=tuple(g1), gamma2=s.gamma2, gamma3=s.gamma3,
+                                  gamma4=levels["gamma4"], gamma5=s.gamma5,
+                                  gamma6=levels["gamma6"])
     offset = np.array([values.get(f"offset.{i + 1}", 0.0) for i in range(3)])
     return friction, offset
