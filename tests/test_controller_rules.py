@@ -48,3 +48,41 @@ def test_the_filtered_derivative_has_the_poles_of_its_discretisation(form, pole)
     assert out[-1][0] == pytest.approx(1.0, abs=1e-12)
     with pytest.raises(ParameterError, match="N T < 2 for forward_euler"):
         DirtyDerivative(2500.0, period, "forward_euler")
+
+
+def test_computed_torque_with_the_exact_model_gives_the_pd_poles():
+    """Exact model, no friction, no noise: the error obeys I e'' + kd e' + kp e = 0 with the
+    known I. For kp = 25 N m/rad, kd = 1 N m s/rad and I = 4.0258e-3 kg m^2 its roots are
+    s = -124.2 +- 96.0, so after the fast mode (-220.2 /s) has died out a small step's error
+    decays at 28.2 /s. Sampled at 1 ms, with the derivative a near backward difference
+    (N T = 10) that lags by about a period, the measured rate is within 8 % of the
+    continuous one (5 % for this I, 5.1 % for twice it); the known I given explicitly is
+    the one used (twice I: 34.7 /s, where ignoring it gives 28.2)."""
+    from delta_pin import DeltaModel, FrictionParameters
+    from delta_pin.controllers.computed_torque import ComputedTorqueController
+    from delta_pin.simulation.simulator import SimulationSettings, simulate
+    from delta_pin.trajectories import JointReference
+
+    model = DeltaModel.from_parameters()
+    inertia = float(model.known_inertia[0, 0])
+    kp, kd = 25.0, 1.0
+    roots = np.roots([inertia, kd, kp])
+    slow = -max(roots.real)
+    assert slow == pytest.approx(28.2, abs=0.05)
+    settings = SimulationSettings(duration=0.25, noise_variance=0.0,
+                                  initial_theta=(0.1, -0.05, 0.2))
+    t = settings.times()
+    goal = np.array([0.11, -0.04, 0.21])
+    still = np.tile(goal, (len(t), 1))
+    zero = np.zeros_like(still)
+    reference = JointReference(t, zero, zero, zero, still, zero, zero)
+    for known in (None, 2 * inertia):
+        controller = ComputedTorqueController(model, None, PDGains(kp=kp, kd=kd, n=1e4),
+                                              known_inertia=known)
+        run = simulate(model, controller, reference, settings, FrictionParameters.none())
+        error = np.abs(goal - run.theta)[:, 0]
+        window = (t > 0.06) & (t < 0.2)
+        rate = -np.polyfit(t[window], np.log(error[window]), 1)[0]
+        i = inertia if known is None else known
+        expected = -max(np.roots([i, kd, kp]).real)
+        assert rate == pytest.approx(expected, rel=0.08), (known, rate, expected)

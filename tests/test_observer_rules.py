@@ -107,3 +107,65 @@ def test_an_eso_started_on_the_true_state_stays_on_it():
         acc = (tau + zeta) / inertia
         theta, rate = theta + period * rate + 0.5 * period**2 * acc, rate + period * acc
     assert worst < 1e-12
+
+
+# --- the super-twisting gain conditions, against their closed forms ----------------------
+
+L1, L2, RHO = 50.0, 5000.0, 100.0
+#: The conditions' bounds are found by bisection and a log grid; they meet the closed forms
+#: to this relative precision.
+BOUND_REL = 1e-9
+
+
+def _closed_forms(l1, l2, rho):
+    """Solved by hand from each condition:
+    Eq. (15):     l2 > rho + 2 rho^2 / l1^2
+        rho_max = (-l1^2 + sqrt(l1^4 + 8 l1^2 l2)) / 4, min l2 = rho + 2 rho^2 / l1^2,
+        min l1 = rho sqrt(2 / (l2 - rho));
+    Levant 1998:  l2 > rho, l1^2 >= 4 rho (l2 + rho) / (l2 - rho)
+        min l2 = rho (l1^2 + 4 rho) / (l1^2 - 4 rho) (l1^2 > 4 rho),
+        min l1 = 2 sqrt(rho (l2 + rho) / (l2 - rho));
+    Davila 2005:  l2 > rho, l1 > sqrt(2 / (l2 - rho)) (l2 + rho)
+        min l1 = sqrt(2 / (l2 - rho)) (l2 + rho)."""
+    return {
+        "paper_eq15": {"rho_max": (-l1**2 + math.sqrt(l1**4 + 8 * l1**2 * l2)) / 4,
+                       "min_l2": rho + 2 * rho**2 / l1**2,
+                       "min_l1": rho * math.sqrt(2 / (l2 - rho))},
+        "levant_1998": {"min_l2": rho * (l1**2 + 4 * rho) / (l1**2 - 4 * rho),
+                        "min_l1": 2 * math.sqrt(rho * (l2 + rho) / (l2 - rho))},
+        "davila_2005": {"min_l1": math.sqrt(2 / (l2 - rho)) * (l2 + rho)},
+    }
+
+
+def test_the_gain_conditions_meet_their_closed_forms():
+    from delta_pin.observers.gain_conditions import assess_gains
+
+    found = {a.condition: a for a in assess_gains(L1, L2, RHO)}
+    expected = _closed_forms(L1, L2, RHO)
+    assert set(found) == set(expected)
+    for name, values in expected.items():
+        a = found[name]
+        assert a.source  # each names the publication it comes from
+        if "rho_max" in values:
+            assert a.rho_max == pytest.approx(values["rho_max"], rel=BOUND_REL)
+            assert a.margin == pytest.approx(values["rho_max"] / RHO, rel=BOUND_REL)
+        assert a.min_lambda1_for_lambda2 == pytest.approx(values["min_l1"], rel=BOUND_REL)
+        if "min_l2" in values:
+            assert a.min_lambda2_for_lambda1 == pytest.approx(values["min_l2"], rel=BOUND_REL)
+    assert found["paper_eq15"].holds and found["levant_1998"].holds
+    assert not found["davila_2005"].holds  # l1 = 50 is far below its 1000.1
+
+
+@pytest.mark.parametrize("field", ["l1", "l2", "rho"])
+def test_the_gain_assessment_refuses_a_bad_value(field):
+    from delta_pin.observers.gain_conditions import assess_gains, levant_2003_setting
+
+    for bad in (0.0, -1.0, math.inf):
+        args = {"l1": L1, "l2": L2, "rho": RHO, field: bad}
+        with pytest.raises(ParameterError, match=rf"={bad!r} is invalid: expected a positive "
+                                                 r"finite number"):
+            assess_gains(args["l1"], args["l2"], args["rho"])
+    with pytest.raises(ParameterError, match=r"^rho=0.0 is invalid: expected a positive "
+                                             r"finite bound \[rad/s\^2\]$"):
+        levant_2003_setting(0.0)
+    assert levant_2003_setting(0.5) == pytest.approx((1.5 * math.sqrt(0.5), 0.55))

@@ -1,0 +1,64 @@
+"""The parameters' rules at their boundaries, and their scalings, against hand values."""
+
+import math
+
+import pytest
+
+from delta_pin import DeltaParameters, FrictionParameters, ParameterError
+
+POSITIVE = ("upper_arm_length", "lower_arm_length", "base_radius", "platform_radius",
+            "upper_arm_mass", "lower_arm_mass", "platform_mass", "elbow_mass", "gear_ratio")
+NON_NEGATIVE = ("motor_inertia", "gravity", "payload_mass")
+
+
+@pytest.mark.parametrize("field", POSITIVE)
+def test_a_length_mass_or_ratio_must_be_positive(field):
+    for bad in (0.0, -0.1, math.inf, math.nan):
+        with pytest.raises(ParameterError, match=rf"^{field}={bad!r} is invalid: expected a "
+                                                 "positive finite number"):
+            DeltaParameters(**{field: bad})
+
+
+@pytest.mark.parametrize("field", NON_NEGATIVE)
+def test_inertia_gravity_and_payload_may_be_zero_but_not_negative(field):
+    assert getattr(DeltaParameters(**{field: 0.0}), field) == 0.0
+    with pytest.raises(ParameterError, match=rf"^{field}=-0.1 is invalid: expected a "
+                                             "non-negative finite number"):
+        DeltaParameters(**{field: -0.1})
+
+
+def test_the_robot_must_assemble_with_its_arms_horizontal():
+    """At theta = 0 the elbow is f + L_a - e = 0.1 + 0.18 - 0.055 = 0.225 m out from the
+    platform joint, horizontally: a lower arm shorter than that cannot reach it."""
+    assert DeltaParameters(lower_arm_length=0.2251).lower_arm_length == 0.2251
+    with pytest.raises(ParameterError, match=r"^lower_arm_length=0.22 is invalid: expected "
+                                             r"more than \|f \+ L_a - e\| = 0.225 m"):
+        DeltaParameters(lower_arm_length=0.22)
+
+
+def test_scaled_masses_scales_every_mass_and_nothing_else():
+    p = DeltaParameters()
+    q = p.scaled_masses(1.5)
+    for name in ("upper_arm_mass", "lower_arm_mass", "platform_mass", "elbow_mass"):
+        assert getattr(q, name) == pytest.approx(1.5 * getattr(p, name), rel=1e-15)
+    for name in ("upper_arm_length", "motor_inertia", "gear_ratio", "payload_mass"):
+        assert getattr(q, name) == getattr(p, name)
+    assert p.scaled_masses(0.5).platform_mass == pytest.approx(0.098, rel=1e-15)
+    for bad in (0.0, -1.0):
+        with pytest.raises(ParameterError, match=rf"^factor={bad!r} is invalid: expected a "
+                                                 "positive finite number"):
+            p.scaled_masses(bad)
+
+
+def test_friction_scaled_scales_the_levels_not_the_shape():
+    f = FrictionParameters()
+    g = f.scaled(1.5)
+    for k in (1, 4, 6):
+        assert getattr(g, f"gamma{k}") == pytest.approx(
+            tuple(1.5 * x for x in getattr(f, f"gamma{k}")), rel=1e-15)
+    for k in (2, 3, 5):
+        assert getattr(g, f"gamma{k}") == getattr(f, f"gamma{k}")
+    assert f.scaled(0.0).gamma4 == (0.0, 0.0, 0.0)  # frictionless is allowed
+    with pytest.raises(ParameterError, match=r"^factor=-1.0 is invalid: expected a "
+                                             "non-negative finite number"):
+        f.scaled(-1.0)
