@@ -223,11 +223,13 @@ def _cmd_gains(args: argparse.Namespace) -> int:
     from .observers.gain_conditions import assess_gains, levant_2003_setting
 
     if args.log is not None:
-        from .validation import validate
+        from .validation import ValidationSettings, validate
 
         model = _load_model(args.model, args.joints, args.inertia)
         friction = _load_friction(args.friction, int(model.known_inertia.shape[0]), args.model)
-        rho = validate(args.log, model, friction).summary["rho_measured"]
+        # rho needs no convergence window: a log shorter than validate's default is fine.
+        rho = validate(args.log, model, friction,
+                       ValidationSettings(after=0.0)).summary["rho_measured"]
         origin = f"measured on {args.log}"
     elif args.simulate:
         from .metrics import compute_metrics
