@@ -334,3 +334,28 @@ def test_every_period_ends_on_the_closures_with_a_tangent_velocity(distributed, 
     assert max(checked.after) < CLOSURE_AFTER_PERIOD_M
     assert max(checked.tangent) < TANGENT_VELOCITY_M_S
     assert max(checked.before) < DRIFT_BEFORE_PROJECTION_M
+
+
+@pytest.mark.parametrize("backend", ["python", "native"])
+def test_the_multirate_assembly_brings_a_state_off_the_closures_back_onto_them(distributed,
+                                                                              backend):
+    """A fresh plant (no factorisation from a last assembly) handed a state 1 mrad off the
+    closures on every passive joint: Newton converges quadratically, so one step leaves
+    a residual of order (1e-3)^2 m and it takes two or three to reach round-off. The period
+    must end on the closures like any other."""
+    from delta_pin.simulation.simulator import make_plant
+
+    if backend == "native":
+        from delta_pin.kernel import kernel_status
+
+        if kernel_status() != "available":
+            pytest.skip(f"compiled kernel {kernel_status()}")
+    plant, _ = make_plant(distributed, FrictionParameters(), backend)
+    state = distributed.full_state(np.array([0.2, -0.1, 0.3]))
+    q = state.q.copy()
+    q[distributed.idx_pas] += 1e-3
+    assert np.linalg.norm(distributed._closure_residual(q)) > 1e-4
+    tau = distributed.inverse_dynamics(state.theta, np.zeros(3), np.zeros(3))
+    out = plant.advance_multirate(q, state.v, tau, 1e-3)
+    assert out.residual_before < CLOSURE_AFTER_PERIOD_M
+    assert np.linalg.norm(distributed._closure_residual(out.q)) < CLOSURE_AFTER_PERIOD_M
