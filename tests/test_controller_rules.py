@@ -86,3 +86,93 @@ def test_computed_torque_with_the_exact_model_gives_the_pd_poles():
         i = inertia if known is None else known
         expected = -max(np.roots([i, kd, kp]).real)
         assert rate == pytest.approx(expected, rel=0.08), (known, rate, expected)
+
+
+class _Known:
+    """An estimator that returns a fixed zeta_hat and records what it is told."""
+
+    name = "known"
+    inertia = np.array([1e-3, 2e-3, 3e-3])
+
+    def __init__(self, zeta_hat):
+        self.zeta_hat = np.asarray(zeta_hat, dtype=float)
+        self.x1_hat = np.array([0.1, 0.2, 0.3])
+        self.propagated = []
+
+    def reset(self):
+        self.propagated = []
+
+    def estimate(self, theta):
+        return self.zeta_hat.copy()
+
+    def propagate(self, tau, period):
+        self.propagated.append((tau.copy(), period))
+        self.x1_hat = self.x1_hat + 1.0  # moves, so the telemetry must be taken before
+
+
+@pytest.mark.parametrize("sign, factor", [("corrected", -1.0), ("as_printed", 1.0)])
+def test_the_compensated_pd_subtracts_k_times_zeta_hat(sign, factor):
+    """tau = tau_PD - k zeta_hat (the sign corrected; + as printed), k of Eq. (18) at
+    e = theta - theta_d: with kt = 0.2 and e_max = 1 rad, errors of 0.25, -0.5 and 2 rad give
+    k = 0.8, 0.6 and 0.2. The PD part is what the same controller gives with no estimate."""
+    from delta_pin.controllers.virtual_sensor import CompensatedPD
+    from delta_pin.observers.adaptive_gain import AdaptiveGain
+
+    theta, theta_d = np.array([0.25, -0.5, 1.0]), np.array([0.0, 0.0, -1.0])
+    gains = PDGains(kp=(10.0, 20.0, 30.0), kd=(1.0, 2.0, 3.0))
+    adaptive = AdaptiveGain(kt=0.2, e_max=1.0)
+
+    def first_torque(zeta_hat):
+        ctl = CompensatedPD(_Known(zeta_hat), gains, adaptive, sign, name="c")
+        ctl.reset(1e-3)
+        return ctl, ctl.update(0.0, theta, theta_d, np.zeros(3), np.zeros(3))
+
+    _, pd_only = first_torque(np.zeros(3))
+    np.testing.assert_allclose(pd_only, [-2.5, 10.0, -60.0], rtol=1e-15)  # kp (θd - θ)
+    ctl, tau = first_torque([1.0, -2.0, 4.0])
+    np.testing.assert_allclose(tau - pd_only, factor * np.array([0.8, 0.6, 0.2])
+                               * [1.0, -2.0, 4.0], rtol=1e-14)
+    # The estimator was advanced with the torque applied, at the controller's period, and
+    # the telemetry holds its state from before that step.
+    (told, period), = ctl.estimator.propagated
+    assert np.array_equal(told, tau) and period == 1e-3
+    np.testing.assert_allclose(ctl.telemetry["x1_hat"], [0.1, 0.2, 0.3])
+    np.testing.assert_allclose(ctl.telemetry["gain"], [0.8, 0.6, 0.2])
+    assert ctl.describe()["estimator"]["name"] == "known"
+    assert ctl.describe()["known_inertia_kg_m2"] == [1e-3, 2e-3, 3e-3]
+    assert ctl.describe()["compensation_sign"] == sign
+    with pytest.raises(ParameterError, match=r"^compensation_sign='minus' is invalid: "
+                                             r"expected one of \('corrected', 'as_printed'\)"):
+        CompensatedPD(_Known(np.zeros(3)), compensation_sign="minus")
+    assert CompensatedPD(_Known(np.zeros(3))).name == "pd_known"
+
+
+def test_the_virtual_sensor_uses_the_gains_it_is_given():
+    from delta_pin.controllers.virtual_sensor import VirtualSensorController
+    from delta_pin.observers import ObserverGains
+    from delta_pin.observers.adaptive_gain import AdaptiveGain
+
+    ctl = VirtualSensorController(np.full(3, 4e-3), PDGains(kp=7.0, kd=0.5),
+                                  ObserverGains(lambda1=30.0, lambda2=900.0),
+                                  AdaptiveGain(kt=0.4), "as_printed")
+    record = ctl.describe()
+    assert record["name"] == ctl.name == "virtual_sensor"
+    assert record["pd"]["kp"] == 7.0 and record["adaptive_gain"]["kt"] == 0.4
+    assert record["observer"]["lambda1"] == 30.0 and record["compensation_sign"] == "as_printed"
+
+
+def test_computed_torque_records_the_model_it_uses(tmp_path):
+    from delta_pin import DeltaModel, DeltaParameters, FrictionParameters
+    from delta_pin.controllers.computed_torque import ComputedTorqueController
+    from delta_pin.urdf_writer import urdf_text
+
+    generated = ComputedTorqueController(DeltaModel.from_parameters(
+        DeltaParameters(platform_mass=0.3)), FrictionParameters())
+    record = generated.describe()
+    assert record["model"]["parameters"]["platform_mass"] == 0.3
+    assert record["friction"]["gamma4"] == [0.6, 0.5, 0.4]
+    path = tmp_path / "delta.urdf"
+    path.write_text(urdf_text())
+    from_file = ComputedTorqueController(DeltaModel.from_urdf(path)).describe()
+    assert from_file["model"]["parameters"] is None and from_file["friction"] is None
+    assert from_file["model"]["source"] == str(path)
