@@ -176,3 +176,30 @@ def test_computed_torque_records_the_model_it_uses(tmp_path):
     from_file = ComputedTorqueController(DeltaModel.from_urdf(path)).describe()
     assert from_file["model"]["parameters"] is None and from_file["friction"] is None
     assert from_file["model"]["source"] == str(path)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"kp": -1.0}, "kp=-1.0 is invalid: expected non-negative finite gains"),
+    ({"n": (1.0, 2.0, 3.0)}, "n=(1.0, 2.0, 3.0) is invalid: expected one filter bandwidth "
+                             "for every joint"),
+    ({"discretisation": "zoh"}, "discretisation='zoh' is invalid: expected one of "
+                                "('backward_euler', 'forward_euler', 'tustin')"),
+])
+def test_pd_gains_name_the_bad_value(kwargs, message):
+    with pytest.raises(ParameterError) as caught:
+        PDGains(**kwargs)
+    assert str(caught.value) == message
+
+
+def test_the_filtered_derivative_names_its_limits():
+    """Forward Euler's pole 1 - N T leaves the unit circle at N T = 2: refused there."""
+    with pytest.raises(ParameterError) as caught:
+        DirtyDerivative(2000.0, 1e-3, "forward_euler")
+    assert str(caught.value) == ("n=2000.0 is invalid: expected N T < 2 for forward_euler "
+                                 "(got N T = 2)")
+    assert DirtyDerivative(1999.0, 1e-3, "forward_euler")._a == pytest.approx(-0.999)
+    with pytest.raises(ParameterError) as caught:
+        DirtyDerivative(100.0, 1e-3, "zoh")
+    assert str(caught.value) == ("discretisation='zoh' is invalid: expected one of "
+                                 "('backward_euler', 'forward_euler', 'tustin')")
+    assert PDGains.for_poles(np.ones(3), 10.0, 1.0).n == PDGains().n  # the PD's own filter

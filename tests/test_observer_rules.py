@@ -169,3 +169,35 @@ def test_the_gain_assessment_refuses_a_bad_value(field):
                                              r"finite bound \[rad/s\^2\]$"):
         levant_2003_setting(0.0)
     assert levant_2003_setting(0.5) == pytest.approx((1.5 * math.sqrt(0.5), 0.55))
+
+
+def test_the_inertia_helper_names_what_it_refuses():
+    from delta_pin.observers.super_twisting import diagonal_inertia
+
+    assert diagonal_inertia([1, 2, 3]).dtype == float
+    for bad, expected in (
+            (np.array([[1.0, 0.5], [0.5, 1.0]]), "known_inertia=[[1.0, 0.5], [0.5, 1.0]] is "
+                                                 "invalid: expected a diagonal matrix"),
+            (np.ones((3, 2)), "known_inertia=[[1.0, 1.0], [1.0, 1.0], [1.0, 1.0]] is invalid: "
+                              "expected a diagonal matrix"),
+            ([1.0, -1.0, 1.0], "known_inertia=[1.0, -1.0, 1.0] is invalid: expected positive "
+                               "inertias: a scalar, one per joint, or a diagonal matrix")):
+        with pytest.raises(ParameterError) as caught:
+            diagonal_inertia(bad)
+        assert str(caught.value) == expected
+
+
+@pytest.mark.parametrize("form", ["standard", "as_printed"])
+def test_an_observer_on_the_measurement_injects_nothing(form):
+    """x1_hat = theta: x1~ = 0, so z1 = z2 = 0 in either form (sign(0) = 0) and the estimate
+    is zero, not a 0/0."""
+    from delta_pin.observers import SuperTwistingObserver
+
+    obs = SuperTwistingObserver(np.full(3, 4e-3), ObserverGains(z2_form=form, x1_hat0=0.0))
+    assert np.array_equal(obs.estimate(np.zeros(3)), np.zeros(3))
+    assert np.array_equal(obs.z1, np.zeros(3)) and np.array_equal(obs.z2, np.zeros(3))
+
+
+def test_condition_15_for_a_small_lambda1():
+    """lambda1 = 0.5, rho = 0.01: the bound is 0.01 + 2e-4 / 0.25 = 0.0108 < lambda2 = 1."""
+    assert ObserverGains(lambda1=0.5, lambda2=1.0, rho=0.01).paper_condition_holds()
