@@ -62,3 +62,27 @@ def test_friction_scaled_scales_the_levels_not_the_shape():
     with pytest.raises(ParameterError, match=r"^factor=-1.0 is invalid: expected a "
                                              "non-negative finite number"):
         f.scaled(-1.0)
+
+
+def test_friction_round_trips_through_its_dictionary():
+    f = FrictionParameters(gamma1=(0.1, 0.2, 0.3), gamma2=(5.0, 6.0, 7.0))
+    d = f.as_dict()
+    assert sorted(d) == [f"gamma{k}" for k in range(1, 7)]
+    assert FrictionParameters.from_dict(d) == f
+
+
+def test_friction_names_its_bad_values():
+    with pytest.raises(ParameterError) as caught:
+        FrictionParameters(gamma1=(0.1, 0.2))
+    assert str(caught.value).startswith("gamma1..gamma6={'gamma1': (0.1, 0.2), 'gamma2': "
+                                        "(10.0, 10.0, 10.0),")
+    assert str(caught.value).endswith("is invalid: expected the same number of values (one "
+                                      "per joint) in each")
+    with pytest.raises(ParameterError) as caught:
+        FrictionParameters(gamma4=())
+    assert str(caught.value) == "gamma4=() is invalid: expected at least one value"
+    with pytest.raises(ParameterError) as caught:
+        FrictionParameters(gamma6=(0.9, -0.9, 0.9))
+    assert str(caught.value) == ("gamma6[1]=-0.9 is invalid: expected a non-negative "
+                                 "finite number")
+    assert FrictionParameters().torque([1, 0, -1]).dtype == float  # integer rates are fine
