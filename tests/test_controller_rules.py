@@ -146,6 +146,14 @@ def test_the_compensated_pd_subtracts_k_times_zeta_hat(sign, factor):
         CompensatedPD(_Known(np.zeros(3)), compensation_sign="minus")
     assert CompensatedPD(_Known(np.zeros(3))).name == "pd_known"
 
+    class Unnamed:  # an estimator with no name of its own
+        inertia = _Known.inertia
+        reset, estimate, propagate = _Known.reset, _Known.estimate, _Known.propagate
+
+    anonymous = CompensatedPD(Unnamed())
+    assert anonymous.name == "pd_estimator"
+    assert anonymous.describe()["estimator"]["name"] == "Unnamed"
+
 
 def test_the_virtual_sensor_uses_the_gains_it_is_given():
     from delta_pin.controllers.virtual_sensor import VirtualSensorController

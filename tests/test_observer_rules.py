@@ -162,13 +162,15 @@ def test_the_gain_assessment_refuses_a_bad_value(field):
 
     for bad in (0.0, -1.0, math.inf):
         args = {"l1": L1, "l2": L2, "rho": RHO, field: bad}
-        with pytest.raises(ParameterError, match=rf"={bad!r} is invalid: expected a positive "
-                                                 r"finite number"):
+        name = {"l1": "lambda1", "l2": "lambda2", "rho": "rho"}[field]
+        with pytest.raises(ParameterError, match=rf"^{name}={bad!r} is invalid: expected a "
+                                                 r"positive finite number"):
             assess_gains(args["l1"], args["l2"], args["rho"])
     with pytest.raises(ParameterError, match=r"^rho=0.0 is invalid: expected a positive "
                                              r"finite bound \[rad/s\^2\]$"):
         levant_2003_setting(0.0)
     assert levant_2003_setting(0.5) == pytest.approx((1.5 * math.sqrt(0.5), 0.55))
+    assert len(assess_gains(0.5, 0.5, 0.5)) == 3  # values under 1 are allowed
 
 
 def test_the_inertia_helper_names_what_it_refuses():
@@ -201,3 +203,17 @@ def test_an_observer_on_the_measurement_injects_nothing(form):
 def test_condition_15_for_a_small_lambda1():
     """lambda1 = 0.5, rho = 0.01: the bound is 0.01 + 2e-4 / 0.25 = 0.0108 < lambda2 = 1."""
     assert ObserverGains(lambda1=0.5, lambda2=1.0, rho=0.01).paper_condition_holds()
+
+
+def test_the_gain_conditions_for_small_gains():
+    """l1 = 0.5, l2 = 1 (and rho = 0.25): Eq. (15)'s rho_max = (-0.25 + sqrt(0.0625 + 8 * 0.25))
+    / 4 = 0.29653, below 1; the bounds hold for gains and bounds under 1 as well."""
+    from delta_pin.observers.gain_conditions import assess_gains
+
+    found = {a.condition: a for a in assess_gains(0.5, 1.0, 0.25)}
+    expected = (-0.25 + math.sqrt(0.0625 + 2.0)) / 4
+    assert found["paper_eq15"].rho_max == pytest.approx(expected, rel=BOUND_REL)
+    assert found["paper_eq15"].holds  # 1 > 0.25 + 2 * 0.0625 / 0.25 = 0.75
+    closed = _closed_forms(0.5, 1.0, 0.25)["paper_eq15"]
+    assert found["paper_eq15"].min_lambda2_for_lambda1 == pytest.approx(closed["min_l2"],
+                                                                        rel=BOUND_REL)
