@@ -86,3 +86,27 @@ def test_friction_names_its_bad_values():
     assert str(caught.value) == ("gamma6[1]=-0.9 is invalid: expected a non-negative "
                                  "finite number")
     assert FrictionParameters().torque([1, 0, -1]).dtype == float  # integer rates are fine
+
+
+def test_friction_from_a_dictionary_names_what_is_wrong():
+    good = FrictionParameters().as_dict()
+    with pytest.raises(ParameterError) as caught:
+        FrictionParameters.from_dict({**good, "gamma7": [1.0], "mu": [0.1]})
+    assert str(caught.value) == ("friction=['gamma7', 'mu'] is invalid: expected only the keys "
+                                 "gamma1..gamma6")
+    partial = {k: v for k, v in good.items() if k not in ("gamma2", "gamma5")}
+    with pytest.raises(ParameterError) as caught:
+        FrictionParameters.from_dict(partial)
+    assert str(caught.value) == ("friction=['gamma2', 'gamma5'] is invalid: expected all of "
+                                 "gamma1..gamma6")
+    assert FrictionParameters.from_dict({k: list(v) for k, v in good.items()}) == \
+        FrictionParameters()
+
+
+def test_a_stribeck_level_of_exactly_one_still_counts():
+    """g1 (tanh(g2 w) - tanh(g3 w)) + g4 tanh(g5 w) + g6 w with g1 = 1, g2 = 5, g3 = 20,
+    g4 = 0.5, g5 = 50, g6 = 0.1 at w = 0.1 rad/s: tanh(0.5) - tanh(2) + 0.5 tanh(5) + 0.01."""
+    f = FrictionParameters(gamma1=(1.0,), gamma2=(5.0,), gamma3=(20.0,), gamma4=(0.5,),
+                           gamma5=(50.0,), gamma6=(0.1,))
+    expected = math.tanh(0.5) - math.tanh(2.0) + 0.5 * math.tanh(5.0) + 0.01
+    assert f.torque([0.1])[0] == pytest.approx(expected, rel=1e-14)
