@@ -8,7 +8,6 @@ import pytest
 
 from delta_pin.browser import find_chromium
 from delta_pin.cli import main
-from delta_pin.kernel import kernel_status
 
 TINY = ("[study]\nname = 'tiny'\nduration = 0.3\nreplicates = 1\ncontrollers = ['pd_only']\n"
         "[[sweep]]\nkind = 'payload'\nlevels = [0.0]\n")
@@ -25,10 +24,12 @@ def test_urdf_writes_and_checks_the_generated_files(tmp_path, capsys):
     assert "delta.urdf differs from the generator's output" in capsys.readouterr().err
 
 
-def test_kernel_reports_what_the_runs_will_use(capsys):
+def test_kernel_reports_whether_the_compiled_kernel_can_be_had(capsys):
+    from delta_pin.kernel.build import check_kernel
+
     status = main(["kernel"])
     out = capsys.readouterr()
-    if kernel_status() == "available":
+    if check_kernel()[0]:  # the library's own verdict (DELTA_PIN_NO_NATIVE aside)
         assert status == 0 and out.out.startswith("plant kernel ready: ")
     else:
         assert status == 1 and "runs will use the Python plant" in out.err
