@@ -217,3 +217,14 @@ def test_the_gain_conditions_for_small_gains():
     closed = _closed_forms(0.5, 1.0, 0.25)["paper_eq15"]
     assert found["paper_eq15"].min_lambda2_for_lambda1 == pytest.approx(closed["min_l2"],
                                                                         rel=BOUND_REL)
+
+
+def test_a_bound_below_the_search_grid_is_its_first_point():
+    """Eq. (15) with rho = 1 and l2 = 1e13 needs l1 > sqrt(2 / (1e13 - 1)) = 4.5e-7, below
+    the search's first point (1e-6 of its scale sqrt(rho) = 1): that point is returned, and
+    the condition holds there."""
+    from delta_pin.observers.gain_conditions import min_lambda1, paper_eq15
+
+    found = min_lambda1("paper_eq15", 1e13, 1.0)
+    assert found == pytest.approx(1e-6, rel=1e-12)
+    assert paper_eq15(found, 1e13, 1.0)

@@ -110,3 +110,12 @@ def test_a_stribeck_level_of_exactly_one_still_counts():
                            gamma5=(50.0,), gamma6=(0.1,))
     expected = math.tanh(0.5) - math.tanh(2.0) + 0.5 * math.tanh(5.0) + 0.01
     assert f.torque([0.1])[0] == pytest.approx(expected, rel=1e-14)
+
+
+@pytest.mark.parametrize("drop, add", [("gamma1", None), (None, "gamma0")])
+def test_friction_from_a_dictionary_takes_exactly_gamma1_to_gamma6(drop, add):
+    data = {k: v for k, v in FrictionParameters().as_dict().items() if k != drop}
+    if add:
+        data[add] = [1.0, 1.0, 1.0]
+    with pytest.raises(ParameterError, match=r"^friction=\['gamma[01]'\] is invalid"):
+        FrictionParameters.from_dict(data)
