@@ -2,6 +2,8 @@
 
 import math
 
+import numpy as np
+
 import pytest
 
 from delta_pin import DeltaParameters, FrictionParameters, ParameterError
@@ -119,3 +121,12 @@ def test_friction_from_a_dictionary_takes_exactly_gamma1_to_gamma6(drop, add):
         data[add] = [1.0, 1.0, 1.0]
     with pytest.raises(ParameterError, match=r"^friction=\['gamma[01]'\] is invalid"):
         FrictionParameters.from_dict(data)
+
+
+def test_uniform_friction_gives_every_joint_the_same_law():
+    f = FrictionParameters.uniform(4, coulomb=0.3, coulomb_rate=50.0, viscous=0.1)
+    assert f.n_joints == 4
+    assert f.gamma4 == (0.3,) * 4 and f.gamma5 == (50.0,) * 4 and f.gamma6 == (0.1,) * 4
+    assert f.gamma1 == f.gamma2 == f.gamma3 == (0.0,) * 4  # no Stribeck term
+    np.testing.assert_allclose(f.torque(np.full(4, 0.02)), 0.3 * math.tanh(1.0) + 0.002,
+                               rtol=1e-15)
