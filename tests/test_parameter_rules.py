@@ -3,7 +3,6 @@
 import math
 
 import numpy as np
-
 import pytest
 
 from delta_pin import DeltaParameters, FrictionParameters, ParameterError
