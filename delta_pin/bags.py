@@ -215,6 +215,7 @@ def read_bag(path: str | Path, n_joints: int, topic: str = JOINT_TOPIC, *,
                          "states' receive times")
         for j in range(n_joints):
             columns[f"zeta_hat_{j + 1}"] = zeta_hat[:, j]
+    resampled = False
     if resample and len(t) > 2:
         _, _, off = time_steps(t)
         if len(off):
@@ -223,8 +224,10 @@ def read_bag(path: str | Path, n_joints: int, topic: str = JOINT_TOPIC, *,
                                "increasing times")
             t, columns, note = _resample(t, columns)
             notes.append(note)
+            resampled = True
     columns = {"t": t, **columns}
-    return check_columns(columns, n_joints, f"{path} ({topic})", notes=tuple(notes))
+    return check_columns(columns, n_joints, f"{path} ({topic})", notes=tuple(notes),
+                         resampled=resampled)
 
 
 def write_bag(path: str | Path, t: np.ndarray, theta: np.ndarray, theta_dot: np.ndarray,

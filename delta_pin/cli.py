@@ -116,7 +116,7 @@ def _load_model(spec: str, joints: str | None, inertia: str | None) -> object:
         if not all(math.isfinite(x) and x > 0 for x in known):
             raise ParameterError("--inertia", inertia, "positive inertias [kg m^2]")
     if spec.endswith(".toml"):  # a [robot] table (as `delta-pin identify` writes)
-        return _robot_file(spec)[0]
+        return _robot_file(spec).nominal_model
     if spec in ("distributed", "lumped"):
         if joints:
             raise ParameterError("--joints", joints, "nothing for the Delta models")
@@ -145,7 +145,7 @@ def _load_friction(spec: str | None, n_joints: int, model_spec: str = "") -> obj
 
     if spec is None:  # the robot file's own friction, else Table I
         if model_spec.endswith(".toml"):
-            return _robot_file(model_spec)[1]
+            return _robot_file(model_spec).friction_parameters
         spec = "default"
     if spec == "none":
         return FrictionParameters.none(n_joints)
@@ -348,7 +348,8 @@ def _parse_ranges(text: list[str] | None) -> dict[str, tuple[float, float]]:
 
 def _run_to_show(run: str, model_spec: str | None):
     """``(result, model, label)`` of ``delta-pin animate``'s RUN: a run's saved data, or a
-    study's record (simulated again from the study's ``study.json``)."""
+    study's record (simulated again from the study's ``study.json``).
+    """
     import json
 
     from .simulation.result import SimulationResult
@@ -404,11 +405,13 @@ def _cmd_animate(args: argparse.Namespace) -> int:
 
 def _identification_model(spec: str):
     """``(model, friction)`` for excite/identify: distributed, lumped, a Delta URDF or a
-    robot TOML (``[robot]``, as identify writes)."""
+    robot TOML (``[robot]``, as identify writes).
+    """
     from .parameters import FrictionParameters
 
     if spec.endswith(".toml"):
-        return _robot_file(spec)
+        robot = _robot_file(spec)
+        return robot.nominal_model, robot.friction_parameters
     model = _load_model(spec, None, None)
     if not getattr(model, "closures", None):
         raise ParameterError("--model", spec, "a closed chain (a Delta URDF with loop_joint "
@@ -418,7 +421,9 @@ def _identification_model(spec: str):
 
 
 def _robot_file(spec: str):
-    """The model and friction of a TOML file's ``[robot]`` table."""
+    """The RobotSpec of a TOML file's ``[robot]`` table (its model is built when first
+    asked for, so reading only its friction builds none).
+    """
     import tomllib
 
     from .study.robot import parse_robot
@@ -433,8 +438,7 @@ def _robot_file(spec: str):
                              ) from None
     if "robot" not in data:
         raise ParameterError("--model", spec, "a TOML file with a [robot] table")
-    robot = parse_robot(data["robot"], path.parent)
-    return robot.nominal_model, robot.friction_parameters
+    return parse_robot(data["robot"], path.parent)
 
 
 def _friction_shape(text: str | None, friction):
@@ -465,9 +469,13 @@ def _cmd_excite(args: argparse.Namespace) -> int:
     import numpy as np
 
     from .identification import ClosedChainRegressor
-    from .identification.excitation import (ExcitationSettings, design_excitation,
-                                            regressor_condition, simulate_excitation,
-                                            write_trajectory)
+    from .identification.excitation import (
+        ExcitationSettings,
+        design_excitation,
+        regressor_condition,
+        simulate_excitation,
+        write_trajectory,
+    )
     from .identification.fit import structure
     from .trajectories import Circle, joint_reference
 

@@ -170,6 +170,12 @@ class LogError(DeltaPinError, ValueError):
         super().__init__(f"{prefix}: {message}" if prefix else message)
 
 
+class IdentificationError(DeltaPinError, ValueError):
+    """A log that cannot identify what was asked (too short, poorly excited, saturated) or
+    a fit that no robot can hold; nothing is written as fitted.
+    """
+
+
 class StudyInterrupted(DeltaPinError):
     """A study was stopped by a signal or lost its cluster; what finished is stored.
 

@@ -45,6 +45,8 @@ class JointLog:
     source: str = ""
     #: How the log was made from its source (its time base, a resampling), for the summary.
     notes: tuple[str, ...] = ()
+    #: True when the samples were interpolated onto a uniform grid (not as logged).
+    resampled: bool = False
 
     @property
     def n_joints(self) -> int:
@@ -149,14 +151,16 @@ def read_log(path: str | Path, n_joints: int, time_unit: str | None = None) -> J
 
 def time_steps(t: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:
     """The steps of ``t``, their median and the indices of steps off it by more than
-    :data:`TIME_SPACING_REL` (an irregular log)."""
+    :data:`TIME_SPACING_REL` (an irregular log).
+    """
     steps = np.diff(t)
     median = float(np.median(steps))
     return steps, median, np.flatnonzero(np.abs(steps - median) > TIME_SPACING_REL * median)
 
 
 def check_columns(columns: dict[str, np.ndarray], n_joints: int, source: str,
-                  time_unit: str | None = None, notes: tuple[str, ...] = ()) -> JointLog:
+                  time_unit: str | None = None, notes: tuple[str, ...] = (),
+                  resampled: bool = False) -> JointLog:
     """Check named columns (``t``, ``theta_1``..., see the module) and make a JointLog.
 
     Every reader (CSV, NPZ, ROS 2 bags) ends here, so every format meets the same checks
@@ -219,7 +223,7 @@ def check_columns(columns: dict[str, np.ndarray], n_joints: int, source: str,
         raise LogError(f"angle {theta[k, j]:.6g} is beyond +-2 pi: angles must be in rad "
                        "(degrees?)", column=f"theta_{j + 1}", row=int(k))
     return JointLog(t, theta, group("tau"), group("theta_dot"), group("theta_ddot"),
-                    group("zeta_hat"), source, tuple(notes))
+                    group("zeta_hat"), source, tuple(notes), resampled)
 
 
 def write_log(path: str | Path, t: np.ndarray, **groups: np.ndarray | None) -> Path:

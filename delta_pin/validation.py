@@ -133,7 +133,7 @@ def validate(log: JointLog | str | Path, model: object,
     summary: dict = {
         "log": log.source,
         "log_notes": list(log.notes),
-        "resampled": any(note.startswith("resampled") for note in log.notes),
+        "resampled": log.resampled,
         "samples": samples,
         "dt_s": dt,
         "n_joints": n,

@@ -120,7 +120,8 @@ class DrakePlant:
     def advance(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, period: float,
                 substeps: int = 1, refine: int = 1, band: float = 3.0) -> PeriodOutcome:
         """One control period of Drake steps with ``tau`` held (``substeps`` and the friction
-        refinement belong to the exact plant)."""
+        refinement belong to the exact plant).
+        """
         if self._last_q is None or not np.array_equal(self._last_q, q):
             self.set_state(q, v)
         steps = int(round(period / self.timestep))
@@ -129,7 +130,7 @@ class DrakePlant:
                                                f"period {period} s")
         plant, ctx, sim = self.plant, self.context, self.simulator
         self._actuation.FixValue(ctx, np.asarray(tau, dtype=float)[self._u_order])
-        nq, nv = plant.num_positions(), plant.num_velocities()
+        nv = plant.num_velocities()
         a_start = None
         for _ in range(steps):
             v0 = plant.GetVelocities(ctx)

@@ -62,7 +62,8 @@ class Setting:
 def ladder(period: float, mujoco: bool = True, drake: bool = True) -> list[Setting]:
     """Every setting of the comparison at control period ``period``: ours multirate at 1, 2,
     4 substeps and rk4 at 250, 125, 62.5 us; MuJoCo's Euler, implicitfast and RK4 at 2, 1,
-    0.5, 0.25, 0.1 ms; Drake's SAP at 1, 0.5, 0.25, 0.1 ms (steps that divide the period)."""
+    0.5, 0.25, 0.1 ms; Drake's SAP at 1, 0.5, 0.25, 0.1 ms (steps that divide the period).
+    """
     out = [Setting("delta_pin", f"multirate {n} substep{'s' if n > 1 else ''}", "multirate", n)
            for n in (1, 2, 4)]
     out += [Setting("delta_pin", f"rk4 {dt * 1e6:g} us", "rk4", int(round(period / dt)))
@@ -113,9 +114,11 @@ def _plant(setting: Setting, model: DeltaModel, friction: FrictionParameters):
     return None  # ours: the simulator makes it from the settings
 
 
-def _run(setting: Setting, case: str, model: DeltaModel, friction: FrictionParameters):
-    """(theta (n, 3) or None if diverged, max closure gap, wall seconds)."""
-    make, reference, settings = _case(case, model)
+def _run(setting: Setting, prepared: tuple, model: DeltaModel, friction: FrictionParameters):
+    """(theta (n, 3) or None if diverged, max closure gap, wall seconds) for a case
+    ``prepared`` by :func:`_case`.
+    """
+    make, reference, settings = prepared
     if setting.engine == "delta_pin":
         settings = dataclasses.replace(settings, scheme=setting.scheme,
                                        substeps=setting.substeps)
@@ -133,13 +136,13 @@ def _run(setting: Setting, case: str, model: DeltaModel, friction: FrictionParam
     return result.theta, float(np.max(result.closure_residual)), wall
 
 
-def reference_run(case: str, model: DeltaModel, friction: FrictionParameters
+def reference_run(prepared: tuple, model: DeltaModel, friction: FrictionParameters
                   ) -> tuple[np.ndarray, dict]:
     """Ours (rk4) with the steps halved until theta moves by less than REFERENCE_TOL."""
     previous, substeps = None, 64  # finer than any setting of the ladder
     while True:
-        theta, _, _ = _run(Setting("delta_pin", "reference", "rk4", substeps), case, model,
-                           friction)
+        theta, _, _ = _run(Setting("delta_pin", "reference", "rk4", substeps), prepared,
+                           model, friction)
         if previous is not None:
             change = float(np.max(np.abs(theta - previous)))
             if change < REFERENCE_TOL or substeps >= 512:
@@ -164,15 +167,16 @@ def run_precision(rounds: int = 3, mujoco: bool = True, drake: bool = True,
     model, friction = DeltaModel.from_parameters(), FrictionParameters()
     points, references = [], {}
     for case in cases:
-        period = _case(case, model)[2].sample_period
+        prepared = _case(case, model)  # the torques or reference, made once per case
+        period = prepared[2].sample_period
         chosen = settings if settings is not None else ladder(period, mujoco, drake)
-        theta_ref, info = reference_run(case, model, friction)
+        theta_ref, info = reference_run(prepared, model, friction)
         references[case] = info
         walls: dict[Setting, list[float]] = {s: [] for s in chosen}
         outcome: dict[Setting, tuple] = {}
         for _ in range(rounds):
             for s in chosen:  # interleaved: each round sees every engine on the same host
-                theta, gap, wall = _run(s, case, model, friction)
+                theta, gap, wall = _run(s, prepared, model, friction)
                 walls[s].append(wall)
                 outcome[s] = (theta, gap)
         duration = CASES[case]
@@ -211,7 +215,8 @@ def dominated_by_peers(points: list[dict], case: str) -> list[tuple[dict, dict]]
 
 def comparison_rows(points: list[dict]) -> list[list[str]]:
     """Per case and accuracy: each engine's cheapest setting that reaches it, and our cost
-    ratio to it."""
+    ratio to it.
+    """
     rows = []
     for case in CASES:
         for acc in ACCURACIES:

@@ -25,19 +25,11 @@ import numpy as np
 import scipy.optimize
 
 from ..differentiation import SavitzkyGolay
-from ..exceptions import ParameterError
+from ..exceptions import IdentificationError, ParameterError
 from ..logs import JointLog
 from ..parameters import FrictionParameters
 from .base import BaseParameters, base_parameters
 from .regressor import ClosedChainRegressor, FrictionShape
-
-
-class IdentificationError(ParameterError):
-    """A log that cannot identify what was asked; nothing is written as fitted."""
-
-    def __init__(self, message: str) -> None:
-        Exception.__init__(self, message)
-
 
 #: A torque within this fraction of the motor's limit, flat over SATURATED_SAMPLES samples
 #: in a row, is a saturated drive: the log does not show the torque the motor wanted.

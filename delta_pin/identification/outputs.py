@@ -16,8 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..exceptions import IdentificationError
 from ..report_document import write_markdown_and_html
-from .fit import IdentificationError, IdentificationResult
+from .fit import IdentificationResult
 from .regressor import INERTIAL_NAMES
 
 #: Masses and first moments below this are written as zero (round-off of the fit).
@@ -164,7 +165,8 @@ def summary(result: IdentificationResult) -> dict:
 def write_identification(result: IdentificationResult, model, out: str | Path,
                          command: str = "delta-pin identify") -> list[Path]:
     """Write identified.urdf, friction.json, robot.toml, base_parameters.csv, summary.json,
-    residuals.png and report.md/html into ``out``."""
+    residuals.png and report.md/html into ``out``.
+    """
     from .regressor import ClosedChainRegressor
 
     out = Path(out)

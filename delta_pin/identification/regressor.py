@@ -73,6 +73,16 @@ class FrictionShape:
         return self.gamma2[joint] != self.gamma3[joint]
 
 
+#: Each friction column as a function of the shape, the joint and its rates (Section 6's law
+#: with its levels gamma1, gamma4, gamma6 and an offset taken out).
+_FRICTION_COLUMNS = {
+    "stribeck": lambda s, i, w: np.tanh(s.gamma2[i] * w) - np.tanh(s.gamma3[i] * w),
+    "coulomb": lambda s, i, w: np.tanh(s.gamma5[i] * w),
+    "viscous": lambda s, i, w: w,
+    "offset": lambda s, i, w: np.ones_like(w),
+}
+
+
 class ClosedChainRegressor:
     """W(theta, theta_dot, theta_ddot), (3, p), with tau = W pi, for a DeltaModel.
 
@@ -134,17 +144,12 @@ class ClosedChainRegressor:
 
     def friction_columns(self, theta_dot: np.ndarray) -> np.ndarray:
         """The friction block at the rates ``theta_dot``: (3, columns) for one sample,
-        (n, 3, columns) for (n, 3) rates."""
+        (n, 3, columns) for (n, 3) rates.
+        """
         w = np.atleast_2d(np.asarray(theta_dot, dtype=float))
         out = np.zeros((len(w), 3, len(self._friction)))
-        s = self.shape
         for c, (kind, i) in enumerate(self._friction):
-            wi = w[:, i]
-            out[:, i, c] = {"stribeck": lambda: (np.tanh(s.gamma2[i] * wi)
-                                                 - np.tanh(s.gamma3[i] * wi)),
-                            "coulomb": lambda: np.tanh(s.gamma5[i] * wi),
-                            "viscous": lambda: wi,
-                            "offset": lambda: np.ones_like(wi)}[kind]()
+            out[:, i, c] = _FRICTION_COLUMNS[kind](self.shape, i, w[:, i])
         return out[0] if np.ndim(theta_dot) == 1 else out
 
     def rows(self, theta: np.ndarray, theta_dot: np.ndarray,
