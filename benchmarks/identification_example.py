@@ -20,8 +20,12 @@ import numpy as np
 
 from delta_pin import DeltaModel, DeltaParameters, FrictionParameters
 from delta_pin.identification import ClosedChainRegressor, FrictionShape
-from delta_pin.identification.excitation import (ExcitationSettings, design_excitation,
-                                                 regressor_condition, simulate_excitation)
+from delta_pin.identification.excitation import (
+    ExcitationSettings,
+    design_excitation,
+    regressor_condition,
+    simulate_excitation,
+)
 from delta_pin.identification.fit import IdentificationSettings, identify, structure
 from delta_pin.identification.outputs import write_identification
 from delta_pin.logs import JointLog

@@ -24,7 +24,6 @@ import numpy as np
 
 from .exceptions import ParameterError
 
-
 #: Opacity of the platform's visuals, so the paths beneath it show.
 PLATFORM_OPACITY = 0.4
 
@@ -101,7 +100,8 @@ class SceneRecorder:
 
     def commands(self) -> list[bytes]:
         """The scene as meshcat commands, parents before children, animations last (they
-        bind to objects that must exist)."""
+        bind to objects that must exist).
+        """
         from meshcat.servers.tree import walk
 
         out, animations = [], []

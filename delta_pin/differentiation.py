@@ -74,7 +74,8 @@ class SavitzkyGolay:
 
     def smooth_matched(self, x: np.ndarray, n: int) -> np.ndarray:
         """``x`` (columns along axis 0) smoothed with :meth:`matched_kernel` ``(n)``; the
-        first and last half-windows are not meaningful."""
+        first and last half-windows are not meaningful.
+        """
         g = self.matched_kernel(n)
         x = np.asarray(x, dtype=float)
         flat = x.reshape(x.shape[0], -1)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import umsgpack
 
-from delta_pin.animation import AnimationSettings, animation_html, write_animation
+from delta_pin.animation import AnimationSettings, animation_html
 from delta_pin.browser import find_chromium, screenshot
 from delta_pin.cli import main
 from delta_pin.exceptions import ParameterError

@@ -11,7 +11,6 @@ from delta_pin.bags import read_bag, write_bag
 from delta_pin.cli import main
 from delta_pin.exceptions import LogError
 from delta_pin.reproduction import run_reproduction
-from delta_pin.validation import validate
 
 #: The bag and the CSV hold the same float64 values; only t goes through integer
 #: nanoseconds, which moves a 1 kHz grid by at most an ulp. The figures agree to round-off.

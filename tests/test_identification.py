@@ -8,11 +8,19 @@ import pytest
 
 from delta_pin import DeltaModel, DeltaParameters, FrictionParameters
 from delta_pin.cli import main
-from delta_pin.identification import ClosedChainRegressor, FrictionShape, base_parameters
-from delta_pin.identification.excitation import (ExcitationSettings, design_excitation,
-                                                 regressor_condition, simulate_excitation)
-from delta_pin.identification.fit import (IdentificationError, IdentificationSettings,
-                                          identify, structure)
+from delta_pin.identification import ClosedChainRegressor, FrictionShape
+from delta_pin.identification.excitation import (
+    ExcitationSettings,
+    design_excitation,
+    regressor_condition,
+    simulate_excitation,
+)
+from delta_pin.identification.fit import (
+    IdentificationError,
+    IdentificationSettings,
+    identify,
+    structure,
+)
 from delta_pin.logs import JointLog
 from delta_pin.model_check import random_states
 from delta_pin.trajectories import Circle, joint_reference

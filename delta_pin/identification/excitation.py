@@ -83,7 +83,8 @@ class FourierTrajectory:
     def at_rest(cls, centre: np.ndarray, free_a: np.ndarray, free_b: np.ndarray,
                 period: float) -> FourierTrajectory:
         """The trajectory with harmonics 2..K given and the first set to start at rest:
-        sum_k k a_k = 0 (no velocity) and sum_k k^2 b_k = 0 (no acceleration) at t = 0."""
+        sum_k k a_k = 0 (no velocity) and sum_k k^2 b_k = 0 (no acceleration) at t = 0.
+        """
         k = np.arange(2, free_a.shape[1] + 2)
         a1 = -(free_a @ k)
         b1 = -(free_b @ k**2)
@@ -147,7 +148,8 @@ class _Problem:
 
     def measure(self, traj: FourierTrajectory):
         """(condition number, worst limit ratio, peaks) of a design, or None off the
-        closures."""
+        closures.
+        """
         self.evaluations += 1
         theta, theta_dot, theta_ddot = traj.evaluate(self.times)
         ratio = max(np.max((theta - self.upper) / (self.upper - self.lower) + 1.0),
@@ -179,7 +181,8 @@ class _Problem:
 
     def grown(self, traj: FourierTrajectory, largest: float = 8.0) -> FourierTrajectory:
         """``traj`` with its oscillation grown (bisection) until a limit is reached: the
-        torques' signal grows against the log's noise, the condition number hardly moves."""
+        torques' signal grows against the log's noise, the condition number hardly moves.
+        """
         lo, hi = 1.0, largest
         if self._fits(traj.scaled(hi)):
             return traj.scaled(hi)
@@ -285,7 +288,8 @@ def regressor_condition(regressor: ClosedChainRegressor, base: BaseParameters,
 def write_trajectory(traj: FourierTrajectory, duration: float, sample_period: float,
                      path) -> object:
     """The trajectory sampled over ``duration`` as a CSV joint log (t, theta, theta_dot,
-    theta_ddot; no torques): the reference a robot's controller is to follow."""
+    theta_ddot; no torques): the reference a robot's controller is to follow.
+    """
     import csv
     from pathlib import Path
 
@@ -308,7 +312,8 @@ def simulate_excitation(traj: FourierTrajectory, plant, friction: FrictionParame
                         sample_period: float = 1e-3):
     """Run the excitation on the exact ``plant`` under computed torque with the plant's own
     model (the best tracking), measured angles with ``noise_variance`` [rad^2]; return the
-    SimulationResult."""
+    SimulationResult.
+    """
     from ..controllers.computed_torque import ComputedTorqueController
     from ..simulation.simulator import simulate
     from ..trajectories import JointReference

@@ -120,7 +120,8 @@ class SimulationResult:
 
     def write_joint_bag(self, path: str | Path, joint_names) -> Path:
         """Write the run as a ROS 2 bag (a bare MCAP file): JointState on /joint_states
-        (theta, theta_dot, tau) and, where there is one, zeta_hat on /zeta_hat."""
+        (theta, theta_dot, tau) and, where there is one, zeta_hat on /zeta_hat.
+        """
         from ..bags import write_bag
 
         return write_bag(path, self.t, self.theta, self.theta_dot, self.tau, joint_names,
