@@ -174,6 +174,20 @@ class DeltaGeometry:
         self._check_conditioning(theta, d, b)
         return np.linalg.solve(d, np.diag(b))
 
+    def check_conditioning(self, theta: np.ndarray, p: np.ndarray | None = None) -> None:
+        """Refuse ``theta`` (platform at ``p``) near a singularity, as :meth:`jacobian` does.
+
+        The same test without the solve, for a guard that needs no Jacobian.
+
+        Raises:
+            SingularConfigurationError: as :meth:`jacobian`.
+
+        """
+        theta = _check_theta(theta)
+        p = self.forward_kinematics(theta) if p is None else np.asarray(p, dtype=float)
+        d, de = self._velocity_matrices(theta, p)
+        self._check_conditioning(theta, d, np.einsum("ij,ij->i", d, de))
+
     def jacobian_drift(self, theta: np.ndarray, theta_dot: np.ndarray,
                        p: np.ndarray | None = None) -> np.ndarray:
         """J_dot theta_dot, the platform acceleration at zero joint acceleration [m/s^2].

@@ -1,4 +1,5 @@
 import json
+import os
 
 import numpy as np
 import pytest
@@ -132,8 +133,8 @@ def test_the_precision_bench_records_points_and_diverged_runs(monkeypatch, tmp_p
     paths = precision.write_precision(result, tmp_path / "p.json")
     listed = json.loads(paths[0].read_text())
     assert {tuple(sorted(p)) for p in listed} == {(
-        "case", "cost_s_per_sim_s", "diverged", "engine", "max_closure_m",
-        "max_theta_error_rad", "setting")}
+        "case", "cost_s_per_sim_s", "diverged", "engine", "engine_s_per_sim_s",
+        "max_closure_m", "max_theta_error_rad", "setting")}
     assert all(p.exists() for p in paths)
 
 
@@ -153,3 +154,27 @@ def test_a_missing_engine_is_named_and_the_rest_runs(monkeypatch, capsys):
     err = capsys.readouterr().err
     assert "pip install 'delta-pin[drake]'" in err and "pip install 'delta-pin[bench]'" in err
     assert [p["engine"] for p in result["points"]] == ["delta_pin"]
+
+
+def test_the_engine_clock_counts_the_plants_own_time_and_nothing_else(distributed):
+    """The kernel's own C++ clock is inside the engine clock, which is inside the run's
+    wall time; the clock forwards what the simulator asks of the plant."""
+    import time
+
+    from delta_pin.bench import precision
+    from delta_pin.simulation.native import NativePlant
+    from delta_pin.simulation.simulator import SimulationSettings, simulate
+
+    if os.environ.get("DELTA_PIN_NO_NATIVE"):
+        pytest.skip("compiled kernel disabled by DELTA_PIN_NO_NATIVE")
+    plant = NativePlant(distributed)
+    clock = precision.EngineClock(plant)
+    assert hasattr(clock, "advance_multirate") and hasattr(clock, "advance")
+    mj_clock = precision.EngineClock(MujocoPlant(distributed))
+    assert not hasattr(mj_clock, "advance_multirate")  # MuJoCo keeps its one scheme
+    settings = SimulationSettings(duration=0.2, noise_variance=0.0)
+    start = time.perf_counter()
+    run = simulate(distributed, precision.PDController(), None, settings, plant=clock)
+    wall = time.perf_counter() - start
+    assert run.error is None and run.config["integration"]["scheme"] == "multirate"
+    assert 0 < plant.kernel_seconds <= clock.seconds < wall

@@ -32,7 +32,7 @@ from ..controllers.pd import PDController
 from ..exceptions import DeltaPinError
 from ..model import DeltaModel
 from ..parameters import FrictionParameters
-from ..simulation.simulator import SimulationSettings, simulate
+from ..simulation.simulator import SimulationSettings, make_plant, simulate
 from ..trajectories import Circle, joint_reference
 from .crosscheck import TorqueReplay, replay_torques
 
@@ -90,13 +90,18 @@ def _case(case: str, model: DeltaModel):
         torques = replay_torques(model, duration, OPEN_LOOP_PERIOD)
         settings = SimulationSettings(duration=duration, sample_period=OPEN_LOOP_PERIOD,
                                       noise_variance=0.0)
-        return (lambda: TorqueReplay(torques)), None, settings
-    settings = SimulationSettings(duration=duration, noise_variance=0.0)
+        make = lambda: TorqueReplay(torques)  # noqa: E731
+    else:
+        settings = SimulationSettings(duration=duration, noise_variance=0.0)
+        make = lambda: PDController()  # noqa: E731
+    # Made once, outside the timings: the replay ignores it, and a reference is not engine
+    # work (each run computing the circle's cost 0.13 s, more than our plant's whole run).
     reference = joint_reference(Circle(), model.geometry, settings.times())
-    return (lambda: PDController()), reference, settings
+    return make, reference, settings
 
 
 def _plant(setting: Setting, model: DeltaModel, friction: FrictionParameters):
+    """The engine's plant, made before the run's timer starts (every engine alike)."""
     if setting.engine == "mujoco":
         import mujoco
 
@@ -111,12 +116,41 @@ def _plant(setting: Setting, model: DeltaModel, friction: FrictionParameters):
         from .drake_plant import DrakePlant
 
         return DrakePlant(model, friction, timestep=setting.timestep)
-    return None  # ours: the simulator makes it from the settings
+    return make_plant(model, friction)[0]  # ours: the compiled kernel where it can be had
+
+
+class EngineClock:
+    """A plant that adds up the seconds spent in its period calls, and forwards the rest.
+
+    The simulator's loop around the plant (the controller, the log, the guards) is the same
+    Python for every engine; the time inside ``advance`` is the engine's own.
+    """
+
+    def __init__(self, plant: object) -> None:
+        self._plant, self.seconds = plant, 0.0
+        for name in ("advance", "advance_multirate"):  # only those the plant has
+            if hasattr(plant, name):
+                setattr(self, name, self._timed(getattr(plant, name)))
+
+    def _timed(self, method):
+        clock = time.perf_counter
+
+        def timed(*args, **kwargs):
+            start = clock()
+            try:
+                return method(*args, **kwargs)
+            finally:
+                self.seconds += clock() - start
+
+        return timed
+
+    def __getattr__(self, name: str):
+        return getattr(self._plant, name)
 
 
 def _run(setting: Setting, prepared: tuple, model: DeltaModel, friction: FrictionParameters):
-    """(theta (n, 3) or None if diverged, max closure gap, wall seconds) for a case
-    ``prepared`` by :func:`_case`.
+    """(theta (n, 3) or None if diverged, max closure gap, wall seconds, engine seconds)
+    for a case ``prepared`` by :func:`_case`.
     """
     make, reference, settings = prepared
     if setting.engine == "delta_pin":
@@ -124,16 +158,16 @@ def _run(setting: Setting, prepared: tuple, model: DeltaModel, friction: Frictio
                                        substeps=setting.substeps)
     else:
         settings = dataclasses.replace(settings, closure_bound=DIVERGED_GAP)
-    plant = _plant(setting, model, friction)
+    plant = EngineClock(_plant(setting, model, friction))
     start = time.perf_counter()
     try:
         result = simulate(model, make(), reference, settings, friction, plant=plant)
     except (DeltaPinError, RuntimeError, FloatingPointError):
-        return None, math.nan, time.perf_counter() - start
+        return None, math.nan, time.perf_counter() - start, plant.seconds
     wall = time.perf_counter() - start
     if result.error or not np.all(np.isfinite(result.theta)):
-        return None, math.nan, wall
-    return result.theta, float(np.max(result.closure_residual)), wall
+        return None, math.nan, wall, plant.seconds
+    return result.theta, float(np.max(result.closure_residual)), wall, plant.seconds
 
 
 def reference_run(prepared: tuple, model: DeltaModel, friction: FrictionParameters
@@ -141,8 +175,8 @@ def reference_run(prepared: tuple, model: DeltaModel, friction: FrictionParamete
     """Ours (rk4) with the steps halved until theta moves by less than REFERENCE_TOL."""
     previous, substeps = None, 64  # finer than any setting of the ladder
     while True:
-        theta, _, _ = _run(Setting("delta_pin", "reference", "rk4", substeps), prepared,
-                           model, friction)
+        theta = _run(Setting("delta_pin", "reference", "rk4", substeps), prepared, model,
+                     friction)[0]
         if previous is not None:
             change = float(np.max(np.abs(theta - previous)))
             if change < REFERENCE_TOL or substeps >= 512:
@@ -173,11 +207,13 @@ def run_precision(rounds: int = 3, mujoco: bool = True, drake: bool = True,
         theta_ref, info = reference_run(prepared, model, friction)
         references[case] = info
         walls: dict[Setting, list[float]] = {s: [] for s in chosen}
+        engine: dict[Setting, list[float]] = {s: [] for s in chosen}
         outcome: dict[Setting, tuple] = {}
         for _ in range(rounds):
             for s in chosen:  # interleaved: each round sees every engine on the same host
-                theta, gap, wall = _run(s, prepared, model, friction)
+                theta, gap, wall, inside = _run(s, prepared, model, friction)
                 walls[s].append(wall)
+                engine[s].append(inside)
                 outcome[s] = (theta, gap)
         duration = CASES[case]
         for s in chosen:
@@ -186,6 +222,7 @@ def run_precision(rounds: int = 3, mujoco: bool = True, drake: bool = True,
             points.append({
                 "engine": s.engine, "setting": s.name, "case": case,
                 "cost_s_per_sim_s": float(np.median(walls[s])) / duration,
+                "engine_s_per_sim_s": float(np.median(engine[s])) / duration,
                 "max_theta_error_rad": None if diverged
                 else float(np.max(np.abs(theta - theta_ref))),
                 "max_closure_m": None if diverged else gap,
@@ -228,13 +265,16 @@ def comparison_rows(points: list[dict]) -> list[list[str]]:
                 if ours is None or peer is None:
                     ratio = "ours does not reach it" if ours is None else \
                         f"{engine} does not reach it"
+                    inside = "-"
                 else:
                     ratio = f"{peer['cost_s_per_sim_s'] / ours['cost_s_per_sim_s']:.3g}x"
+                    inside = (f"{peer['engine_s_per_sim_s'] / ours['engine_s_per_sim_s']:.3g}x")
                 rows.append([case, f"{acc:g}",
                              "-" if ours is None else
                              f"{ours['setting']} ({ours['cost_s_per_sim_s']:.3g} s/s)",
                              engine, "-" if peer is None else
-                             f"{peer['setting']} ({peer['cost_s_per_sim_s']:.3g} s/s)", ratio])
+                             f"{peer['setting']} ({peer['cost_s_per_sim_s']:.3g} s/s)", ratio,
+                             inside])
     return rows
 
 
@@ -276,15 +316,17 @@ def plot_precision(result: dict, path) -> object:
 
 def precision_markdown(result: dict) -> str:
     """The points and the comparison as Markdown tables."""
-    lines = ["| case | engine | setting | cost [s per simulated s] | max θ error [rad] | "
-             "max closure gap [m] |", "|---|---|---|---|---|---|"]
+    lines = ["| case | engine | setting | cost [s per simulated s] | in the engine [s/s] | "
+             "max θ error [rad] | max closure gap [m] |", "|---|---|---|---|---|---|---|"]
     for p in result["points"]:
         err = "diverged" if p["diverged"] else f"{p['max_theta_error_rad']:.3g}"
         gap = "-" if p["diverged"] else f"{p['max_closure_m']:.3g}"
         lines.append(f"| {p['case']} | {p['engine']} | {p['setting']} | "
-                     f"{p['cost_s_per_sim_s']:.3g} | {err} | {gap} |")
+                     f"{p['cost_s_per_sim_s']:.3g} | {p['engine_s_per_sim_s']:.3g} | {err} | "
+                     f"{gap} |")
     lines += ["", "| case | accuracy [rad] | ours, cheapest | peer | peer, cheapest | "
-              "peer cost / ours |", "|---|---|---|---|---|---|"]
+              "peer cost / ours (whole loop) | the same, in the engines |",
+              "|---|---|---|---|---|---|---|"]
     lines += ["| " + " | ".join(row) + " |" for row in comparison_rows(result["points"])]
     return "\n".join(lines) + "\n"
 
@@ -322,8 +364,10 @@ def targets(result: dict) -> list[tuple[str, bool, str]]:
     if ours and peers:
         best = min(peers, key=lambda p: p["cost_s_per_sim_s"])
         ratio = best["cost_s_per_sim_s"] / ours["cost_s_per_sim_s"]
+        inside = best["engine_s_per_sim_s"] / ours["engine_s_per_sim_s"]
         out.append(("at 1e-4 rad open loop, ours >= 5x cheaper than the cheapest peer",
-                    ratio >= 5, f"{ratio:.3g}x ({best['engine']} {best['setting']})"))
+                    ratio >= 5, f"{ratio:.3g}x ({best['engine']} {best['setting']}; "
+                                f"{inside:.3g}x in the engines alone)"))
     else:
         out.append(("at 1e-4 rad open loop, ours >= 5x cheaper than the cheapest peer",
                     ours is not None, "no peer reaches 1e-4 rad"))

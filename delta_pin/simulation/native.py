@@ -154,9 +154,10 @@ class NativePlant:
     def _outcome(self, status: int) -> PeriodOutcome:
         if status != 0:
             raise NonFiniteError("plant state", f"theta={self._q[self.model.idx_act]}")
-        residual, rcond, refined, x, y, z = self._info.tolist()  # one conversion, not six
+        info = self._info
+        residual, rcond, refined = info[:3].tolist()  # one conversion, not three
         self.refined_steps += int(refined)
         return PeriodOutcome(self._q.copy(), self._v.copy(), self._a1.copy(), residual, rcond,
-                             np.array((x, y, z)))
+                             info[3:].copy())
 
 

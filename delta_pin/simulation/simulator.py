@@ -15,6 +15,7 @@ else in Python; the run's ``config["plant_backend"]`` says which, and
 
 from __future__ import annotations
 
+import functools
 import math
 import sys
 from dataclasses import asdict, dataclass
@@ -183,13 +184,19 @@ class SimulationSettings:
 
 def versions() -> dict[str, str]:
     """Versions of Python and the packages that determine a result."""
-    out = {"python": sys.version.split()[0]}
+    return dict(_versions())  # a copy: a run's record is its own
+
+
+@functools.cache
+def _versions() -> tuple[tuple[str, str], ...]:
+    # Read once a process: the metadata lookups cost about 2 ms, a tenth of a short run.
+    out = [("python", sys.version.split()[0])]
     for package in ("delta-pin", "pin", "numpy"):
         try:
-            out[package] = metadata.version(package)
+            out.append((package, metadata.version(package)))
         except metadata.PackageNotFoundError:
-            out[package] = "not installed"
-    return out
+            out.append((package, "not installed"))
+    return tuple(out)
 
 
 def simulate(plant_model: DeltaModel, controller: Controller,
@@ -334,7 +341,7 @@ def simulate(plant_model: DeltaModel, controller: Controller,
                                                  SINGULARITY_CONDITION_BOUND,
                                                  "parallel (passive closure block)")
             if geometry is not None and k % settings.check_every == 0:
-                geometry.jacobian(theta_next, platform)
+                geometry.check_conditioning(theta_next, platform)
             if progress and ((k + 1) % shown == 0 or k + 1 == len(t)):
                 bar.update(k + 1)
     except SimulationError as exc:
