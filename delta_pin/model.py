@@ -226,23 +226,19 @@ class DeltaModel:
         mass at L_a: the paper's k_m^2 I_m + L_a^2 (m_a/3 + m_e + 2/3 m_b).
         """
         model = self.model
+        data = model.createData()
+        pin.forwardKinematics(model, data, pin.neutral(model))  # fills each joint's S
         values = []
         for name in self.actuated_names:
             jid = model.getJointId(name)
-            inertia = model.inertias[jid]
-            axis = model.joints[jid].shortname()
-            axis_vec = {"JointModelRX": np.eye(3)[0], "JointModelRY": np.eye(3)[1],
-                        "JointModelRZ": np.eye(3)[2]}.get(axis)
-            if axis_vec is None:
-                raise ModelError(f'<joint name="{name}">', f"actuated joint type {axis} is not "
-                                                           "a revolute about a frame axis")
-            c = inertia.lever
-            about_axis = axis_vec @ (inertia.inertia + inertia.mass * (
-                (c @ c) * np.eye(3) - np.outer(c, c))) @ axis_vec
-            lower = sum(model.inertias[j].mass for j in range(jid + 1, model.njoints)
-                        if j in set(model.subtrees[jid]) and j != jid)
-            idx_v = model.joints[jid].idx_v
-            values.append(model.armature[idx_v] + about_axis
+            s = np.asarray(data.joints[jid].S).ravel()  # motion subspace, (linear, angular)
+            if s.shape != (6,) or np.any(s[:3] != 0.0):
+                raise ModelError(f'<joint name="{name}">', f"actuated joint type "
+                                 f"{model.joints[jid].shortname()} is not a revolute joint")
+            # The link's inertia about the joint axis: S^T Y S, Y its spatial inertia.
+            about_axis = s @ model.inertias[jid].matrix() @ s
+            lower = sum(model.inertias[j].mass for j in model.subtrees[jid] if j != jid)
+            values.append(model.armature[model.joints[jid].idx_v] + about_axis
                           + 2.0 / 3.0 * lower * self.geometry.upper_arm_length**2)
         return float(np.mean(values))
 

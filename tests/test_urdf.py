@@ -1,11 +1,12 @@
 import io
 from pathlib import Path
 
+import numpy as np
 import pinocchio as pin
 import pytest
 import yourdfpy
 
-from delta_pin import DeltaModel, ModelError
+from delta_pin import DeltaModel, DeltaParameters, ModelError
 from delta_pin.urdf_extensions import read_urdf_extensions
 from delta_pin.urdf_writer import URDF_FILE_NAMES, stale_urdfs, urdf_text
 
@@ -104,3 +105,23 @@ def test_yourdfpy_reads_generated_text():
     robot = yourdfpy.URDF.load(io.StringIO(urdf_text(mass_model="lumped")),
                                load_meshes=False, build_scene_graph=True)
     assert "platform" in robot.link_map
+
+
+@pytest.mark.parametrize("mass_model", ["distributed", "lumped"])
+def test_the_known_inertia_read_off_a_urdf_is_the_papers_formula(mass_model):
+    """I read from the URDF's inertias (the upper arm's about the motor axis, the armature,
+    the lower arm's mass at L_a) against Section 2's k_m^2 I_m + L_a^2 (m_a/3 + m_e + 2/3 m_b)
+    on parameters unlike Table II's, every term changed."""
+    params = DeltaParameters(upper_arm_mass=0.31, elbow_mass=0.07, lower_arm_mass=0.09,
+                             motor_inertia=0.5, gear_ratio=0.02, upper_arm_length=0.27)
+    read = DeltaModel(urdf_text(params, mass_model))  # no known inertia given: read it
+    la = 0.27
+    expected = 0.02**2 * 0.5 + la**2 * (0.31 / 3 + 0.07 + 2 / 3 * 0.09)
+    np.testing.assert_allclose(np.diag(read.known_inertia), expected, rtol=1e-12)
+
+
+def test_an_actuated_joint_that_is_not_revolute_is_refused_by_name():
+    text = (URDF_DIR / "delta.urdf").read_text().replace(
+        '<joint name="motor_2" type="revolute">', '<joint name="motor_2" type="prismatic">')
+    with pytest.raises(ModelError, match=r'motor_2.*JointModelP.*not a revolute'):
+        DeltaModel(text)
