@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from delta_pin import CodoureyModel, FrictionParameters, SerialModel, validate
+from delta_pin import CodoureyModel, FrictionParameters, ParameterError, SerialModel, validate
 from delta_pin.cli import main
 from delta_pin.controllers import VirtualSensorController
 from delta_pin.differentiation import SavitzkyGolay
@@ -189,3 +189,35 @@ def test_cli_gains(capsys):
     assert main(["gains", "--rho", "100"]) == 0
     out = capsys.readouterr().out
     assert "paper_eq15" in out and "levant_1998" in out and "davila_2005" in out
+
+
+@pytest.mark.parametrize("n", [1, 2])
+def test_the_matched_kernel_is_what_the_derivative_filter_applies_to_differences(n):
+    """Summation by parts: a Savitzky-Golay n-th derivative whose coefficients c annihilate
+    polynomials of degree < n is a smoothing g of the n-th forward differences,
+    d_k = sum_j g_j (Delta^n x)_{k - half + j} / dt^n, with g of window - n taps summing
+    to one. Checked on a random walk, which no polynomial fits."""
+    sg = SavitzkyGolay(window=11, order=3)
+    dt, half = 1e-3, 5
+    x = np.cumsum(np.random.default_rng(1).normal(size=300))
+    g = sg.matched_kernel(n)
+    assert g.shape == (11 - n,) and g.sum() == pytest.approx(1.0, abs=1e-14)
+    diffs = np.diff(x, n) / dt**n
+    d = sg.derivative(x, dt, n)
+    by_parts = np.array([g @ diffs[k - half:k - half + len(g)] for k in range(half, 290)])
+    np.testing.assert_allclose(by_parts, d[half:290], rtol=0, atol=1e-12 * np.abs(d).max())
+
+
+def test_smooth_matched_centres_the_kernel_on_each_sample_of_every_column():
+    """For n = 2 the kernel has window - 2 taps, centred: sample k is smoothed over
+    k - half + 1 .. k + half - 1, column by column."""
+    sg = SavitzkyGolay(window=11, order=3)
+    g = sg.matched_kernel(2)
+    y = np.random.default_rng(2).normal(size=(100, 2, 3))
+    out = sg.smooth_matched(y, 2)
+    assert out.shape == y.shape
+    for k in (10, 50, 89):
+        np.testing.assert_allclose(out[k], np.tensordot(g, y[k - 4:k + 5], axes=1),
+                                   rtol=1e-13)
+    with pytest.raises(ParameterError, match="derivative order from 0 to 3"):
+        sg.matched_kernel(4)
