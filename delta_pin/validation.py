@@ -170,9 +170,7 @@ def validate(log: JointLog | str | Path, model: object,
 
 def write_validation(result: ValidationResult, out: str | Path) -> list[Path]:
     """Write ``summary.json``, ``zeta.csv`` and ``zeta.png`` into ``out``."""
-    import matplotlib.pyplot as plt
-
-    from . import plotting  # noqa: F401  (selects the file backend)
+    from .plotting.validation import plot_zeta
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -180,19 +178,5 @@ def write_validation(result: ValidationResult, out: str | Path) -> list[Path]:
     paths[0].write_text(json.dumps(result.summary, indent=2) + "\n")
     write_log(paths[1], result.t, zeta=result.zeta, zeta_hat=result.zeta_hat,
               residual=result.residual)
-    n = result.zeta.shape[1]
-    fig, axes = plt.subplots(n, 1, figsize=(9, 1.9 * n + 1), sharex=True, squeeze=False)
-    for i, ax in enumerate(axes[:, 0]):
-        ax.plot(result.t, result.zeta[:, i], lw=0.9, label="true ζ (model)")
-        if result.zeta_hat is not None:
-            ax.plot(result.t, result.zeta_hat[:, i], lw=0.6, alpha=0.8, label="ζ̂ (log)")
-        ax.set_ylabel(f"ζ{i + 1} [N·m]")
-        ax.grid(alpha=0.3)
-    axes[0, 0].legend(loc="upper right", fontsize=8)
-    axes[-1, 0].set_xlabel("time [s]")
-    fig.suptitle(f"True lumped disturbance against the log's estimate "
-                 f"(ρ measured {result.summary['rho_measured']:.0f} rad/s²)", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(paths[2], dpi=110)
-    plt.close(fig)
+    plot_zeta(result, paths[2])
     return paths

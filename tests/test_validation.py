@@ -98,7 +98,31 @@ def test_cli_validate_writes_summary(tmp_path, params):
     np.testing.assert_allclose(summary["zeta_error_max"], 0.1, atol=1e-9)
     for key in ("rho_measured", "condition_15_holds"):
         assert key in summary
-    assert (out / "zeta.csv").exists() and (out / "zeta.png").stat().st_size > 5000
+    assert (out / "zeta.png").stat().st_size > 5000
+    # The CSV carries the true zeta (the Codourey log's own, computed apart), the log's
+    # estimate and a residual at round-off for a log of the model itself.
+    table = np.genfromtxt(out / "zeta.csv", delimiter=",", names=True)
+    np.testing.assert_allclose(table["t"], t, atol=1e-12)
+    for i in (1, 2, 3):
+        np.testing.assert_allclose(table[f"zeta_{i}"], zeta[:, i - 1], atol=1e-9)
+        np.testing.assert_allclose(table[f"zeta_hat_{i}"], zeta_hat[:, i - 1], atol=1e-12)
+        assert np.max(np.abs(table[f"residual_{i}"])) < 1e-9
+
+
+def test_write_validation_makes_nested_folders_and_writes_again_over_its_files(tmp_path, lumped,
+                                                                             params):
+    from delta_pin.validation import validate, write_validation
+
+    t = np.arange(0, 0.2, 1e-3)
+    theta, theta_dot, theta_ddot, tau, _ = _codourey_log(params, t, FrictionParameters())
+    log = write_log(tmp_path / "log.csv", t, theta=theta, tau=tau, theta_dot=theta_dot,
+                    theta_ddot=theta_ddot)
+    result = validate(log, lumped, FrictionParameters())
+    out = tmp_path / "a" / "b"
+    for _ in range(2):
+        paths = write_validation(result, out)
+    assert [p.name for p in paths] == ["summary.json", "zeta.csv", "zeta.png"]
+    assert json.loads(paths[0].read_text()) == json.loads(json.dumps(result.summary))
 
 
 def _write_bad(tmp_path, mutate):
