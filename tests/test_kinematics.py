@@ -81,8 +81,21 @@ def test_serial_singularity_is_refused(geom):
         geom.jacobian(theta)  # ... but J is not invertible there
     with pytest.raises(SingularConfigurationError):
         geom.jacobian(theta + 1e-10)
+    with pytest.raises(SingularConfigurationError, match="serial"):
+        geom.check_conditioning(theta)  # the simulator's guard: the same test, no solve
+    geom.check_conditioning(np.full(3, 0.3))  # a regular pose passes
 
 
 def test_non_finite_angles_are_refused(geom):
     with pytest.raises(NonFiniteError, match="theta"):
         geom.forward_kinematics(np.array([0.0, np.nan, 0.0]))
+
+
+def test_the_shoulders_are_where_the_urdf_puts_the_motor_joints(distributed):
+    """The geometry's actuated joint positions against the URDF's motor joint placements
+    (as Pinocchio reads them, the generator's output, not the geometry's formula)."""
+    model = distributed.model
+    placed = np.array([model.jointPlacements[model.getJointId(f"motor_{i}")].translation
+                       for i in (1, 2, 3)])
+    np.testing.assert_allclose(distributed.geometry.shoulders(), placed, atol=1e-15)
+    assert np.allclose(np.linalg.norm(placed, axis=1), distributed.geometry.base_radius)
