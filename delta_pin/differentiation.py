@@ -9,10 +9,10 @@ falls 3 dB below that of the ideal derivative, computed from its coefficients
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.optimize
 import scipy.signal
 
 from .exceptions import ParameterError
@@ -36,10 +36,6 @@ class SavitzkyGolay:
             raise ParameterError("window", self.window, "an odd number of samples >= 3")
         if not (isinstance(self.order, int) and 2 <= self.order < self.window):
             raise ParameterError("order", self.order, "a degree from 2 to window - 1")
-
-    def _fit(self, offsets: np.ndarray) -> np.ndarray:
-        """Pseudo-inverse mapping window samples to polynomial coefficients."""
-        return np.linalg.pinv(np.vander(offsets, self.order + 1, increasing=True))
 
     def derivative(self, x: np.ndarray, dt: float, n: int) -> np.ndarray:
         """The ``n``-th derivative of the columns of ``x`` sampled every ``dt`` [s].
@@ -84,16 +80,28 @@ class SavitzkyGolay:
         return out.reshape(x.shape)
 
     def bandwidth_hz(self, dt: float, n: int = 1) -> float:
-        """Frequency [Hz] where the filter's gain is 3 dB below the ideal (i w)^n."""
-        half = self.window // 2
-        offsets = np.arange(-half, half + 1, dtype=float)
-        c = self._fit(offsets)[n] * math.factorial(n) / dt**n
-        freqs = np.linspace(1e-3, 0.5 / dt, 20000)
-        w = 2 * np.pi * freqs
-        response = np.abs(np.exp(1j * np.outer(w * dt, offsets)) @ c)
-        ratio = response / w**n
-        below = np.flatnonzero(ratio < 10 ** (-3 / 20))
-        return float(freqs[below[0]]) if len(below) else 0.5 / dt
+        """Frequency [Hz] where the filter's gain is 3 dB below the ideal (i w)^n.
+
+        The first crossing on a grid of 2000 frequencies up to Nyquist, refined by Brent's
+        method to 1e-9 Hz; Nyquist when the gain never falls that far.
+        """
+        c = scipy.signal.savgol_coeffs(self.window, self.order, deriv=n, delta=dt, use="dot")
+        offsets = np.arange(self.window) - self.window // 2
+        floor = 10 ** (-3 / 20)
+
+        def excess(f: np.ndarray | float) -> np.ndarray | float:
+            w = 2 * np.pi * np.asarray(f, dtype=float)
+            gain = np.abs(np.exp(1j * np.multiply.outer(w * dt, offsets)) @ c)
+            return gain / w**n - floor
+
+        freqs = np.linspace(1e-3, 0.5 / dt, 2000)
+        below = np.flatnonzero(excess(freqs) < 0)
+        if not len(below):
+            return 0.5 / dt
+        if below[0] == 0:
+            return float(freqs[0])
+        return float(scipy.optimize.brentq(excess, freqs[below[0] - 1], freqs[below[0]],
+                                           xtol=1e-9))
 
     def describe(self, dt: float) -> dict[str, float]:
         """Window, order, delay and bandwidths for records."""

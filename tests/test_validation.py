@@ -245,3 +245,37 @@ def test_smooth_matched_centres_the_kernel_on_each_sample_of_every_column():
                                    rtol=1e-13)
     with pytest.raises(ParameterError, match="derivative order from 0 to 3"):
         sg.matched_kernel(4)
+
+
+def test_the_rate_bandwidth_matches_the_closed_form_savitzky_golay_filter():
+    """For a quadratic fit the first-derivative weights are c_k = k / (dt sum k^2)
+    (Savitzky and Golay 1964), so the gain against the ideal i w is
+    2 sum_{k=1}^{m} k sin(k w dt) / (w dt sum k^2); its -3 dB point found by bisection."""
+    dt = 1e-3
+    for window in (11, 31):
+        m = window // 2
+        s2 = m * (m + 1) * (2 * m + 1) / 3
+
+        def gain(f, m=m, s2=s2):
+            w = 2 * math.pi * f
+            return 2 * sum(k * math.sin(k * w * dt) for k in range(1, m + 1)) / (w * dt * s2)
+
+        lo, hi = 1e-3, 0.5 / dt / 2  # the gain falls monotonically over the first lobe here
+        for _ in range(80):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if gain(mid) > 10 ** (-3 / 20) else (lo, mid)
+        sg = SavitzkyGolay(window=window, order=2)
+        assert sg.bandwidth_hz(dt, 1) == pytest.approx(lo, abs=1e-6)
+        described = sg.describe(dt)
+        assert described["bandwidth_rate_hz"] == pytest.approx(lo, abs=1e-6)
+        assert described["bandwidth_acceleration_hz"] == sg.bandwidth_hz(dt, 2)
+        assert described["window_s"] == pytest.approx(window * dt, rel=1e-15)
+        # A cubic fit differentiates more sharply: a wider rate bandwidth than the quadratic.
+        assert SavitzkyGolay(window=window, order=3).bandwidth_hz(dt, 1) > 1.5 * lo
+
+
+def test_the_differentiator_needs_a_whole_window_of_samples():
+    sg = SavitzkyGolay(window=11, order=3)
+    sg.derivative(np.zeros((11, 3)), 1e-3, 1)  # exactly one window is enough
+    with pytest.raises(ParameterError, match=r"samples.*10.*at least window = 11"):
+        sg.derivative(np.zeros((10, 3)), 1e-3, 1)
