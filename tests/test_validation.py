@@ -279,3 +279,35 @@ def test_the_differentiator_needs_a_whole_window_of_samples():
     sg.derivative(np.zeros((11, 3)), 1e-3, 1)  # exactly one window is enough
     with pytest.raises(ParameterError, match=r"samples.*10.*at least window = 11"):
         sg.derivative(np.zeros((10, 3)), 1e-3, 1)
+
+
+def test_a_log_with_rates_but_no_accelerations_is_differentiated_once(tmp_path, lumped,
+                                                                      params):
+    """theta_ddot estimated from the logged theta_dot (one derivative, not two of theta);
+    the summary's zeta RMS and rho against the Codourey log's own zeta, computed apart."""
+    t = np.arange(0, 1.0, 1e-3)
+    theta, theta_dot, _, tau, zeta = _codourey_log(params, t, FrictionParameters())
+    log = write_log(tmp_path / "log.csv", t, theta=theta, tau=tau, theta_dot=theta_dot)
+    summary = validate(log, lumped, FrictionParameters()).summary
+    assert summary["derivatives"]["theta_dot"] == "from the log"
+    assert summary["derivatives"]["theta_ddot"] == "estimated"
+    assert summary["derivatives"]["differentiator"]["window_samples"] == 31
+    # The Savitzky-Golay derivative of these slow sines is good to about 1e-5 relative.
+    np.testing.assert_allclose(summary["zeta_rms"], np.sqrt(np.mean(zeta**2, axis=0)),
+                               rtol=1e-4)
+    inertia = params.known_inertia
+    assert summary["rho_measured"] == pytest.approx(np.max(np.abs(zeta)) / inertia, rel=1e-4)
+    assert summary["known_inertia_kg_m2"] == pytest.approx([inertia] * 3, rel=1e-12)
+    assert summary["model"] == lumped.source and summary["n_joints"] == 3
+    assert max(summary["inverse_dynamics_residual_rms"]) < 1e-3 * max(summary["zeta_rms"])
+
+
+def test_a_log_of_angles_alone_is_differentiated_twice(tmp_path, lumped, params):
+    t = np.arange(0, 1.0, 1e-3)
+    theta, _, _, tau, zeta = _codourey_log(params, t, FrictionParameters())
+    log = write_log(tmp_path / "log.csv", t, theta=theta, tau=tau)
+    summary = validate(log, lumped, FrictionParameters()).summary
+    assert summary["derivatives"]["theta_dot"] == "estimated"
+    assert summary["derivatives"]["theta_ddot"] == "estimated"
+    np.testing.assert_allclose(summary["zeta_rms"], np.sqrt(np.mean(zeta**2, axis=0)),
+                               rtol=1e-3)
