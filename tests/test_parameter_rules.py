@@ -129,3 +129,48 @@ def test_uniform_friction_gives_every_joint_the_same_law():
     assert f.gamma1 == f.gamma2 == f.gamma3 == (0.0,) * 4  # no Stribeck term
     np.testing.assert_allclose(f.torque(np.full(4, 0.02)), 0.3 * math.tanh(1.0) + 0.002,
                                rtol=1e-15)
+
+
+@pytest.mark.parametrize(("window", "order", "field", "expected"), [
+    (2, 2, "window", "an odd number of samples >= 3"),   # too short
+    (1, 2, "window", "an odd number of samples >= 3"),   # odd but too short
+    (4, 2, "window", "an odd number of samples >= 3"),   # even
+    (9.0, 2, "window", "an odd number of samples >= 3"),  # not an int
+    (7, 1, "order", "a degree from 2 to window - 1"),    # a line cannot give theta_ddot
+    (7, 7, "order", "a degree from 2 to window - 1"),    # as many terms as samples
+    (7, 2.0, "order", "a degree from 2 to window - 1"),
+])
+def test_the_differentiator_refuses_windows_and_orders_by_name(window, order, field,
+                                                                expected):
+    from delta_pin.differentiation import SavitzkyGolay
+
+    bad = window if field == "window" else order
+    with pytest.raises(ParameterError, match=rf"^{field}={bad!r} is invalid: expected "
+                                             rf"{expected}"):
+        SavitzkyGolay(window=window, order=order)
+
+
+def test_the_differentiators_boundaries_are_accepted():
+    from delta_pin.differentiation import SavitzkyGolay
+
+    assert SavitzkyGolay(window=3, order=2).window == 3  # the shortest window
+    assert SavitzkyGolay(window=5, order=4).order == 4  # the highest order it allows
+
+
+@pytest.mark.parametrize(("field", "bad", "expected"), [
+    ("after", -1e-9, r"a time >= 0 \[s\]"), ("after", math.nan, r"a time >= 0 \[s\]"),
+    ("after", math.inf, r"a time >= 0 \[s\]"),
+    ("rho_assumed", 0.0, "a positive number"), ("rho_assumed", math.inf, "a positive number"),
+    ("lambda1", -1.0, "a positive number"), ("lambda1", math.nan, "a positive number"),
+    ("lambda2", 0.0, "a positive number"),
+    ("time_unit", "fortnights", r"one of \['ms', 'ns', 's', 'us'\]"),
+])
+def test_the_validator_settings_refuse_bad_values_by_name(field, bad, expected):
+    from delta_pin.validation import ValidationSettings
+
+    with pytest.raises(ParameterError, match=rf"^{field}={bad!r} is invalid: expected "
+                                             rf"{expected}"):
+        ValidationSettings(**{field: bad})
+    ok = {"after": 0.0, "rho_assumed": 1e-9, "lambda1": 1e-9, "lambda2": 1e-9,
+          "time_unit": "ms"}[field]
+    assert getattr(ValidationSettings(**{field: ok}), field) == ok  # the boundary passes

@@ -359,3 +359,159 @@ def test_the_multirate_assembly_brings_a_state_off_the_closures_back_onto_them(d
     out = plant.advance_multirate(q, state.v, tau, 1e-3)
     assert out.residual_before < CLOSURE_AFTER_PERIOD_M
     assert np.linalg.norm(distributed._closure_residual(out.q)) < CLOSURE_AFTER_PERIOD_M
+
+
+class _ConstantAcceleration:
+    """A hand-made RK4 plant: two actuated joints, a constant acceleration ``a``.
+
+    RK4 is exact here, so the five stage rates of a step from v are v, v + a h/2 (twice),
+    v + a h (twice): the friction-band test can be worked out by hand.
+    """
+
+    def __new__(cls, a, friction):
+        from delta_pin.simulation.plant import RK4Plant
+
+        class Plant(RK4Plant):
+            def __init__(self):
+                self._act = np.array([0, 1])
+                self._init_friction(friction)
+
+            def acceleration(self, q, v, tau):
+                return np.asarray(a, dtype=float)
+
+            def project(self, q, v):
+                return q, v, 0.0
+
+            def platform_position(self, q):
+                return np.zeros(3)
+
+        return Plant()
+
+
+def _two_joints(g4, g5):
+    return FrictionParameters(gamma1=(0.0, 0.0), gamma2=(1.0, 1.0), gamma3=(1.0, 1.0),
+                              gamma4=g4, gamma5=g5, gamma6=(0.0, 0.0))
+
+
+@pytest.mark.parametrize(("v0", "a", "g4", "g5", "band", "expected"), [
+    # rates -0.5 .. 0.5 on joint 1: a sign change
+    ((-0.5, 2.0), (1.0, 0.0), (0.1, 0.1), (1.0, 1.0), 0.5, True),
+    # both joints far from zero (|w| g5 = 2 and 3 against a band of 1), one negative
+    ((-1.0, 1.0), (-1.0, 2.0), (0.1, 0.1), (2.0, 3.0), 1.0, False),
+    # joint 2 within the band: |w| g5 = 0.5 * 4 = 2 < 3
+    ((-1.0, 0.5), (-1.0, 1.0), (0.1, 0.1), (2.0, 4.0), 3.0, True),
+    # exactly on the band's edge (0.25 * 4 = 1.0, not below 1.0)
+    ((0.25, 1.0), (1.0, 1.0), (0.1, 0.1), (4.0, 4.0), 1.0, False),
+    # a band of 0 turns the test off, whatever the rates
+    ((-0.5, 2.0), (1.0, 0.0), (0.1, 0.1), (1.0, 1.0), 0.0, False),
+    # a sign change on a joint with no sharp friction term (g4 = 0) asks for nothing
+    ((-0.5, 1.0), (1.0, 0.0), (0.0, 0.1), (1.0, 1.0), 0.5, False),
+])
+def test_the_rk4_friction_band_test_by_hand(v0, a, g4, g5, band, expected):
+    plant = _ConstantAcceleration(a, _two_joints(g4, g5))
+    q, v = np.zeros(2), np.array(v0, dtype=float)
+    q1, v1, in_band = plant.step(q, v, np.zeros(2), 1.0, None, band)
+    assert in_band is expected
+    np.testing.assert_allclose(v1, v + np.array(a), rtol=1e-15)  # exact for constant a
+    np.testing.assert_allclose(q1, v + 0.5 * np.array(a), rtol=1e-15)
+
+
+def test_a_period_refines_exactly_the_steps_that_touch_the_band():
+    """Joint 1 starts at -1 rad/s and gains 1 rad/s per second: over 4 steps of 0.5 s its
+    rate crosses zero in step 2 only (-0.5 -> 0), and sits at 0 at the start of step 3,
+    so steps 2 and 3 are refined; with refine = 1 nothing is."""
+    plant = _ConstantAcceleration((1.0, 0.0), _two_joints((0.1, 0.0), (1e-3, 1.0)))
+    q, v = np.zeros(2), np.array([-1.0, 5.0])
+    out = plant.advance(q, v, np.zeros(2), 2.0, 4, refine=3, band=1e-9)
+    assert plant.refined_steps == 2
+    np.testing.assert_allclose(out.v, [1.0, 5.0], rtol=1e-14)
+    np.testing.assert_allclose(out.a_start, [1.0, 0.0])
+    plant.refined_steps = 0
+    plant.advance(q, v, np.zeros(2), 2.0, 4, refine=1, band=3.0)
+    assert plant.refined_steps == 0
+
+
+@pytest.mark.parametrize("backend", ["python", "native"])
+def test_a_frictionless_run_is_never_refined(distributed, backend):
+    """No friction, no band: the refinement (which only costs) never fires, on either
+    plant and scheme."""
+    import os
+
+    from delta_pin.simulation.simulator import make_plant
+
+    if backend == "native" and os.environ.get("DELTA_PIN_NO_NATIVE"):
+        pytest.skip("compiled kernel disabled by DELTA_PIN_NO_NATIVE")
+    plant, used = make_plant(distributed, FrictionParameters.none(), backend)
+    assert used == backend
+    for scheme in ("multirate", "rk4"):
+        settings = SimulationSettings(duration=0.05, scheme=scheme, backend=backend)
+        simulate(distributed, PDController(), None, settings, FrictionParameters.none(),
+                 plant=plant)
+    assert plant.refined_steps == 0
+
+
+def test_a_non_finite_rate_is_caught_by_the_projection(distributed):
+    """Finite angles with a NaN rate: the projection refuses the state, naming it."""
+    from delta_pin.exceptions import NonFiniteError
+
+    plant = ClosedChainPlant(distributed)
+    state = distributed.full_state(np.array([0.1, 0.2, 0.3]))
+    v = state.v.copy()
+    v[distributed.idx_act[1]] = np.nan
+    with pytest.raises(NonFiniteError, match=r"plant state.*theta=\[0\.1"):
+        plant.project(state.q, v)
+    q, w, before = plant.project(state.q, state.v)  # the same state, finite: accepted
+    assert before < 1e-12 and np.all(np.isfinite(w))
+
+
+def _hand_result(n=3000, dt=1e-3, settings=None, offset=0.05):
+    """A result filled by hand: a sine error on joint 1, a constant torque, an observer
+    whose x1_hat sits ``offset`` rad from theta throughout."""
+    config = {"known_inertia_kg_m2": [2.0, 2.0, 2.0]}
+    if settings is not None:
+        config["settings"] = settings
+    r = SimulationResult.empty(n, config)
+    r.t[:] = np.arange(n) * dt
+    r.theta_ref[:] = 0.0
+    r.theta[:] = 0.0
+    r.theta[:, 0] = 0.01 * np.sin(2 * np.pi * r.t)  # whole periods: RMS 0.01 / sqrt(2)
+    r.platform[:], r.platform_ref[:] = 0.0, 0.0
+    r.tau[:] = [1.0, -2.0, 0.5]
+    r.zeta[:] = [0.4, -0.8, 0.2]
+    r.zeta_hat[:] = r.zeta + 0.1
+    r.x1_hat[:] = r.theta + offset
+    r.closure_residual[:] = 1e-15
+    return r
+
+
+def test_metrics_against_hand_values():
+    m = compute_metrics(_hand_result(), noise_std=0.0)
+    assert m.joint_error_rms[0] == pytest.approx(0.01 / np.sqrt(2), rel=1e-6)
+    assert m.joint_error_rms[1:] == [0.0, 0.0]
+    assert m.joint_error_rms_last_second[0] == pytest.approx(0.01 / np.sqrt(2), rel=1e-3)
+    assert m.torque_rms == pytest.approx([1.0, 2.0, 0.5], rel=1e-12)
+    assert m.chattering_index == [0.0, 0.0, 0.0]
+    assert m.zeta_error_rms_whole_run == pytest.approx([0.1] * 3, rel=1e-12)
+    assert m.rho_measured == pytest.approx(0.8 / 2.0, rel=1e-12)  # max |zeta| / I
+    assert m.duration == pytest.approx(3.0, rel=1e-12)
+    # 0.05 rad from theta is outside the 1e-3 rad floor all run: never converged.
+    assert m.observer_convergence_time is None and m.zeta_error_rms is None
+
+
+def test_the_convergence_band_widens_with_the_runs_own_noise():
+    """3 sigma of the recorded noise: a variance of 1e-3 rad^2 gives 0.095 rad, which holds
+    an observer 0.05 rad off from the first sample; without a recorded noise the 1e-3 rad
+    floor applies and it never converges."""
+    noisy = compute_metrics(_hand_result(settings={"noise_variance": 1e-3}))
+    assert noisy.observer_convergence_time == 0.0
+    assert noisy.zeta_error_rms == pytest.approx([0.1] * 3, rel=1e-12)
+    for settings in (None, {}):
+        assert compute_metrics(_hand_result(settings=settings)).observer_convergence_time \
+            is None
+
+
+def test_metrics_need_two_samples():
+    compute_metrics(_hand_result(n=2), noise_std=0.0)
+    with pytest.raises(ValueError, match="a result with 1 samples has no metrics; "
+                                         "expected at least 2"):
+        compute_metrics(_hand_result(n=1), noise_std=0.0)

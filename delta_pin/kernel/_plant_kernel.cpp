@@ -165,7 +165,8 @@ bool rk4(Plant& P, Eigen::VectorXd& q, Eigen::VectorXd& v, const double* tau, do
       const double w[5] = {v[a], v2[a], v3[a], v4[a], v5[a]};
       double lo = w[0], hi = w[0], near = std::abs(w[0]);
       for (double x : w) { lo = std::min(lo, x); hi = std::max(hi, x); near = std::min(near, std::abs(x)); }
-      if ((lo < 0 && hi > 0) || near * P.sharp[i] < band) in_band = true;
+      // Only a joint with a sharp friction term has a band to resolve (sharp_i > 0).
+      if (P.sharp[i] > 0 && ((lo < 0 && hi > 0) || near * P.sharp[i] < band)) in_band = true;
     }
   }
   q += (h / 6.0) * (v + 2.0 * (v2 + v3) + v4);
@@ -454,7 +455,8 @@ bool rk4_reduced(const Plant& P, const Slow& c, const double* tau, double h, dou
       const double w[5] = {y[3 + i], y2[3 + i], y3[3 + i], y4[3 + i], y5[3 + i]};
       double lo = w[0], hi = w[0], near = std::abs(w[0]);
       for (double x : w) { lo = std::min(lo, x); hi = std::max(hi, x); near = std::min(near, std::abs(x)); }
-      if ((lo < 0 && hi > 0) || near * P.sharp[i] < band) in_band = true;
+      // Only a joint with a sharp friction term has a band to resolve (sharp_i > 0).
+      if (P.sharp[i] > 0 && ((lo < 0 && hi > 0) || near * P.sharp[i] < band)) in_band = true;
       if (turn != nullptr) *turn = std::max(*turn, P.sharp[i] * (hi - lo));
     }
   }

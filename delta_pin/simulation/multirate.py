@@ -122,7 +122,8 @@ class MultirateScheme:
             w = np.array([y[3:6], y2[3:6], y3[3:6], y4[3:6], y5[3:6]])
             crosses = (w.min(axis=0) < 0) & (w.max(axis=0) > 0)
             near = np.min(np.abs(w), axis=0) * self._sharp < band
-            in_band = bool(np.any(crosses | near))
+            # Only a joint with a sharp friction term has a band to resolve.
+            in_band = bool(np.any((crosses | near) & (self._sharp > 0)))
             turn = float(np.max(self._sharp * (w.max(axis=0) - w.min(axis=0))))
         return y5, in_band, turn
 

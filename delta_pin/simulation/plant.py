@@ -10,8 +10,9 @@ Friction refinement. The Coulomb term g4 tanh(g5 w) turns over within |w| < 1/g5
 rad/s for Table I's joint 2), and with the paper's measurement noise the PD's torque jumps
 push the rates through that band in tens of microseconds, far below a useful fixed step.
 So a step whose RK4 stage rates come within ``band / g5`` of zero on any actuated joint, or
-change sign, is redone as ``refine`` steps of a fixed finer size. Halving both steps is
-the convergence test (README, tests/test_simulation.py).
+change sign, is redone as ``refine`` steps of a fixed finer size; a joint whose friction has
+no sharp term (g4 = 0 and no Stribeck term: none, or viscous only) never asks for it.
+Halving both steps is the convergence test (README, tests/test_simulation.py).
 
 This module is the reference implementation; :mod:`delta_pin.simulation.native` runs the
 same scheme in C++ and the tests hold the two to round-off.
@@ -101,7 +102,8 @@ class RK4Plant:
             w = np.array([v, v2, v3, v4, v5])[:, self._act]
             crosses = (w.min(axis=0) < 0) & (w.max(axis=0) > 0)
             near = np.min(np.abs(w), axis=0) * self._sharp < band
-            in_band = bool(np.any(crosses | near))
+            # Only a joint with a sharp friction term has a band to resolve.
+            in_band = bool(np.any((crosses | near) & (self._sharp > 0)))
         return q + sixth * (v + 2.0 * (v2 + v3) + v4), v5, in_band
 
     def advance(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, period: float,
