@@ -427,7 +427,11 @@ def test_a_period_refines_exactly_the_steps_that_touch_the_band():
     np.testing.assert_allclose(out.v, [1.0, 5.0], rtol=1e-14)
     np.testing.assert_allclose(out.a_start, [1.0, 0.0])
     plant.refined_steps = 0
+    plant.advance(q, v, np.zeros(2), 2.0, 4, refine=2, band=1e-9)
+    assert plant.refined_steps == 2
+    plant.refined_steps = 0
     plant.advance(q, v, np.zeros(2), 2.0, 4, refine=1, band=3.0)
+    plant.advance(q, v, np.zeros(2), 2.0, 4)  # the default: no refinement
     assert plant.refined_steps == 0
 
 

@@ -125,3 +125,12 @@ def test_an_actuated_joint_that_is_not_revolute_is_refused_by_name():
         '<joint name="motor_2" type="revolute">', '<joint name="motor_2" type="prismatic">')
     with pytest.raises(ModelError, match=r'motor_2.*JointModelP.*not a revolute'):
         DeltaModel(text)
+
+
+def test_from_urdf_names_a_missing_file_and_passes_its_options_on(tmp_path):
+    missing = tmp_path / "nowhere.urdf"
+    with pytest.raises(ModelError, match=rf"{missing}.*no such URDF file"):
+        DeltaModel.from_urdf(missing)
+    loaded = DeltaModel.from_urdf(URDF_DIR / "delta.urdf", known_inertia=0.5)
+    assert np.diag(loaded.known_inertia).tolist() == [0.5, 0.5, 0.5]
+    assert loaded.source == str(URDF_DIR / "delta.urdf")
