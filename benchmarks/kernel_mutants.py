@@ -76,6 +76,18 @@ MUTANTS = (
            "if (residual <= kAssemblyTolerance || it == kMaxNewton || !std::isfinite(residual)) break;",
            "if (residual <= kAssemblyTolerance || it == 1 || !std::isfinite(residual)) break;",
            (SIMULATION, MULTIRATE)),
+    Mutant("refinement asked for by a joint with no sharp friction (rk4)",
+           "      if (P.sharp[i] > 0 && ((lo < 0 && hi > 0) || near * P.sharp[i] < band)) "
+           "in_band = true;\n    }\n  }\n  q += ",
+           "      if ((lo < 0 && hi > 0) || near * P.sharp[i] < band) in_band = true;\n"
+           "    }\n  }\n  q += ",
+           (SIMULATION,)),
+    Mutant("refinement asked for by a joint with no sharp friction (multirate)",
+           "      if (P.sharp[i] > 0 && ((lo < 0 && hi > 0) || near * P.sharp[i] < band)) "
+           "in_band = true;\n      if (turn",
+           "      if ((lo < 0 && hi > 0) || near * P.sharp[i] < band) in_band = true;\n"
+           "      if (turn",
+           (SIMULATION,)),
     Mutant("quadratic interpolation of the slow terms (multirate)",
            "da[2] = ((alpha[2] - alpha[1]) / (s[2] - s[1]) - da[1]) / (s[2] - s[0]);",
            "da[2] = ((alpha[2] - alpha[1]) / (s[2] - s[1]) - da[1]) / (s[2] - s[1]);",

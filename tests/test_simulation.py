@@ -404,6 +404,9 @@ def _two_joints(g4, g5):
     ((0.25, 1.0), (1.0, 1.0), (0.1, 0.1), (4.0, 4.0), 1.0, False),
     # a band of 0 turns the test off, whatever the rates
     ((-0.5, 2.0), (1.0, 0.0), (0.1, 0.1), (1.0, 1.0), 0.0, False),
+    # a sign change between stages, none of them near zero: -0.6, -0.15, -0.15, 0.3, 0.3
+    # with |w| g5 >= 0.15 against a band of 0.1
+    ((-0.6, 2.0), (0.9, 0.0), (0.1, 0.1), (1.0, 1.0), 0.1, True),
     # a sign change on a joint with no sharp friction term (g4 = 0) asks for nothing
     ((-0.5, 1.0), (1.0, 0.0), (0.0, 0.1), (1.0, 1.0), 0.5, False),
 ])
@@ -414,6 +417,7 @@ def test_the_rk4_friction_band_test_by_hand(v0, a, g4, g5, band, expected):
     assert in_band is expected
     np.testing.assert_allclose(v1, v + np.array(a), rtol=1e-15)  # exact for constant a
     np.testing.assert_allclose(q1, v + 0.5 * np.array(a), rtol=1e-15)
+    assert plant.step(q, v, np.zeros(2), 1.0)[2] is False  # no band given: no test
 
 
 def test_a_period_refines_exactly_the_steps_that_touch_the_band():

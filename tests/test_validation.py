@@ -3,6 +3,7 @@ import math
 
 import numpy as np
 import pytest
+import scipy.signal
 
 from delta_pin import CodoureyModel, FrictionParameters, ParameterError, SerialModel, validate
 from delta_pin.cli import main
@@ -243,8 +244,15 @@ def test_smooth_matched_centres_the_kernel_on_each_sample_of_every_column():
     for k in (10, 50, 89):
         np.testing.assert_allclose(out[k], np.tensordot(g, y[k - 4:k + 5], axes=1),
                                    rtol=1e-13)
-    with pytest.raises(ParameterError, match="derivative order from 0 to 3"):
+    with pytest.raises(ParameterError, match=r"^n=4 is invalid: expected a derivative "
+                                             "order from 0 to 3"):
         sg.matched_kernel(4)
+    with pytest.raises(ParameterError, match=r"^n=-1 is invalid"):
+        sg.matched_kernel(-1)
+    # n = 0 is the smoothing filter itself; n = order the highest derivative it gives.
+    np.testing.assert_allclose(sg.matched_kernel(0),
+                               scipy.signal.savgol_coeffs(11, 3, use="dot"), rtol=1e-12)
+    assert sg.matched_kernel(3).shape == (8,)
 
 
 def test_the_rate_bandwidth_matches_the_closed_form_savitzky_golay_filter():
