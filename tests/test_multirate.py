@@ -221,3 +221,21 @@ def test_a_plant_with_massless_links_is_refused_clearly(lumped):
         ClosedChainPlant(lumped)
     with pytest.raises(ModelError, match="singular"):
         simulate(lumped, PDController(), settings=SimulationSettings(duration=0.01))
+
+
+@pytest.mark.parametrize(("intervals", "steps", "refine", "resolution"),
+                         [(2, 4, 16, 0.5), (3, 2, 5, 0.25), (1, 6, 1, 0.5)])
+def test_kernel_and_python_agree_on_every_step_count_and_on_what_they_refine(
+        distributed, state, intervals, steps, refine, resolution):
+    """Two implementations of the scheme (Python, C++) from a joint at -0.004 rad/s, inside
+    joint 2's friction band, at step counts other than the defaults: the same state to
+    round-off, and the same number of refined fine steps (none when refine = 1)."""
+    plant_c, plant_py = _kernel_plant(distributed), ClosedChainPlant(distributed)
+    tau = np.array([3.0, -2.0, 1.0])
+    args = (2e-3, intervals, steps, refine, 3.0, resolution)
+    a = plant_py.advance_multirate(state.q, state.v, tau, *args)
+    b = plant_c.advance_multirate(state.q, state.v, tau, *args)
+    for x, y in ((a.q, b.q), (a.v, b.v), (a.platform, b.platform)):
+        np.testing.assert_allclose(x, y, rtol=KERNEL_AGREES, atol=KERNEL_AGREES)
+    assert plant_py.refined_steps == plant_c.refined_steps
+    assert (plant_py.refined_steps > 0) is (refine > 1)
