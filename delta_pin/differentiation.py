@@ -50,9 +50,10 @@ class SavitzkyGolay:
                                           axis=0, mode="interp")
 
     def matched_kernel(self, n: int) -> np.ndarray:
-        """The smoothing kernel the ``n``-th derivative estimate applies to the true
-        ``n``-th derivative: derivative(x, dt, n) = kernel * x^(n), up to the difference
-        between sampled and continuous derivatives.
+        """The smoothing kernel the ``n``-th derivative estimate applies.
+
+        derivative(x, dt, n) = kernel * x^(n), up to the difference between sampled and
+        continuous derivatives (tested: by summation by parts).
 
         The filter's coefficients c annihilate polynomials of degree below n, so they are
         the n-th difference of a kernel g of 2 (half - 1) + 1 + ... samples, found by
@@ -69,8 +70,9 @@ class SavitzkyGolay:
         return g / np.sum(g)
 
     def smooth_matched(self, x: np.ndarray, n: int) -> np.ndarray:
-        """``x`` (columns along axis 0) smoothed with :meth:`matched_kernel` ``(n)``; the
-        first and last half-windows are not meaningful.
+        """``x`` (columns along axis 0) smoothed with :meth:`matched_kernel` ``(n)``.
+
+        The first and last half-windows are not meaningful.
         """
         g = self.matched_kernel(n)
         x = np.asarray(x, dtype=float)

@@ -60,9 +60,11 @@ class Setting:
 
 
 def ladder(period: float, mujoco: bool = True, drake: bool = True) -> list[Setting]:
-    """Every setting of the comparison at control period ``period``: ours multirate at 1, 2,
-    4 substeps and rk4 at 250, 125, 62.5 us; MuJoCo's Euler, implicitfast and RK4 at 2, 1,
-    0.5, 0.25, 0.1 ms; Drake's SAP at 1, 0.5, 0.25, 0.1 ms (steps that divide the period).
+    """Every setting of the comparison at control period ``period``.
+
+    Ours multirate at 1, 2, 4 substeps and rk4 at 250, 125, 62.5 us; MuJoCo's Euler,
+    implicitfast and RK4 at 2, 1, 0.5, 0.25, 0.1 ms; Drake's SAP at 1, 0.5, 0.25, 0.1 ms
+    (the steps that divide the period).
     """
     out = [Setting("delta_pin", f"multirate {n} substep{'s' if n > 1 else ''}", "multirate", n)
            for n in (1, 2, 4)]
@@ -149,8 +151,10 @@ class EngineClock:
 
 
 def _run(setting: Setting, prepared: tuple, model: DeltaModel, friction: FrictionParameters):
-    """(theta (n, 3) or None if diverged, max closure gap, wall seconds, engine seconds)
-    for a case ``prepared`` by :func:`_case`.
+    """One run of a case ``prepared`` by :func:`_case`.
+
+    Returns theta (n, 3) or None if diverged, the largest closure gap, the wall seconds and
+    the seconds inside the engine.
     """
     make, reference, settings = prepared
     if setting.engine == "delta_pin":
@@ -251,8 +255,9 @@ def dominated_by_peers(points: list[dict], case: str) -> list[tuple[dict, dict]]
 
 
 def comparison_rows(points: list[dict]) -> list[list[str]]:
-    """Per case and accuracy: each engine's cheapest setting that reaches it, and our cost
-    ratio to it.
+    """Per case and accuracy: each engine's cheapest setting that reaches it.
+
+    With the cost ratios to ours, of the whole loop and inside the engines.
     """
     rows = []
     for case in CASES:
