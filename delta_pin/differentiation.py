@@ -88,12 +88,14 @@ class SavitzkyGolay:
         method to 1e-9 Hz; Nyquist when the gain never falls that far.
         """
         c = scipy.signal.savgol_coeffs(self.window, self.order, deriv=n, delta=dt, use="dot")
-        offsets = np.arange(self.window) - self.window // 2
+        # The gain's magnitude does not depend on where the window is centred, nor on the
+        # coefficients' order (a shift or a reversal changes only the phase).
+        taps = np.arange(self.window)
         floor = 10 ** (-3 / 20)
 
         def excess(f: np.ndarray | float) -> np.ndarray | float:
             w = 2 * np.pi * np.asarray(f, dtype=float)
-            gain = np.abs(np.exp(1j * np.multiply.outer(w * dt, offsets)) @ c)
+            gain = np.abs(np.exp(1j * np.multiply.outer(w * dt, taps)) @ c)
             return gain / w**n - floor
 
         freqs = np.linspace(1e-3, 0.5 / dt, 2000)

@@ -480,10 +480,11 @@ def _hand_result(n=3000, dt=1e-3, settings=None, offset=0.05):
         config["settings"] = settings
     r = SimulationResult.empty(n, config)
     r.t[:] = np.arange(n) * dt
-    r.theta_ref[:] = 0.0
-    r.theta[:] = 0.0
-    r.theta[:, 0] = 0.01 * np.sin(2 * np.pi * r.t)  # whole periods: RMS 0.01 / sqrt(2)
-    r.platform[:], r.platform_ref[:] = 0.0, 0.0
+    r.theta_ref[:] = [0.3, -0.2, 0.1]
+    r.theta[:] = r.theta_ref
+    r.theta[:, 0] += 0.01 * np.sin(2 * np.pi * r.t)  # whole periods: RMS 0.01 / sqrt(2)
+    r.platform_ref[:] = [0.0, 0.0, -0.3]
+    r.platform[:] = r.platform_ref + [0.0, 0.002, 0.0]  # 2 mm off throughout
     r.tau[:] = [1.0, -2.0, 0.5]
     r.zeta[:] = [0.4, -0.8, 0.2]
     r.zeta_hat[:] = r.zeta + 0.1
@@ -497,7 +498,13 @@ def test_metrics_against_hand_values():
     assert m.joint_error_rms[0] == pytest.approx(0.01 / np.sqrt(2), rel=1e-6)
     assert m.joint_error_rms[1:] == [0.0, 0.0]
     assert m.joint_error_rms_last_second[0] == pytest.approx(0.01 / np.sqrt(2), rel=1e-3)
+    assert m.joint_error_max[1:] == [0.0, 0.0]
+    assert m.ee_error_rms_mm == pytest.approx(2.0, rel=1e-9)
+    assert m.ee_error_max_mm == pytest.approx(2.0, rel=1e-9)
+    assert m.ee_error_rms_last_second_mm == pytest.approx(2.0, rel=1e-9)
     assert m.torque_rms == pytest.approx([1.0, 2.0, 0.5], rel=1e-12)
+    assert m.torque_peak == pytest.approx([1.0, 2.0, 0.5], rel=1e-12)
+    assert m.closure_residual_max == 1e-15
     assert m.chattering_index == [0.0, 0.0, 0.0]
     assert m.zeta_error_rms_whole_run == pytest.approx([0.1] * 3, rel=1e-12)
     assert m.rho_measured == pytest.approx(0.8 / 2.0, rel=1e-12)  # max |zeta| / I
@@ -523,3 +530,19 @@ def test_metrics_need_two_samples():
     with pytest.raises(ValueError, match="a result with 1 samples has no metrics; "
                                          "expected at least 2"):
         compute_metrics(_hand_result(n=1), noise_std=0.0)
+
+
+def test_the_last_second_is_the_last_thousand_samples_at_1_ms():
+    """A spike exactly one second before the last sample lies outside the last second; one
+    sample later it lies inside."""
+    n = 3000
+    outside = _hand_result(n=n)
+    outside.theta[:] = outside.theta_ref
+    outside.theta[n - 1001, 2] += 0.5
+    m = compute_metrics(outside, noise_std=0.0)
+    assert m.joint_error_max[2] == pytest.approx(0.5) and m.joint_error_max_last_second[2] == 0
+    inside = _hand_result(n=n)
+    inside.theta[:] = inside.theta_ref
+    inside.theta[n - 1000, 2] += 0.5
+    assert compute_metrics(inside, noise_std=0.0).joint_error_max_last_second[2] == \
+        pytest.approx(0.5)

@@ -319,3 +319,27 @@ def test_a_log_of_angles_alone_is_differentiated_twice(tmp_path, lumped, params)
     assert summary["derivatives"]["theta_ddot"] == "estimated"
     np.testing.assert_allclose(summary["zeta_rms"], np.sqrt(np.mean(zeta**2, axis=0)),
                                rtol=1e-3)
+
+
+@pytest.mark.parametrize(("window", "order", "n"), [(11, 3, 2), (31, 3, 2), (21, 4, 1),
+                                                    (15, 4, 2)])
+def test_the_bandwidths_against_coefficients_from_a_least_squares_fit(window, order, n):
+    """The n-th derivative weights from numpy's polynomial fit of each unit impulse (not
+    scipy's Savitzky-Golay), the -3 dB point of their gain against (i w)^n by bisection."""
+    dt, m = 1e-3, window // 2
+    offsets = np.arange(-m, m + 1) * dt
+    c = np.array([math.factorial(n) * np.polyfit(offsets, e, order)[order - n]
+                  for e in np.eye(window)])
+
+    def ratio(f):
+        w = 2 * math.pi * f
+        return abs(np.sum(c * np.exp(1j * w * offsets))) / w**n
+
+    grid = np.linspace(1e-3, 0.5 / dt, 4000)
+    first = next(f for f in grid if ratio(f) < 10 ** (-3 / 20))
+    lo, hi = first - grid[1] + grid[0], first
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if ratio(mid) > 10 ** (-3 / 20) else (lo, mid)
+    assert SavitzkyGolay(window=window, order=order).bandwidth_hz(dt, n) == pytest.approx(
+        lo, abs=1e-6)
