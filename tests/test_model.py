@@ -118,7 +118,8 @@ def test_armature_is_the_rotor_inertia(distributed, params):
 
 def test_lumped_constraint_dynamics_does_not_leak_nan(lumped):
     state = lumped.full_state(np.zeros(3), np.zeros(3))
-    with pytest.raises(NonFiniteError, match="singular"):
+    with pytest.raises(NonFiniteError, match=r"pin.constraintDynamics accelerations.*"
+                                             r"singular.*use dynamics\(\)"):
         lumped.constraint_dynamics(state.q, state.v, np.zeros(3))
 
 
