@@ -187,3 +187,22 @@ def test_bad_bags_fail_in_one_line_and_write_nothing(run, tmp_path, capsys, case
     assert all(part in err for part in expected), err
     assert "Traceback" not in err
     assert not out.exists()
+
+
+def test_the_validator_reads_a_bag_path_itself(run, tmp_path, distributed):
+    """validate() given a bag's path (no CLI in between) reads it with the model's joint
+    names, and gives the CSV's figures."""
+    from delta_pin.validation import validate
+
+    bag = run.write_joint_bag(tmp_path / "log.mcap", NAMES)
+    log_csv = _csv_without_accelerations(run, tmp_path / "log.csv")
+    from_bag = validate(bag, distributed).summary
+    from_csv = validate(log_csv, distributed).summary
+    assert from_bag["log"] == f"{bag} (/joint_states)"
+    assert from_bag["samples"] == from_csv["samples"]
+    # A bag's estimate is on a topic of its own, which only the CLI is told about
+    # (--estimate-topic): the figures other than the estimate's error agree.
+    assert from_bag["zeta_error_rms"] is None and from_csv["zeta_error_rms"] is not None
+    skip = ("zeta_error_rms", "zeta_error_max")
+    assert _close(*({k: v for k, v in _figures(s).items() if k not in skip}
+                    for s in (from_bag, from_csv)))

@@ -546,3 +546,23 @@ def test_the_last_second_is_the_last_thousand_samples_at_1_ms():
     inside.theta[n - 1000, 2] += 0.5
     assert compute_metrics(inside, noise_std=0.0).joint_error_max_last_second[2] == \
         pytest.approx(0.5)
+
+
+def test_the_convergence_time_is_the_sample_after_the_last_one_outside_the_band():
+    """x1_hat 0.11 rad off until sample 700, then on theta: converged at t[701]. And 0.11
+    rad is outside 3 sigma (0.095 rad) of a 1e-3 rad^2 noise, inside 4 sigma."""
+    r = _hand_result(n=3000, settings={"noise_variance": 1e-3}, offset=0.0)
+    r.x1_hat[:701] += 0.11
+    m = compute_metrics(r)
+    assert m.observer_convergence_time == pytest.approx(r.t[701], abs=1e-15)
+    r.x1_hat[:] = r.theta + 0.11
+    assert compute_metrics(r).observer_convergence_time is None  # 3 sigma, not 4
+
+
+def test_rho_without_a_recorded_inertia_is_per_unit_inertia_and_duration_counts_samples():
+    r = _hand_result(n=2000)
+    del r.config["known_inertia_kg_m2"]
+    r.t[:] = 0.5 + np.arange(2000) * 1e-3  # a run logged from t = 0.5 s
+    m = compute_metrics(r, noise_std=0.0)
+    assert m.rho_measured == pytest.approx(0.8, rel=1e-12)  # max |zeta| / 1 kg m^2
+    assert m.duration == pytest.approx(2.0, rel=1e-12)
