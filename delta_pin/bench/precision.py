@@ -97,7 +97,7 @@ def _case(case: str, model: DeltaModel):
         settings = SimulationSettings(duration=duration, noise_variance=0.0)
         make = lambda: PDController()  # noqa: E731
     # Made once, outside the timings: the replay ignores it, and a reference is not engine
-    # work (each run computing the circle's cost 0.13 s, more than our plant's whole run).
+    # work (computing the circle costs about 0.15 s, five times our plant's whole run).
     reference = joint_reference(Circle(), model.geometry, settings.times())
     return make, reference, settings
 
