@@ -295,7 +295,10 @@ def test_a_log_with_rates_but_no_accelerations_is_differentiated_once(tmp_path, 
     the summary's zeta RMS and rho against the Codourey log's own zeta, computed apart."""
     t = np.arange(0, 1.0, 1e-3)
     theta, theta_dot, _, tau, zeta = _codourey_log(params, t, FrictionParameters())
-    log = write_log(tmp_path / "log.csv", t, theta=theta, tau=tau, theta_dot=theta_dot)
+    # 1e-7 rad of noise on the angles only: twice differentiated it would swamp the
+    # residual (about 1e-7 / dt^2 = 0.1 rad/s^2); the logged rates are clean.
+    noisy = theta + 1e-7 * np.random.default_rng(3).standard_normal(theta.shape)
+    log = write_log(tmp_path / "log.csv", t, theta=noisy, tau=tau, theta_dot=theta_dot)
     summary = validate(log, lumped, FrictionParameters()).summary
     assert summary["derivatives"]["theta_dot"] == "from the log"
     assert summary["derivatives"]["theta_ddot"] == "estimated"
@@ -343,3 +346,37 @@ def test_the_bandwidths_against_coefficients_from_a_least_squares_fit(window, or
         lo, hi = (mid, hi) if ratio(mid) > 10 ** (-3 / 20) else (lo, mid)
     assert SavitzkyGolay(window=window, order=order).bandwidth_hz(dt, n) == pytest.approx(
         lo, abs=1e-6)
+
+
+def test_a_complete_log_says_its_derivatives_are_its_own(tmp_path, lumped, params):
+    t = np.arange(0, 0.2, 1e-3)
+    theta, theta_dot, theta_ddot, tau, _ = _codourey_log(params, t, FrictionParameters())
+    log = write_log(tmp_path / "log.csv", t, theta=theta, tau=tau, theta_dot=theta_dot,
+                    theta_ddot=theta_ddot)
+    derivatives = validate(log, lumped, FrictionParameters()).summary["derivatives"]
+    assert derivatives == {"theta_dot": "from the log", "theta_ddot": "from the log"}
+
+
+def test_the_validator_reads_a_log_in_the_unit_it_is_told(tmp_path, lumped, params):
+    """t written in milliseconds, read with time_unit = "ms": the same dt as in seconds."""
+    from delta_pin.validation import ValidationSettings
+
+    t = np.arange(0, 0.2, 1e-3)
+    theta, theta_dot, theta_ddot, tau, _ = _codourey_log(params, t, FrictionParameters())
+    log = write_log(tmp_path / "log.csv", t * 1e3, theta=theta, tau=tau)
+    summary = validate(log, lumped, FrictionParameters(),
+                       ValidationSettings(time_unit="ms")).summary
+    assert summary["dt_s"] == pytest.approx(1e-3, rel=1e-9)
+
+
+def test_the_validator_refuses_joint_counts_that_do_not_match(tmp_path, lumped, params):
+    t = np.arange(0, 0.2, 1e-3)
+    theta, _, _, tau, _ = _codourey_log(params, t, FrictionParameters())
+    two = read_log(write_log(tmp_path / "two.csv", t, theta=theta[:, :2], tau=tau[:, :2]), 2)
+    with pytest.raises(ParameterError, match=r"^log=.*two.csv.* is invalid: expected 3 "
+                                             r"joints as the model has; it has 2"):
+        validate(two, lumped, FrictionParameters())  # a log read for another robot
+    three = write_log(tmp_path / "three.csv", t, theta=theta, tau=tau)
+    with pytest.raises(ParameterError, match=r"^friction=2 is invalid: expected 3 values "
+                                             r"per coefficient, one per joint of the model"):
+        validate(three, lumped, FrictionParameters.none(2))
