@@ -295,9 +295,10 @@ def test_a_log_with_rates_but_no_accelerations_is_differentiated_once(tmp_path, 
     the summary's zeta RMS and rho against the Codourey log's own zeta, computed apart."""
     t = np.arange(0, 1.0, 1e-3)
     theta, theta_dot, _, tau, zeta = _codourey_log(params, t, FrictionParameters())
-    # 1e-7 rad of noise on the angles only: twice differentiated it would swamp the
-    # residual (about 1e-7 / dt^2 = 0.1 rad/s^2); the logged rates are clean.
-    noisy = theta + 1e-7 * np.random.default_rng(3).standard_normal(theta.shape)
+    # 1e-5 rad of noise on the angles only. Twice differentiated (the filter's noise gain
+    # is 5.0e3 s^-2) it would leave ~0.05 rad/s^2 in theta_ddot and ~4e-3 N m in the
+    # residual; the logged rates are clean, so once differentiated the residual stays ~5e-6.
+    noisy = theta + 1e-5 * np.random.default_rng(3).standard_normal(theta.shape)
     log = write_log(tmp_path / "log.csv", t, theta=noisy, tau=tau, theta_dot=theta_dot)
     summary = validate(log, lumped, FrictionParameters()).summary
     assert summary["derivatives"]["theta_dot"] == "from the log"
@@ -310,7 +311,7 @@ def test_a_log_with_rates_but_no_accelerations_is_differentiated_once(tmp_path, 
     assert summary["rho_measured"] == pytest.approx(np.max(np.abs(zeta)) / inertia, rel=1e-4)
     assert summary["known_inertia_kg_m2"] == pytest.approx([inertia] * 3, rel=1e-12)
     assert summary["model"] == lumped.source and summary["n_joints"] == 3
-    assert max(summary["inverse_dynamics_residual_rms"]) < 1e-3 * max(summary["zeta_rms"])
+    assert max(summary["inverse_dynamics_residual_rms"]) < 1e-4
 
 
 def test_a_log_of_angles_alone_is_differentiated_twice(tmp_path, lumped, params):
