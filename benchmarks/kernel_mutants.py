@@ -64,16 +64,20 @@ MUTANTS = (
            "acceleration(P, q + half * v, v3, tau, k3);",
            (SIMULATION, MULTIRATE)),
     Mutant("half Newton step (rk4 projection)",
-           "for (int k = 0; k < static_cast<int>(P.pas.size()); ++k) qq[P.pas[k]] -= dq[k];",
-           "for (int k = 0; k < static_cast<int>(P.pas.size()); ++k) qq[P.pas[k]] -= 0.5 * dq[k];",
+           "for (int k = 0; k < static_cast<int>(P.pas.size()); ++k) "
+           "qq[P.pas[k]] -= dq[k];",
+           "for (int k = 0; k < static_cast<int>(P.pas.size()); ++k) "
+           "qq[P.pas[k]] -= 0.5 * dq[k];",
            (SIMULATION,)),
     Mutant("stale velocity map (rk4 projection)",
-           "  // Velocity: the map at the corrected configuration, so that v = S(q) theta_dot exactly.\n"
-           "  node_kinematics(P, qq);\n",
-           "  // Velocity: the map at the corrected configuration, so that v = S(q) theta_dot exactly.\n",
+           "  // Velocity: the map at the corrected configuration, so that v = S(q) "
+           "theta_dot exactly.\n  node_kinematics(P, qq);\n",
+           "  // Velocity: the map at the corrected configuration, so that v = S(q) "
+           "theta_dot exactly.\n",
            (SIMULATION,)),
     Mutant("assembly stops after one Newton step (multirate)",
-           "if (residual <= kAssemblyTolerance || it == kMaxNewton || !std::isfinite(residual)) break;",
+           "if (residual <= kAssemblyTolerance || it == kMaxNewton || "
+           "!std::isfinite(residual)) break;",
            "if (residual <= kAssemblyTolerance || it == 1 || !std::isfinite(residual)) break;",
            (SIMULATION, MULTIRATE)),
     Mutant("refinement asked for by a joint with no sharp friction (rk4)",

@@ -99,8 +99,10 @@ class SceneRecorder:
                 self.tree = SceneTree()
 
     def commands(self) -> list[bytes]:
-        """The scene as meshcat commands, parents before children, animations last (they
-        bind to objects that must exist).
+        """The scene as meshcat commands.
+
+        Parents come before children, and animations last: they bind to objects that must
+        exist.
         """
         from meshcat.servers.tree import walk
 

@@ -233,7 +233,8 @@ def read_bag(path: str | Path, n_joints: int, topic: str = JOINT_TOPIC, *,
 def write_bag(path: str | Path, t: np.ndarray, theta: np.ndarray, theta_dot: np.ndarray,
               tau: np.ndarray, joint_names: Sequence[str],
               zeta_hat: np.ndarray | None = None) -> Path:
-    """Write a run as a bare storage file, MCAP (``.mcap``) or SQLite3 (``.db3``):
+    """Write a run as a bare storage file, MCAP (``.mcap``) or SQLite3 (``.db3``).
+
     JointState on ``/joint_states``, zeta_hat on ``/zeta_hat`` (when given), stamped with
     the run's time in nanoseconds.
 

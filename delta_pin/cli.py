@@ -347,8 +347,10 @@ def _parse_ranges(text: list[str] | None) -> dict[str, tuple[float, float]]:
 
 
 def _run_to_show(run: str, model_spec: str | None):
-    """``(result, model, label)`` of ``delta-pin animate``'s RUN: a run's saved data, or a
-    study's record (simulated again from the study's ``study.json``).
+    """``(result, model, label)`` of ``delta-pin animate``'s RUN.
+
+    RUN is a run's saved data, or a study's record (simulated again from the study's
+    ``study.json``).
     """
     import json
 
@@ -404,8 +406,10 @@ def _cmd_animate(args: argparse.Namespace) -> int:
 
 
 def _identification_model(spec: str):
-    """``(model, friction)`` for excite/identify: distributed, lumped, a Delta URDF or a
-    robot TOML (``[robot]``, as identify writes).
+    """``(model, friction)`` for excite/identify.
+
+    From distributed, lumped, a Delta URDF or a robot TOML (``[robot]``, as identify
+    writes).
     """
     from .parameters import FrictionParameters
 
@@ -421,8 +425,9 @@ def _identification_model(spec: str):
 
 
 def _robot_file(spec: str):
-    """The RobotSpec of a TOML file's ``[robot]`` table (its model is built when first
-    asked for, so reading only its friction builds none).
+    """The RobotSpec of a TOML file's ``[robot]`` table.
+
+    Its model is built when first asked for, so reading only its friction builds none.
     """
     import tomllib
 

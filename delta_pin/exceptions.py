@@ -171,8 +171,9 @@ class LogError(DeltaPinError, ValueError):
 
 
 class IdentificationError(DeltaPinError, ValueError):
-    """A log that cannot identify what was asked (too short, poorly excited, saturated) or
-    a fit that no robot can hold; nothing is written as fitted.
+    """A log that cannot identify what was asked, or a fit that no robot can hold.
+
+    Too short, poorly excited or saturated; nothing is written as fitted.
     """
 
 

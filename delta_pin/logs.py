@@ -150,8 +150,9 @@ def read_log(path: str | Path, n_joints: int, time_unit: str | None = None) -> J
 
 
 def time_steps(t: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:
-    """The steps of ``t``, their median and the indices of steps off it by more than
-    :data:`TIME_SPACING_REL` (an irregular log).
+    """The steps of ``t``, their median, and the indices of irregular steps.
+
+    A step is irregular when it is off the median by more than :data:`TIME_SPACING_REL`.
     """
     steps = np.diff(t)
     median = float(np.median(steps))

@@ -39,8 +39,10 @@ def plant_backend_text(backends: set, reason: str | None) -> str:
 
 
 def to_markdown(blocks: list[tuple], image_source=None, view_source=None) -> str:
-    """Blocks as Markdown; ``image_source(name)`` maps an image file to its link target,
-    ``view_source(name, caption)`` a view to raw HTML (a link to the page when None).
+    """Blocks as Markdown.
+
+    ``image_source(name)`` maps an image file to its link target, ``view_source(name,
+    caption)`` a view to raw HTML (a link to the page when None).
     """
     lines = []
     for b in blocks:

@@ -119,8 +119,9 @@ class DrakePlant:
 
     def advance(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, period: float,
                 substeps: int = 1, refine: int = 1, band: float = 3.0) -> PeriodOutcome:
-        """One control period of Drake steps with ``tau`` held (``substeps`` and the friction
-        refinement belong to the exact plant).
+        """One control period of Drake steps with ``tau`` held.
+
+        ``substeps`` and the friction refinement belong to the exact plant.
         """
         if self._last_q is None or not np.array_equal(self._last_q, q):
             self.set_state(q, v)

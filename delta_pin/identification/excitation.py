@@ -82,7 +82,8 @@ class FourierTrajectory:
     @classmethod
     def at_rest(cls, centre: np.ndarray, free_a: np.ndarray, free_b: np.ndarray,
                 period: float) -> FourierTrajectory:
-        """The trajectory with harmonics 2..K given and the first set to start at rest:
+        """The trajectory with harmonics 2..K given and the first set to start at rest.
+
         sum_k k a_k = 0 (no velocity) and sum_k k^2 b_k = 0 (no acceleration) at t = 0.
         """
         k = np.arange(2, free_a.shape[1] + 2)
@@ -147,9 +148,7 @@ class _Problem:
         self.evaluations = 0
 
     def measure(self, traj: FourierTrajectory):
-        """(condition number, worst limit ratio, peaks) of a design, or None off the
-        closures.
-        """
+        """(condition number, worst limit ratio, peaks) of a design; None off the closures."""
         self.evaluations += 1
         theta, theta_dot, theta_ddot = traj.evaluate(self.times)
         ratio = max(np.max((theta - self.upper) / (self.upper - self.lower) + 1.0),
@@ -180,8 +179,10 @@ class _Problem:
         return None
 
     def grown(self, traj: FourierTrajectory, largest: float = 8.0) -> FourierTrajectory:
-        """``traj`` with its oscillation grown (bisection) until a limit is reached: the
-        torques' signal grows against the log's noise, the condition number hardly moves.
+        """``traj`` with its oscillation grown (bisection) until a limit is reached.
+
+        The torques' signal grows against the log's noise; the condition number hardly
+        moves.
         """
         lo, hi = 1.0, largest
         if self._fits(traj.scaled(hi)):
@@ -287,8 +288,10 @@ def regressor_condition(regressor: ClosedChainRegressor, base: BaseParameters,
 
 def write_trajectory(traj: FourierTrajectory, duration: float, sample_period: float,
                      path) -> object:
-    """The trajectory sampled over ``duration`` as a CSV joint log (t, theta, theta_dot,
-    theta_ddot; no torques): the reference a robot's controller is to follow.
+    """The trajectory sampled over ``duration`` as a CSV joint log.
+
+    Columns t, theta, theta_dot, theta_ddot (no torques): the reference a robot's
+    controller is to follow.
     """
     import csv
     from pathlib import Path
@@ -310,9 +313,10 @@ def write_trajectory(traj: FourierTrajectory, duration: float, sample_period: fl
 def simulate_excitation(traj: FourierTrajectory, plant, friction: FrictionParameters,
                         duration: float, noise_variance: float = 0.0, seed: int = 0,
                         sample_period: float = 1e-3):
-    """Run the excitation on the exact ``plant`` under computed torque with the plant's own
-    model (the best tracking), measured angles with ``noise_variance`` [rad^2]; return the
-    SimulationResult.
+    """Run the excitation on the exact ``plant``; return the SimulationResult.
+
+    Under computed torque with the plant's own model (the best tracking), with measured
+    angles of ``noise_variance`` [rad^2].
     """
     from ..controllers.computed_torque import ComputedTorqueController
     from ..simulation.simulator import simulate

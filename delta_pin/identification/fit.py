@@ -111,12 +111,13 @@ class IdentificationResult:
 
     @property
     def relative_std(self) -> np.ndarray:
-        """std / max(|estimate|, its significant size) per base parameter."""
+        """The standard deviation over max(|estimate|, its significant size), per base parameter."""
         return self.std / np.maximum(np.abs(self.estimate), self.significance)
 
     def change_of(self, name: str) -> tuple[float, float]:
-        """The change of one physical parameter from its nominal value that best explains
-        the identified base parameters, with its standard deviation.
+        """The change of one physical parameter that best explains the base parameters.
+
+        From its nominal value, with its standard deviation.
 
         Generalised least squares over the identified base parameters: each base parameter
         holding ``name`` with coefficient c moved by c x; x = c' C^-1 d / c' C^-1 c, with
@@ -159,8 +160,10 @@ def saturated_joints(log: JointLog, limits: np.ndarray) -> list[tuple[int, float
 
 def _signals(log: JointLog, settings: IdentificationSettings, regressor: ClosedChainRegressor
              ) -> tuple[np.ndarray, ...]:
-    """t, theta, theta_dot, theta_ddot, tau with matched filtering, ends trimmed, the
-    friction columns at every kept sample, and notes.
+    """The samples a fit uses, filtered alike, and notes.
+
+    t, theta, theta_dot, theta_ddot, tau with matched filtering, ends trimmed, and the
+    friction columns at every kept sample.
 
     The friction columns are filtered like the torques: the Coulomb term's tanh is sharp,
     and a torque step smoothed on one side only would leave a residual of its height.

@@ -1,5 +1,7 @@
-"""What an identification writes: the identified robot (URDF, friction, a ``[robot]`` table),
-the base parameters with their deviations, residual plots and a report.
+"""What an identification writes.
+
+The identified robot (URDF, friction, a ``[robot]`` table), the base parameters with their
+deviations, residual plots and a report.
 
 The identified URDF is the nominal one with every link's inertial and every motor's rotor
 inertia replaced by a full physical parameter vector that has exactly the identified base
@@ -164,8 +166,10 @@ def summary(result: IdentificationResult) -> dict:
 
 def write_identification(result: IdentificationResult, model, out: str | Path,
                          command: str = "delta-pin identify") -> list[Path]:
-    """Write identified.urdf, friction.json, robot.toml, base_parameters.csv, summary.json,
-    residuals.png and report.md/html into ``out``.
+    """Write an identification's files into ``out``.
+
+    identified.urdf, friction.json, robot.toml, base_parameters.csv, summary.json,
+    residuals.png and report.md/html.
     """
     from .regressor import ClosedChainRegressor
 

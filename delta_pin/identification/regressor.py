@@ -143,8 +143,9 @@ class ClosedChainRegressor:
         return slice(self.n_inertial + 3, self.n_parameters)
 
     def friction_columns(self, theta_dot: np.ndarray) -> np.ndarray:
-        """The friction block at the rates ``theta_dot``: (3, columns) for one sample,
-        (n, 3, columns) for (n, 3) rates.
+        """The friction block at the rates ``theta_dot``.
+
+        (3, columns) for one sample, (n, 3, columns) for (n, 3) rates.
         """
         w = np.atleast_2d(np.asarray(theta_dot, dtype=float))
         out = np.zeros((len(w), 3, len(self._friction)))

@@ -62,8 +62,9 @@ class ObserverGains:
 
 
 def diagonal_inertia(known_inertia) -> np.ndarray:
-    """The known I as one value per joint [kg m^2]: from an (n, n) diagonal matrix, n
-    values, or a scalar for three equal joints.
+    """The known I as one value per joint [kg m^2].
+
+    From an (n, n) diagonal matrix, n values, or a scalar for three equal joints.
 
     Raises:
         ParameterError: for a matrix that is not diagonal, or a value that is not positive.

@@ -119,8 +119,10 @@ class SimulationResult:
                          zeta_hat=self.zeta_hat if self.has_estimate else None)
 
     def write_joint_bag(self, path: str | Path, joint_names) -> Path:
-        """Write the run as a ROS 2 bag (a bare MCAP file): JointState on /joint_states
-        (theta, theta_dot, tau) and, where there is one, zeta_hat on /zeta_hat.
+        """Write the run as a ROS 2 bag (a bare MCAP file).
+
+        JointState on /joint_states (theta, theta_dot, tau) and, where there is one,
+        zeta_hat on /zeta_hat.
         """
         from ..bags import write_bag
 
