@@ -4,7 +4,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from delta_pin import CodoureyModel, NonFiniteError, SingularConfigurationError
+from delta_pin import CodoureyModel, DeltaModel, NonFiniteError, SingularConfigurationError
 
 LUMPED_REL = 1e-12  # lumped URDF through Pinocchio against Section 2 in closed form
 CONSTRAINT_DYNAMICS_REL = 1e-10  # reduced forward dynamics against pin.constraintDynamics
@@ -143,3 +143,15 @@ def test_warm_start_and_cold_start_agree(distributed):
     q_warm = distributed.solve_configuration(theta)
     np.testing.assert_allclose(q_warm, q_cold, atol=1e-12)
     pin.framesForwardKinematics(distributed.model, distributed.data, q_warm)
+
+
+@pytest.mark.parametrize("mass_model", ["distributed", "lumped"])
+def test_a_model_from_parameters_records_its_mass_model_and_parameters(mass_model):
+    from delta_pin import DeltaParameters
+
+    params = DeltaParameters(payload_mass=0.1)
+    model = DeltaModel.from_parameters(params, mass_model)
+    assert model.mass_model == mass_model and model.source == f"generated:{mass_model}"
+    assert model.parameters == params
+    assert np.diag(model.known_inertia) == pytest.approx([params.known_inertia] * 3,
+                                                         rel=1e-14)

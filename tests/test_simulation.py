@@ -566,3 +566,17 @@ def test_rho_without_a_recorded_inertia_is_per_unit_inertia_and_duration_counts_
     m = compute_metrics(r, noise_std=0.0)
     assert m.rho_measured == pytest.approx(0.8, rel=1e-12)  # max |zeta| / 1 kg m^2
     assert m.duration == pytest.approx(2.0, rel=1e-12)
+
+
+def test_the_sharpest_rate_constant_of_each_joints_friction():
+    """Per joint, the steepest tanh: g5 where there is a Coulomb term, max(g2, g3) where
+    the Stribeck term lives (g1 > 0 and g2 != g3), 0 for none."""
+    from delta_pin.simulation.plant import sharp_rates
+
+    friction = FrictionParameters(gamma1=(0.0, 0.2, 0.2, 0.3), gamma2=(50.0, 50.0, 400.0, 80.0),
+                                  gamma3=(50.0, 10.0, 10.0, 80.0), gamma4=(0.1, 0.1, 0.0, 0.0),
+                                  gamma5=(100.0, 100.0, 100.0, 100.0),
+                                  gamma6=(0.01, 0.01, 0.01, 0.01))
+    # joint 1: Coulomb only; 2: Stribeck, g5 steeper; 3: Stribeck alone, g2 = 400;
+    # 4: g2 = g3, so no Stribeck term, and no Coulomb term: viscous only.
+    np.testing.assert_array_equal(sharp_rates(friction), [100.0, 100.0, 400.0, 0.0])
