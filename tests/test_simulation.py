@@ -484,7 +484,7 @@ def _hand_result(n=3000, dt=1e-3, settings=None, offset=0.05):
     r.theta[:] = r.theta_ref
     r.theta[:, 0] += 0.01 * np.sin(2 * np.pi * r.t)  # whole periods: RMS 0.01 / sqrt(2)
     r.platform_ref[:] = [0.0, 0.0, -0.3]
-    r.platform[:] = r.platform_ref + [0.0, 0.002, 0.0]  # 2 mm off throughout
+    r.platform[:] = r.platform_ref + [0.0, 0.003, 0.0]  # 3 mm off throughout
     r.tau[:] = [1.0, -2.0, 0.5]
     r.zeta[:] = [0.4, -0.8, 0.2]
     r.zeta_hat[:] = r.zeta + 0.1
@@ -499,9 +499,9 @@ def test_metrics_against_hand_values():
     assert m.joint_error_rms[1:] == [0.0, 0.0]
     assert m.joint_error_rms_last_second[0] == pytest.approx(0.01 / np.sqrt(2), rel=1e-3)
     assert m.joint_error_max[1:] == [0.0, 0.0]
-    assert m.ee_error_rms_mm == pytest.approx(2.0, rel=1e-9)
-    assert m.ee_error_max_mm == pytest.approx(2.0, rel=1e-9)
-    assert m.ee_error_rms_last_second_mm == pytest.approx(2.0, rel=1e-9)
+    assert m.ee_error_rms_mm == pytest.approx(3.0, rel=1e-9)
+    assert m.ee_error_max_mm == pytest.approx(3.0, rel=1e-9)
+    assert m.ee_error_rms_last_second_mm == pytest.approx(3.0, rel=1e-9)
     assert m.torque_rms == pytest.approx([1.0, 2.0, 0.5], rel=1e-12)
     assert m.torque_peak == pytest.approx([1.0, 2.0, 0.5], rel=1e-12)
     assert m.closure_residual_max == 1e-15
@@ -565,6 +565,10 @@ def test_rho_without_a_recorded_inertia_is_per_unit_inertia_and_duration_counts_
     r.t[:] = 0.5 + np.arange(2000) * 1e-3  # a run logged from t = 0.5 s
     m = compute_metrics(r, noise_std=0.0)
     assert m.rho_measured == pytest.approx(0.8, rel=1e-12)  # max |zeta| / 1 kg m^2
+    for joint in range(3):  # 1 kg m^2 on every joint: whichever joint holds the largest
+        r.zeta[:] = 0.1
+        r.zeta[:, joint] = 0.9
+        assert compute_metrics(r, noise_std=0.0).rho_measured == pytest.approx(0.9)
     assert m.duration == pytest.approx(2.0, rel=1e-12)
 
 

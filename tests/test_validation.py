@@ -95,8 +95,11 @@ def test_cli_validate_writes_summary(tmp_path, params):
     out = tmp_path / "out"
     assert main(["validate", str(log), "--out", str(out), "--model", "lumped"]) == 0
     summary = json.loads((out / "summary.json").read_text())
-    np.testing.assert_allclose(summary["zeta_error_rms"], 0.1, atol=1e-9)
-    np.testing.assert_allclose(summary["zeta_error_max"], 0.1, atol=1e-9)
+    np.testing.assert_allclose(summary["zeta_error_rms"], [0.1] * 3, atol=1e-9)
+    np.testing.assert_allclose(summary["zeta_error_max"], [0.1] * 3, atol=1e-9)
+    for key in ("zeta_rms", "inverse_dynamics_residual_rms", "inverse_dynamics_residual_max",
+                "zeta_error_rms", "zeta_error_max"):
+        assert len(summary[key]) == 3, key  # one figure per joint
     for key in ("rho_measured", "condition_15_holds"):
         assert key in summary
     assert (out / "zeta.png").stat().st_size > 5000
@@ -381,3 +384,15 @@ def test_the_validator_refuses_joint_counts_that_do_not_match(tmp_path, lumped, 
     with pytest.raises(ParameterError, match=r"^friction=2 is invalid: expected 3 values "
                                              r"per coefficient, one per joint of the model"):
         validate(three, lumped, FrictionParameters.none(2))
+
+
+def test_an_error_window_after_the_log_ends_is_refused_with_the_logs_length(tmp_path,
+                                                                           lumped, params):
+    from delta_pin.validation import ValidationSettings
+
+    t = 0.25 + np.arange(0, 0.2, 1e-3)  # 0.199 s long, from t = 0.25 s
+    theta, theta_dot, theta_ddot, tau, zeta = _codourey_log(params, t, FrictionParameters())
+    log = write_log(tmp_path / "log.csv", t, theta=theta, tau=tau, zeta_hat=zeta)
+    with pytest.raises(ParameterError, match=r"^after=0.5 is invalid: expected a time "
+                                             r"shorter than the log \(0.199 s\)"):
+        validate(log, lumped, FrictionParameters(), ValidationSettings(after=0.5))
