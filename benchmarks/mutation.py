@@ -7,7 +7,7 @@ so an interrupted run resumes. Not in CI: a full run takes about an hour here.
 
     python benchmarks/mutation.py [--only GLOB ...] [--table-only] [--markdown FILE]
 
-``--only`` limits the run to mutant names matching the globs (e.g.
+``--only`` limits the run, and the table, to mutant names matching the globs (e.g.
 ``'delta_pin.observers*'``); ``--table-only`` prints the table of the results already
 stored. Survivors are listed with their diffs (``mutmut show NAME``) for triage: each is
 killed by a test or explained as equivalent in the README's table.
@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import fnmatch
 import subprocess
 import sys
 from pathlib import Path
@@ -51,24 +52,31 @@ def module_of(name: str) -> str:
     return "/".join(parts[1:mangled]) + ".py"
 
 
+def _row(name: str, c: collections.Counter) -> list[str]:
+    total = sum(c.values())
+    checked = total - c["not checked"]
+    other = checked - c["killed"] - c["survived"] - c["timeout"]
+    share = f"{100 * c['survived'] / checked:.1f}%" if checked else "-"
+    return [name, str(total), str(checked), str(c["killed"]), str(c["survived"]),
+            str(c["timeout"]), str(other), share]
+
+
 def table(statuses: dict[str, str]) -> list[list[str]]:
-    """Rows: module, mutants, killed, survived, timed out, other, survivor share."""
+    """Rows: module, mutants, checked, killed, survived, timed out, other, and the
+    survivors' share of the checked; a last row for all of them.
+    """
     counts: dict[str, collections.Counter] = collections.defaultdict(collections.Counter)
     for name, status in statuses.items():
         counts[module_of(name)][status] += 1
-    rows = []
-    for module in sorted(counts):
-        c = counts[module]
-        total = sum(c.values())
-        other = total - c["killed"] - c["survived"] - c["timeout"]
-        rows.append([module, str(total), str(c["killed"]), str(c["survived"]),
-                     str(c["timeout"]), str(other), f"{100 * c['survived'] / total:.1f}%"])
+    rows = [_row(module, counts[module]) for module in sorted(counts)]
+    if len(rows) > 1:
+        rows.append(_row("**all**", sum(counts.values(), collections.Counter())))
     return rows
 
 
 def markdown(rows: list[list[str]]) -> str:
-    header = ["module", "mutants", "killed", "survived", "timed out", "other",
-              "survivors"]
+    header = ["module", "mutants", "checked", "killed", "survived", "timed out", "other",
+              "survivors (of checked)"]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(r) + " |" for r in rows]
     return "\n".join(lines) + "\n"
@@ -84,6 +92,9 @@ def main(argv: list[str] | None = None) -> int:
     if not args.table_only:
         _mutmut("run", "--max-children", args.max_children, *args.only, capture=False)
     statuses = results()
+    if args.only:  # the table of the modules run, not of every mutant mutmut knows
+        statuses = {n: s for n, s in statuses.items()
+                    if any(fnmatch.fnmatchcase(n, g) for g in args.only)}
     rows = table(statuses)
     text = markdown(rows)
     print(text)
