@@ -239,3 +239,23 @@ def test_kernel_and_python_agree_on_every_step_count_and_on_what_they_refine(
         np.testing.assert_allclose(x, y, rtol=KERNEL_AGREES, atol=KERNEL_AGREES)
     assert plant_py.refined_steps == plant_c.refined_steps
     assert (plant_py.refined_steps > 0) is (refine > 1)
+
+
+def test_the_refined_steps_add_up_over_periods_and_a_nan_torque_is_named(distributed, state):
+    """Over two periods the Python scheme's count of refined steps is the kernel's running
+    total, not the last period's; a NaN torque ends the period with the state named."""
+    from delta_pin.exceptions import NonFiniteError
+
+    plant_c, plant_py = _kernel_plant(distributed), ClosedChainPlant(distributed)
+    tau = np.array([3.0, -2.0, 1.0])
+    q, v, qc, vc = state.q, state.v, state.q, state.v
+    counts = []
+    for k in range(2):
+        a = plant_py.advance_multirate(q, v, tau * (-1) ** k, 2e-3, 2, 4, 16, 3.0, 0.5)
+        b = plant_c.advance_multirate(qc, vc, tau * (-1) ** k, 2e-3, 2, 4, 16, 3.0, 0.5)
+        q, v, qc, vc = a.q, a.v, b.q, b.v
+        counts.append(plant_py.refined_steps)
+        assert plant_py.refined_steps == plant_c.refined_steps
+    assert counts[1] > counts[0] > 0  # a running total
+    with pytest.raises(NonFiniteError, match=r"^plant state.*theta="):
+        plant_py.advance_multirate(q, v, np.array([np.nan, 0.0, 0.0]), 1e-3)
