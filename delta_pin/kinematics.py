@@ -167,11 +167,7 @@ class DeltaGeometry:
                 number past ``SINGULARITY_CONDITION_BOUND``.
 
         """
-        theta = _check_theta(theta)
-        p = self.forward_kinematics(theta) if p is None else np.asarray(p, dtype=float)
-        d, de = self._velocity_matrices(theta, p)
-        b = np.einsum("ij,ij->i", d, de)
-        self._check_conditioning(theta, d, b)
+        _, d, _, b = self._conditioned(theta, p)
         return np.linalg.solve(d, np.diag(b))
 
     def check_conditioning(self, theta: np.ndarray, p: np.ndarray | None = None) -> None:
@@ -183,10 +179,7 @@ class DeltaGeometry:
             SingularConfigurationError: as :meth:`jacobian`.
 
         """
-        theta = _check_theta(theta)
-        p = self.forward_kinematics(theta) if p is None else np.asarray(p, dtype=float)
-        d, de = self._velocity_matrices(theta, p)
-        self._check_conditioning(theta, d, np.einsum("ij,ij->i", d, de))
+        self._conditioned(theta, p)
 
     def jacobian_drift(self, theta: np.ndarray, theta_dot: np.ndarray,
                        p: np.ndarray | None = None) -> np.ndarray:
@@ -195,13 +188,9 @@ class DeltaGeometry:
         Differentiating A p_dot = B theta_dot: A p_ddot = B theta_ddot + B_dot theta_dot -
         A_dot p_dot, so J_dot theta_dot = A^-1 (B_dot theta_dot - A_dot p_dot).
         """
-        theta = _check_theta(theta)
+        theta, d, de, b = self._conditioned(theta, p)
         theta_dot = np.asarray(theta_dot, dtype=float)
-        p = self.forward_kinematics(theta) if p is None else np.asarray(p, dtype=float)
         la = self.upper_arm_length
-        d, de = self._velocity_matrices(theta, p)
-        b = np.einsum("ij,ij->i", d, de)
-        self._check_conditioning(theta, d, b)
         p_dot = np.linalg.solve(d, b * theta_dot)
         s, c = np.sin(theta), np.cos(theta)
         dde = np.einsum("ijk,ik->ij", self.rotations,
@@ -209,6 +198,20 @@ class DeltaGeometry:
         d_dot = p_dot[None, :] - de * theta_dot[:, None]
         b_dot = np.einsum("ij,ij->i", d_dot, de) + np.einsum("ij,ij->i", d, dde) * theta_dot
         return np.linalg.solve(d, b_dot * theta_dot - d_dot @ p_dot)
+
+    def _conditioned(self, theta: np.ndarray, p: np.ndarray | None
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The velocity relation's terms, once A and B pass the conditioning test.
+
+        Returns theta (checked), A's rows d, dE_i/dt_i and B's diagonal b; the platform is
+        found from ``theta`` when ``p`` is None.
+        """
+        theta = _check_theta(theta)
+        p = self.forward_kinematics(theta) if p is None else np.asarray(p, dtype=float)
+        d, de = self._velocity_matrices(theta, p)
+        b = np.einsum("ij,ij->i", d, de)
+        self._check_conditioning(theta, d, b)
+        return theta, d, de, b
 
     def _check_conditioning(self, theta: np.ndarray, a: np.ndarray, b: np.ndarray) -> None:
         """Refuse parallel (A) and serial (B) singularities past the documented bound.
