@@ -20,6 +20,7 @@ engine goes unstable or stops is recorded as diverged, with no error.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import importlib.util
 import math
 import time
@@ -92,10 +93,10 @@ def _case(case: str, model: DeltaModel):
         torques = replay_torques(model, duration, OPEN_LOOP_PERIOD)
         settings = SimulationSettings(duration=duration, sample_period=OPEN_LOOP_PERIOD,
                                       noise_variance=0.0)
-        make = lambda: TorqueReplay(torques)  # noqa: E731
+        make = functools.partial(TorqueReplay, torques)
     else:
         settings = SimulationSettings(duration=duration, noise_variance=0.0)
-        make = lambda: PDController()  # noqa: E731
+        make = PDController
     # Made once, outside the timings: the replay ignores it, and a reference is not engine
     # work (computing the circle costs about 0.15 s, five times our plant's whole run).
     reference = joint_reference(Circle(), model.geometry, settings.times())
