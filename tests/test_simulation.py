@@ -1,4 +1,5 @@
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -584,3 +585,25 @@ def test_the_sharpest_rate_constant_of_each_joints_friction():
     # joint 1: Coulomb only; 2: Stribeck, g5 steeper; 3: Stribeck alone, g2 = 400;
     # 4: g2 = g3, so no Stribeck term, and no Coulomb term: viscous only.
     np.testing.assert_array_equal(sharp_rates(friction), [100.0, 100.0, 400.0, 0.0])
+    # A Stribeck term of small amplitude (g1 |g2 - g3| = 0.58 N m, under 1) still counts.
+    weak = FrictionParameters(gamma1=(0.002,), gamma2=(300.0,), gamma3=(10.0,),
+                              gamma4=(0.0,), gamma5=(100.0,), gamma6=(0.01,))
+    np.testing.assert_array_equal(sharp_rates(weak), [300.0])
+
+
+def test_the_plant_keeps_a_weak_stribeck_term(distributed):
+    """The Python plant's friction at three rates against the law evaluated by hand: a Stribeck
+    term of amplitude g1 |g2 - g3| = 0.76 N m (under 1) on every joint, with g2 = g4 (so a
+    flag read off g4 instead of g3 would drop it), and the Table I default kept as given."""
+    friction = FrictionParameters(gamma1=(0.02,) * 3, gamma2=(2.0,) * 3, gamma3=(40.0,) * 3,
+                                  gamma4=(2.0,) * 3, gamma5=(100.0,) * 3,
+                                  gamma6=(0.01,) * 3)
+    plant = ClosedChainPlant(distributed, friction)
+    assert plant.friction is friction
+    assert ClosedChainPlant(distributed).friction == FrictionParameters()
+    w = np.array([0.01, -0.03, 0.05])
+    by_hand = [0.02 * (math.tanh(2 * x) - math.tanh(40 * x)) + 2.0 * math.tanh(100 * x) + 0.01 * x
+               for x in w]
+    np.testing.assert_allclose(plant.friction_torque(w), by_hand, rtol=1e-14, atol=0)
+    # The Stribeck term is a visible share of it: 0.02 (tanh 0.02 - tanh 0.4) = -7.2e-3 N m.
+    assert abs(plant.friction_torque(w)[0] - (2.0 * math.tanh(1.0) + 1e-4)) > 7e-3

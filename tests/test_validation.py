@@ -396,3 +396,26 @@ def test_an_error_window_after_the_log_ends_is_refused_with_the_logs_length(tmp_
     with pytest.raises(ParameterError, match=r"^after=0.5 is invalid: expected a time "
                                              r"shorter than the log \(0.199 s\)"):
         validate(log, lumped, FrictionParameters(), ValidationSettings(after=0.5))
+
+
+def test_condition_15_is_read_off_eq15_where_the_conditions_disagree(lumped, params, tmp_path):
+    """Gains for which Eq. (15) holds and both literature conditions fail, worked by hand
+    at the log's own rho: with l1 = sqrt(rho)/2, l2 = 10 rho, Eq. (15) asks l2 > rho +
+    2 rho^2 / l1^2 = 9 rho (holds); Levant 1998 asks l1^2 = rho/4 >= 4 rho 11/9 (fails);
+    Davila 2005 asks l1 > 11 rho sqrt(2/(9 rho)) = 5.2 sqrt(rho) (fails)."""
+    from delta_pin.validation import ValidationSettings
+
+    t = np.arange(0, 0.6, 1e-3)
+    theta, theta_dot, theta_ddot, tau, _ = _codourey_log(params, t, FrictionParameters())
+    path = write_log(tmp_path / "log.npz", t, theta=theta, tau=tau, theta_dot=theta_dot,
+                     theta_ddot=theta_ddot)
+    rho = validate(path, lumped, FrictionParameters()).summary["rho_measured"]
+    for l2_over_rho, eq15 in ((10.0, True), (8.0, False)):
+        settings = ValidationSettings(lambda1=0.5 * math.sqrt(rho), lambda2=l2_over_rho * rho)
+        summary = validate(path, lumped, FrictionParameters(), settings).summary
+        assert summary["rho_measured"] == rho
+        assert summary["condition_15_holds"] is eq15
+        conditions = summary["gain_conditions"]
+        assert conditions["paper_eq15"]["holds"] is eq15
+        assert not conditions["levant_1998"]["holds"]
+        assert not conditions["davila_2005"]["holds"]
