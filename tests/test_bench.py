@@ -6,7 +6,7 @@ import pytest
 
 mujoco = pytest.importorskip("mujoco")
 
-from delta_pin import DeltaParameters, ModelError  # noqa: E402
+from delta_pin import DeltaParameters, FrictionParameters, ModelError  # noqa: E402
 from delta_pin.bench.crosscheck import OPEN_LOOP_AGREEMENT_RAD, cross_check  # noqa: E402
 from delta_pin.bench.mjcf import mjcf_text  # noqa: E402
 from delta_pin.bench.mujoco_plant import MujocoPlant  # noqa: E402
@@ -78,11 +78,102 @@ def test_a_mujoco_run_records_mujocos_integrator(distributed):
     assert r.config["integration"]["timestep"] == 5e-4
 
 
+# --- MuJoCo's friction in a compiled callback ---------------------------------------------
+
+STRIBECK = FrictionParameters(gamma1=(0.3, 0.2, 0.5), gamma2=(40.0, 10.0, 80.0),
+                              gamma3=(5.0, 60.0, 10.0), gamma4=(0.6, 0.5, 0.4),
+                              gamma5=(50.0, 100.0, 10.0), gamma6=(0.9, 0.9, 0.9))
+SAME_FORCES_RAD = 1e-13  # the two friction paths differ only in the order of the sums
+
+
+@pytest.mark.parametrize("friction", [FrictionParameters(), STRIBECK],
+                         ids=["table_I", "live_stribeck"])
+def test_the_compiled_friction_gives_the_python_forces(distributed, friction):
+    """Euler holds every force over a step, so the compiled callback and the per-step
+    Python friction (``FrictionParameters.torque``, the other implementation) give the same
+    motion over 2 ms of 0.25 ms steps; with a live Stribeck term too."""
+    state = distributed.full_state(np.array([0.1, 0.2, -0.1]), np.array([0.5, -0.3, 0.2]))
+    tau = np.array([0.3, -0.2, 0.1])
+    out = {}
+    for way in ("compiled", "python"):
+        plant = MujocoPlant(distributed, friction, timestep=2.5e-4, friction_in=way)
+        assert plant.friction_in == way
+        out[way] = plant.advance(state.q, state.v, tau, 2e-3)
+    np.testing.assert_allclose(out["compiled"].q, out["python"].q, rtol=0, atol=SAME_FORCES_RAD)
+    np.testing.assert_allclose(out["compiled"].v, out["python"].v, rtol=0, atol=1e-11)
+    np.testing.assert_allclose(out["compiled"].a_start, out["python"].a_start, rtol=0,
+                               atol=1e-9)
+    # Without friction the motion is another: the forces are there.
+    bare = MujocoPlant(distributed, FrictionParameters.none(), timestep=2.5e-4)
+    moved = bare.advance(state.q, state.v, tau, 2e-3)
+    assert np.max(np.abs(moved.v - out["compiled"].v)) > 1e-3
+
+
+def test_the_callback_leaves_other_models_alone_and_forgets_a_collected_plant(distributed):
+    import gc
+
+    from delta_pin.bench.mujoco_friction import load_library
+
+    lib = load_library()
+    before = lib.dp_friction_registered()
+    plant = MujocoPlant(distributed, timestep=5e-4)
+    assert lib.dp_friction_registered() == before + 1
+    state = distributed.full_state(np.zeros(3), np.array([0.5, -0.3, 0.2]))
+    plant.advance(state.q, state.v, np.zeros(3), 1e-3)  # installs the callback
+    other = mujoco.MjModel.from_xml_string(mjcf_text(timestep=5e-4))  # not registered
+    runs = []
+    for installed in (True, False):
+        mujoco.set_mjcb_passive(lib.dp_friction_passive if installed else None)
+        d = mujoco.MjData(other)
+        d.qvel[:] = 0.4
+        mujoco.mj_step(other, d, nstep=4)
+        runs.append(d.qvel.copy())
+    np.testing.assert_array_equal(runs[0], runs[1])
+    del plant
+    gc.collect()
+    assert lib.dp_friction_registered() == before
+
+
+def test_another_passive_callback_is_not_replaced(distributed):
+    from delta_pin import ParameterError
+
+    with pytest.raises(ParameterError, match="friction_in.*'ode'.*compiled"):
+        MujocoPlant(distributed, friction_in="ode")
+    plant = MujocoPlant(distributed)
+    python = MujocoPlant(distributed, friction_in="python")
+    state = distributed.full_state(np.zeros(3))
+    calls = []
+    mujoco.set_mjcb_passive(lambda m, d: calls.append(1))
+    try:
+        with pytest.raises(ModelError, match="mjcb_passive.*already set.*friction_in='python'"):
+            plant.advance(state.q, state.v, np.zeros(3), 1e-3)
+        python.advance(state.q, state.v, np.zeros(3), 1e-3)  # leaves it alone
+        assert calls and mujoco.get_mjcb_passive() is not None
+    finally:
+        mujoco.set_mjcb_passive(None)
+
+
+def test_without_a_c_compiler_the_friction_runs_in_python_and_says_so(tmp_path):
+    """A fresh process with an empty cache and CC=/bin/false."""
+    import subprocess
+    import sys
+
+    code = ("from delta_pin import DeltaModel; from delta_pin.bench.mujoco_plant import "
+            "MujocoPlant; p = MujocoPlant(DeltaModel.from_parameters()); "
+            "print(p.friction_in); print(p.integration_info()['friction'])")
+    env = {**os.environ, "CC": "/bin/false", "DELTA_PIN_CACHE": str(tmp_path)}
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+    assert run.returncode == 0, run.stderr
+    way, said = run.stdout.splitlines()
+    assert way == "python" and "unavailable" in said and "compiling" in said
+    assert "friction callback is unavailable" in run.stderr and "from Python" in run.stderr
+
+
 # --- Drake as a third plant, and the work-precision comparison ---------------------------
 
 import dataclasses  # noqa: E402
 
-from delta_pin import DeltaModel, FrictionParameters  # noqa: E402
+from delta_pin import DeltaModel  # noqa: E402
 
 needs_drake = pytest.mark.skipif(__import__("importlib").util.find_spec("pydrake") is None,
                                  reason="Drake is not installed (pip install 'delta-pin[drake]')")

@@ -22,6 +22,10 @@ from ..parameters import FrictionParameters
 from ..simulation.outcome import PeriodOutcome
 
 
+#: Where the friction law is evaluated (a compiled Drake system would need Drake's C++ SDK).
+FRICTION_PATH = "applied generalised forces from Python before each step, held over the step"
+
+
 def _pydrake():
     try:
         import pydrake.multibody.parsing as parsing
@@ -92,7 +96,7 @@ class DrakePlant:
     def integration_info(self) -> dict:
         """How this plant integrates, for the run's record."""
         return {"scheme": "drake", "timestep": self.timestep, "solver": "SAP",
-                "closures": "MultibodyPlant.AddBallConstraint"}
+                "closures": "MultibodyPlant.AddBallConstraint", "friction": FRICTION_PATH}
 
     def set_state(self, q: np.ndarray, v: np.ndarray) -> None:
         """Put Drake's state at Pinocchio's (q, v)."""

@@ -1,20 +1,30 @@
 """MuJoCo as a plant behind the same ``advance()`` interface as the exact plant.
 
 The state is handed over in Pinocchio's joint order and mapped to MuJoCo's by joint name,
-so the simulator's loop, controllers and metrics are shared; the friction law is applied
-as ``qfrc_applied`` from the joint rates at each MuJoCo step. MuJoCo's closures are soft,
-so the residual this plant reports is MuJoCo's closure violation, not round-off.
+so the simulator's loop, controllers and metrics are shared. The friction law enters
+through a compiled ``mjcb_passive`` callback (:mod:`.mujoco_friction`) at every evaluation
+of MuJoCo's dynamics, so a control period's steps run in one ``mj_step`` call; or, with
+``friction_in="python"`` (or when no C compiler is at hand, which is said), as
+``qfrc_applied`` from the joint rates before each step. MuJoCo's closures are soft, so the
+residual this plant reports is MuJoCo's closure violation, not round-off.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..exceptions import ModelError, NonFiniteError
+from ..exceptions import ModelError, NonFiniteError, ParameterError
 from ..model import DeltaModel
 from ..parameters import DeltaParameters, FrictionParameters
 from ..simulation.plant import PeriodOutcome, sharp_rates
 from .mjcf import mjcf_text
+from .mujoco_friction import CompiledFriction, library_error, load_library
+
+#: Where the friction law is evaluated: each way, and what it means.
+FRICTION_PATHS = {
+    "compiled": "the compiled mjcb_passive callback, at every evaluation of the dynamics",
+    "python": "qfrc_applied from Python before each step, held over the step",
+}
 
 
 def _mujoco():
@@ -33,11 +43,17 @@ class MujocoPlant:
         friction: joint friction, applied as generalised forces.
         params: the parameters the MJCF is generated from (``model.parameters``).
         timestep: MuJoCo's step [s]; a control period must be a whole number of them.
+        friction_in: ``compiled`` (the default; Python when the callback cannot be built,
+            which is said on stderr and in :meth:`integration_info`) or ``python``
+            (``FRICTION_PATHS``).
 
     """
 
     def __init__(self, model: DeltaModel, friction: FrictionParameters | None = None,
-                 params: DeltaParameters | None = None, timestep: float = 1e-3) -> None:
+                 params: DeltaParameters | None = None, timestep: float = 1e-3,
+                 friction_in: str = "compiled") -> None:
+        if friction_in not in FRICTION_PATHS:
+            raise ParameterError("friction_in", friction_in, f"one of {tuple(FRICTION_PATHS)}")
         mujoco = _mujoco()
         self._mj = mujoco
         self.model = model
@@ -66,11 +82,19 @@ class MujocoPlant:
         self._sharp = sharp_rates(self.friction)
         self._last_q: np.ndarray | None = None
         self.refined_steps = 0
+        lib = load_library() if friction_in == "compiled" else None
+        self._compiled = (None if lib is None else
+                          CompiledFriction(lib, self.mj_model, self._act_dofs, self.friction))
+        self.friction_in = "compiled" if self._compiled is not None else "python"
+        self._friction_note = (FRICTION_PATHS[self.friction_in] if friction_in == self.friction_in
+                               else f"{FRICTION_PATHS['python']} (the compiled callback is "
+                                    f"unavailable: {library_error()})")
 
     def integration_info(self) -> dict:
         """How this plant integrates, for the run's record (the settings' steps are unused)."""
         return {"scheme": "mujoco", "timestep": self.timestep,
-                "integrator": self._mj.mjtIntegrator(self.mj_model.opt.integrator).name}
+                "integrator": self._mj.mjtIntegrator(self.mj_model.opt.integrator).name,
+                "friction": self._friction_note}
 
     def set_state(self, q: np.ndarray, v: np.ndarray) -> None:
         """Put the MuJoCo state at Pinocchio's (q, v)."""
@@ -104,12 +128,19 @@ class MujocoPlant:
             raise ModelError("MuJoCo timestep", f"{self.timestep} s does not divide the control "
                                                 f"period {period} s")
         d.ctrl[:] = tau
-        a_start = None
-        for _ in range(steps):
-            d.qfrc_applied[self._act_dofs] = -self.friction.torque(d.qvel[self._act_dofs])
+        if self._compiled is not None:
+            self._compiled.install()
             mj.mj_step(self.mj_model, d)
-            if a_start is None:
-                a_start = d.qacc[self._v_map].copy()
+            a_start = d.qacc[self._v_map]  # a copy (fancy index), before the other steps
+            if steps > 1:
+                mj.mj_step(self.mj_model, d, nstep=steps - 1)
+        else:
+            a_start = None
+            for _ in range(steps):
+                d.qfrc_applied[self._act_dofs] = -self.friction.torque(d.qvel[self._act_dofs])
+                mj.mj_step(self.mj_model, d)
+                if a_start is None:
+                    a_start = d.qacc[self._v_map].copy()
         q1, v1 = self.state()
         if not (np.all(np.isfinite(q1)) and np.all(np.isfinite(v1))):
             raise NonFiniteError("MuJoCo state", f"theta={q1[self.model.idx_act]}")

@@ -234,7 +234,23 @@ def run_precision(rounds: int = 3, mujoco: bool = True, drake: bool = True,
                 "diverged": diverged,
             })
     return {"points": points, "references": references, "rounds": rounds,
-            "accuracies_rad": list(ACCURACIES)}
+            "accuracies_rad": list(ACCURACIES),
+            "friction_paths": _friction_paths({s.engine for s in chosen}, model, friction)}
+
+
+def _friction_paths(engines: set[str], model: DeltaModel, friction: FrictionParameters
+                    ) -> dict[str, str]:
+    """Where each engine run evaluated the friction law (its share of the engine's cost)."""
+    out = {"delta_pin": "in the plant's dynamics, at every evaluation"}
+    if "mujoco" in engines:
+        from .mujoco_plant import MujocoPlant
+
+        out["mujoco"] = MujocoPlant(model, friction).integration_info()["friction"]
+    if "drake" in engines:
+        from .drake_plant import FRICTION_PATH
+
+        out["drake"] = FRICTION_PATH
+    return {e: out[e] for e in sorted(engines)}
 
 
 def cheapest(points: list[dict], case: str, engine: str, accuracy: float) -> dict | None:

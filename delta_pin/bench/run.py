@@ -47,8 +47,8 @@ class TimedPlant:
     """A plant whose ``advance`` and ``advance_multirate`` calls are timed.
 
     The rest is passed through. It measures the plant alone inside a closed-loop run, the
-    call as the simulator makes it: the MuJoCo figure includes its Python glue (friction per
-    step, state mapping, closure gaps), ours the ctypes call.
+    call as the simulator makes it: the MuJoCo figure includes its Python glue (state
+    mapping, closure gaps; the friction is in its compiled callback), ours the ctypes call.
     """
 
     def __init__(self, plant: object) -> None:
@@ -79,7 +79,8 @@ class TimedPlant:
 
 
 def mj_step_cost(plant, n: int = 2000, block: int = 50) -> float:
-    """Seconds per bare ``mujoco.mj_step`` of a :class:`MujocoPlant`, its glue left out.
+    """Seconds per bare ``mujoco.mj_step`` of a :class:`MujocoPlant` (its compiled friction
+    callback included where it runs), its Python glue left out.
 
     From the plant's current state with its last torques held, restarted there every
     ``block`` steps (50 ms; much longer, the robot falls away from the run's states). Only

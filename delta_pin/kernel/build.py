@@ -25,6 +25,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pinocchio as pin
@@ -135,14 +136,31 @@ def build_kernel(verbose: bool = True) -> Path:
             cache, the compiler's message) when the build fails.
 
     """
-    target = kernel_path()
+    return build_library(kernel_path(), _command, "the plant kernel", BUILD_ESTIMATE, verbose)
+
+
+def build_library(target: Path, command: Callable[[Path], list[str]], what: str,
+                  estimate: str, verbose: bool = True) -> Path:
+    """Compile ``command(target)`` into ``target`` unless a sound cached build is there.
+
+    The shared recipe of every library the project compiles (the plant kernel; the MuJoCo
+    bench's friction callback): a lock against parallel builds, the compiler's output moved
+    into place whole, and a SHA-256 written last, so that a build cut short is rebuilt
+    rather than trusted. ``what`` names the library in messages, ``estimate`` what a build
+    costs.
+
+    Raises:
+        KernelUnavailable: with the reason (no compiler, headers missing, a read-only
+            cache, the compiler's message) when the build fails.
+
+    """
     if cache_problem(target) is None:
         return target
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
         lock = open(target.with_suffix(".lock"), "w")  # noqa: SIM115 (held below)
     except OSError as exc:
-        raise KernelUnavailable(f"the kernel cache {target.parent} is not writable "
+        raise KernelUnavailable(f"the cache {target.parent} for {what} is not writable "
                                 f"({exc.strerror}; set DELTA_PIN_CACHE to a writable "
                                 "folder)") from exc
     with lock:
@@ -152,11 +170,11 @@ def build_kernel(verbose: bool = True) -> Path:
             return target
         if target.exists():
             if verbose:
-                note(f"the cached plant kernel {target} is damaged: {problem}; rebuilding it")
+                note(f"{what}, cached at {target}, is damaged: {problem}; rebuilding it")
             _remove([target, _checksum_path(target)])
-        cmd = _command(target)
+        cmd = command(target)
         if verbose:
-            note(f"building the plant kernel with {Path(cmd[0]).name} ({BUILD_ESTIMATE}; "
+            note(f"building {what} with {Path(cmd[0]).name} ({estimate}; "
                  f"cached in {target.parent})")
         start = time.perf_counter()
         try:
@@ -166,7 +184,7 @@ def build_kernel(verbose: bool = True) -> Path:
                 proc = subprocess.run(cmd, capture_output=True, text=True)
                 if proc.returncode != 0:
                     raise KernelUnavailable(
-                        f"compiling {SOURCE.name} with {cmd[0]} failed (exit status "
+                        f"compiling {what} with {cmd[0]} failed (exit status "
                         f"{proc.returncode})\n{proc.stderr[-2000:]}".rstrip())
                 digest = _digest(out)
                 os.replace(out, target)
@@ -174,11 +192,11 @@ def build_kernel(verbose: bool = True) -> Path:
             # rebuilt rather than trusted.
             _checksum_path(target).write_text(digest + "\n")
         except OSError as exc:
-            raise KernelUnavailable(f"the kernel cache {target.parent} is not writable "
+            raise KernelUnavailable(f"the cache {target.parent} for {what} is not writable "
                                     f"({exc.strerror}; set DELTA_PIN_CACHE to a writable "
                                     "folder)") from exc
         if verbose:
-            note(f"built the plant kernel in {time.perf_counter() - start:.0f} s")
+            note(f"built {what} in {time.perf_counter() - start:.0f} s")
     return target
 
 
