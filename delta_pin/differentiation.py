@@ -12,8 +12,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.optimize
-import scipy.signal
 
 from .exceptions import ParameterError
 
@@ -46,6 +44,8 @@ class SavitzkyGolay:
         x = np.asarray(x, dtype=float)
         if x.shape[0] < self.window:
             raise ParameterError("samples", x.shape[0], f"at least window = {self.window}")
+        import scipy.signal  # here, not at import: scipy costs 40 MB and a second a process
+
         return scipy.signal.savgol_filter(x, self.window, self.order, deriv=n, delta=dt,
                                           axis=0, mode="interp")
 
@@ -63,6 +63,8 @@ class SavitzkyGolay:
         """
         if not (isinstance(n, int) and 0 <= n <= self.order):
             raise ParameterError("n", n, f"a derivative order from 0 to {self.order}")
+        import scipy.signal
+
         c = scipy.signal.savgol_coeffs(self.window, self.order, deriv=n, use="dot")
         g = c
         for _ in range(n):
@@ -87,6 +89,9 @@ class SavitzkyGolay:
         The first crossing on a grid of 2000 frequencies up to Nyquist, refined by Brent's
         method to 1e-9 Hz; Nyquist when the gain never falls that far.
         """
+        import scipy.optimize
+        import scipy.signal
+
         c = scipy.signal.savgol_coeffs(self.window, self.order, deriv=n, delta=dt, use="dot")
         # The gain's magnitude does not depend on where the window is centred, nor on the
         # coefficients' order (a shift or a reversal changes only the phase).
