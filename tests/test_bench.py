@@ -269,3 +269,15 @@ def test_the_engine_clock_counts_the_plants_own_time_and_nothing_else(distribute
     wall = time.perf_counter() - start
     assert run.error is None and run.config["integration"]["scheme"] == "multirate"
     assert 0 < plant.kernel_seconds <= clock.seconds < wall
+
+
+def test_the_memory_figure_is_the_childs_own_not_its_parents():
+    """Linux's ru_maxrss survives execve: a child of a 400 MB process would say 400 MB.
+    The figure must not move with the parent's size (it did, by the parent's whole size)."""
+    from delta_pin.bench.run import peak_memory_of_one_run_mb
+
+    alone = peak_memory_of_one_run_mb()
+    ballast = np.ones(50_000_000)  # 400 MB, touched
+    beside = peak_memory_of_one_run_mb()
+    assert ballast.sum() == 50_000_000
+    assert abs(beside - alone) < 0.2 * alone and beside < 350

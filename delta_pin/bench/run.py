@@ -99,6 +99,9 @@ def mj_step_cost(plant, n: int = 2000, block: int = 50) -> float:
     return total / (max(1, n // block) * block)
 
 
+# The child's own peak: Linux's ru_maxrss survives execve, so a child of a large process
+# (the bench, with MuJoCo and Drake loaded) would report its parent's size; VmHWM belongs to
+# the address space, which exec replaces. ru_maxrss where there is no /proc.
 _MEMORY_SCRIPT = """
 import resource
 from delta_pin import DeltaModel
@@ -106,8 +109,19 @@ from delta_pin.controllers import VirtualSensorController
 from delta_pin.simulation.simulator import simulate
 m = DeltaModel.from_parameters()
 simulate(m, VirtualSensorController(m.known_inertia))
-print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+try:
+    with open("/proc/self/status") as status:
+        print(next(int(line.split()[1]) for line in status if line.startswith("VmHWM:")))
+except OSError:
+    print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
 """
+
+
+def peak_memory_of_one_run_mb() -> float:
+    """Peak resident memory of a fresh process that runs the 5 s paper scenario [MB]."""
+    mem = subprocess.run([sys.executable, "-c", _MEMORY_SCRIPT], capture_output=True, text=True,
+                         check=True)
+    return int(mem.stdout.split()[-1]) / 1024.0
 
 
 def run_bench(rounds: int = 5, full: bool = False, mujoco: bool = True) -> dict:
@@ -252,9 +266,7 @@ def run_bench(rounds: int = 5, full: bool = False, mujoco: bool = True) -> dict:
 
         out["cross_check"] = dataclasses.asdict(cross_check())
     progress.close()
-    mem = subprocess.run([sys.executable, "-c", _MEMORY_SCRIPT], capture_output=True, text=True,
-                         check=True)
-    out["peak_memory_one_run_mb"] = int(mem.stdout.split()[-1]) / 1024.0
+    out["peak_memory_one_run_mb"] = peak_memory_of_one_run_mb()
     if full:
         out.update(_full(rounds))
     return out
