@@ -178,8 +178,8 @@ class DeltaModel:
     @staticmethod
     def _add_point_frame(model: pin.Model, name: str, link: str, xyz: tuple[float, ...],
                          rpy: tuple[float, ...]) -> int:
-        if not model.existFrame(link, pin.BODY):
-            raise ModelError(f'<loop_joint> link "{link}"', "is not a link of the tree")
+        # read_urdf_extensions has refused a link the URDF does not declare, and Pinocchio
+        # makes a BODY frame of every declared link (or refuses a second tree itself).
         parent = model.getFrameId(link, pin.BODY)
         body = model.frames[parent]
         local = pin.SE3(pin.rpy.rpyToMatrix(np.array(rpy)), np.array(xyz))

@@ -155,3 +155,49 @@ def test_a_model_from_parameters_records_its_mass_model_and_parameters(mass_mode
     assert model.parameters == params
     assert np.diag(model.known_inertia) == pytest.approx([params.known_inertia] * 3,
                                                          rel=1e-14)
+    # The generated URDF carries these parameters, not the defaults: 0.1 kg more in all.
+    default = DeltaModel.from_parameters(DeltaParameters(), mass_model)
+    total = sum(i.mass for i in model.model.inertias)
+    assert total - sum(i.mass for i in default.model.inertias) == pytest.approx(0.1, abs=1e-12)
+
+
+def test_a_single_arm_at_its_reach_is_a_serial_singularity(distributed):
+    """Arm 1 stretched straight (upper and lower arm in line, 0.615 m from its shoulder at
+    1.65 rad) with the other two regular: J loses one singular value only, and the model
+    must refuse it by the smallest one (the middle one is 0.08 m/rad)."""
+    geometry = distributed.geometry
+    t = 1.65
+    p = np.array([0.1 - 0.055 + 0.615 * math.cos(t), 0.0, -0.615 * math.sin(t)])
+    theta = geometry.inverse_kinematics(p)
+    assert theta[0] == pytest.approx(t, abs=1e-9)
+    fd = np.column_stack([(geometry.forward_kinematics(theta + 1e-7 * e)
+                           - geometry.forward_kinematics(theta - 1e-7 * e)) / 2e-7
+                          for e in np.eye(3)])
+    sv = np.linalg.svd(fd, compute_uv=False)
+    assert sv[1] > 0.05 and sv[2] < 1e-8  # one arm singular, not three
+    for jacobian in (distributed.jacobian, geometry.jacobian):
+        with pytest.raises(SingularConfigurationError, match="serial"):
+            jacobian(theta)
+
+
+def test_dynamics_that_overflow_are_named(distributed):
+    theta = np.array([0.1, 0.2, 0.3])
+    with pytest.raises(NonFiniteError, match=r"C theta_dot is not finite for theta=.*0\.2"
+                                             r".*theta_dot=.*1\.e\+200"):
+        distributed.dynamics(theta, np.full(3, 1e200))
+
+
+def test_potential_energy_is_m_g_z_summed_over_the_bodies(params):
+    """Each body's mass times g times the height of its centre of mass, in a fresh model for
+    each pose, against one model asked at two poses in turn."""
+    model = DeltaModel.from_parameters(params)
+    poses = [np.array([0.3, 0.1, -0.2]), np.zeros(3)]
+    asked = [model.potential_energy(theta) for theta in poses]
+    for theta, energy in zip(poses, asked, strict=True):
+        fresh = DeltaModel.from_parameters(params)
+        q = fresh.solve_configuration(theta)
+        pin.forwardKinematics(fresh.model, fresh.data, q)
+        by_hand = sum(inertia.mass * params.gravity * fresh.data.oMi[j].act(inertia.lever)[2]
+                      for j, inertia in enumerate(fresh.model.inertias))
+        assert energy == pytest.approx(by_hand, rel=1e-12)
+    assert asked[0] != asked[1]
