@@ -153,8 +153,8 @@ def test_a_model_from_parameters_records_its_mass_model_and_parameters(mass_mode
     model = DeltaModel.from_parameters(params, mass_model)
     assert model.mass_model == mass_model and model.source == f"generated:{mass_model}"
     assert model.parameters == params
-    assert np.diag(model.known_inertia) == pytest.approx([params.known_inertia] * 3,
-                                                         rel=1e-14)
+    # The parameters' own I, to the bit (read back off the URDF it differs in the last bit).
+    np.testing.assert_array_equal(np.diag(model.known_inertia), [params.known_inertia] * 3)
     # The generated URDF carries these parameters, not the defaults: 0.1 kg more in all.
     default = DeltaModel.from_parameters(DeltaParameters(), mass_model)
     total = sum(i.mass for i in model.model.inertias)
