@@ -93,15 +93,12 @@ class SavitzkyGolay:
         import scipy.signal
 
         c = scipy.signal.savgol_coeffs(self.window, self.order, deriv=n, delta=dt, use="dot")
-        # The gain's magnitude does not depend on where the window is centred, nor on the
-        # coefficients' order (a shift or a reversal changes only the phase).
-        taps = np.arange(self.window)
         floor = 10 ** (-3 / 20)
 
-        def excess(f: np.ndarray | float) -> np.ndarray | float:
-            w = 2 * np.pi * np.asarray(f, dtype=float)
-            gain = np.abs(np.exp(1j * np.multiply.outer(w * dt, taps)) @ c)
-            return gain / w**n - floor
+        def excess(f: np.ndarray) -> np.ndarray:
+            # |H| does not depend on where the window is centred (that is phase only).
+            _, h = scipy.signal.freqz(c, worN=np.atleast_1d(f), fs=1.0 / dt)
+            return np.abs(h) / (2 * np.pi * np.atleast_1d(f)) ** n - floor
 
         freqs = np.linspace(1e-3, 0.5 / dt, 2000)
         below = np.flatnonzero(excess(freqs) < 0)
@@ -109,8 +106,8 @@ class SavitzkyGolay:
             return 0.5 / dt
         if below[0] == 0:
             return float(freqs[0])
-        return float(scipy.optimize.brentq(excess, freqs[below[0] - 1], freqs[below[0]],
-                                           xtol=1e-9))
+        return float(scipy.optimize.brentq(lambda f: excess(f)[0], freqs[below[0] - 1],
+                                           freqs[below[0]], xtol=1e-9))
 
     def describe(self, dt: float) -> dict[str, float]:
         """Window, order, delay and bandwidths for records."""
