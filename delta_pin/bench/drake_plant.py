@@ -21,7 +21,6 @@ from ..model import DeltaModel
 from ..parameters import FrictionParameters
 from ..simulation.outcome import PeriodOutcome
 
-
 #: Where the friction law is evaluated (a compiled Drake system would need Drake's C++ SDK).
 FRICTION_PATH = "applied generalised forces from Python before each step, held over the step"
 

@@ -114,6 +114,7 @@ class CompiledFriction:
 
     The registration is dropped when this object is collected (the model's address may be
     reused by another model).
+
     """
 
     def __init__(self, lib: ctypes.CDLL, mj_model: object, dofs: np.ndarray,

@@ -79,8 +79,9 @@ class TimedPlant:
 
 
 def mj_step_cost(plant, n: int = 2000, block: int = 50) -> float:
-    """Seconds per bare ``mujoco.mj_step`` of a :class:`MujocoPlant` (its compiled friction
-    callback included where it runs), its Python glue left out.
+    """Seconds per bare ``mujoco.mj_step`` of a :class:`MujocoPlant`, its glue left out.
+
+    Its compiled friction callback is included where it runs.
 
     From the plant's current state with its last torques held, restarted there every
     ``block`` steps (50 ms; much longer, the robot falls away from the run's states). Only
