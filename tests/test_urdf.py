@@ -134,3 +134,47 @@ def test_from_urdf_names_a_missing_file_and_passes_its_options_on(tmp_path):
     loaded = DeltaModel.from_urdf(URDF_DIR / "delta.urdf", known_inertia=0.5)
     assert np.diag(loaded.known_inertia).tolist() == [0.5, 0.5, 0.5]
     assert loaded.source == str(URDF_DIR / "delta.urdf")
+
+
+_MOTOR_1 = '<joint name="motor_1" type="revolute">'
+_SHOULDER_1 = '<origin xyz="0.1 0 0" rpy="0 0 0"/>'  # motor_1's origin, the first such line
+_ELBOW_2 = '<child link="elbow_cross_2"/>\n    <origin xyz="0.18 0 0"'
+
+
+@pytest.mark.parametrize("old, new, match", [
+    (_MOTOR_1, _MOTOR_1.replace("revolute", "floating"),
+     r'<joint name="motor_1">: only one-degree-of-freedom joints'),
+    (_MOTOR_1, _MOTOR_1.replace("revolute", "revolutee"),
+     r"URDF: Pinocchio could not parse it \(.*valid URDF"),
+    (_SHOULDER_1, _SHOULDER_1.replace("0.1 0 0", "0.1 0 0.01"),  # shoulder above the base
+     r'<joint name="motor_1">: at zero the upper arm must be horizontal and radial'),
+    (_SHOULDER_1, _SHOULDER_1.replace('rpy="0 0 0"', 'rpy="0 0 0.1"'),  # arm turned aside
+     r'<joint name="motor_1">: at zero the upper arm must be horizontal and radial'),
+    (_ELBOW_2, _ELBOW_2.replace("0.18", "0.19"),
+     r"URDF: arms differ in L_a: \[0\.18.*, 0\.18.*9.*, 0\.18.*\]"),
+], ids=["floating_motor", "unknown_joint_type", "shoulder_above_base", "arm_turned_aside",
+        "one_upper_arm_longer"])
+def test_a_urdf_that_is_no_delta_is_refused_with_the_element_named(old, new, match):
+    text = urdf_text()
+    assert text.count(old) >= 1
+    with pytest.raises(ModelError, match=match):
+        DeltaModel(text.replace(old, new, 1))
+
+
+def test_a_delta_mounted_turned_reads_its_arm_azimuths_off_the_tree(sample_states):
+    """The same robot under a fixed mount turned 90 degrees about z: its arms stand at 90,
+    210 and 330 degrees, and the closed-form kinematics built from what the tree says
+    follows the tree's own platform, which is the unturned robot's turned by 90 degrees."""
+    mount = ('<link name="world"/>\n  <joint name="mount" type="fixed"><parent link="world"/>'
+             '<child link="base_link"/><origin xyz="0 0 0" rpy="0 0 1.5707963267948966"/>'
+             '</joint>\n  <link name="base_link">')
+    upright = DeltaModel(urdf_text())
+    turned = DeltaModel(urdf_text().replace('<link name="base_link">', mount, 1))
+    np.testing.assert_allclose(np.degrees(turned.geometry.arm_angles), [90.0, 210.0, 330.0],
+                               atol=1e-12)
+    quarter = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    for theta, _, _ in sample_states[:5]:
+        tree = turned.full_state(theta).platform_position
+        np.testing.assert_allclose(turned.forward_kinematics(theta), tree, atol=1e-12)
+        np.testing.assert_allclose(tree, quarter @ upright.forward_kinematics(theta),
+                                   atol=1e-12)
