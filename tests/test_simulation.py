@@ -378,6 +378,7 @@ class _ConstantAcceleration:
                 self._init_friction(friction)
 
             def acceleration(self, q, v, tau):
+                self.evaluations = getattr(self, "evaluations", 0) + 1
                 return np.asarray(a, dtype=float)
 
             def project(self, q, v):
@@ -438,6 +439,26 @@ def test_a_period_refines_exactly_the_steps_that_touch_the_band():
     plant.advance(q, v, np.zeros(2), 2.0, 4, refine=1, band=3.0)
     plant.advance(q, v, np.zeros(2), 2.0, 4)  # the default: no refinement
     assert plant.refined_steps == 0
+
+
+@pytest.mark.parametrize(("v0", "refine", "expected"), [
+    # no step refined: the period's first stage once (the logged acceleration), reused by
+    # the first step (3 more), then 4 a step: 1 + 3 + 3 * 4
+    (-5.0, 3, 16),
+    # step 1 crosses zero (-0.25 -> 0.25) and is redone as 3 steps, the first of which
+    # reuses the same first stage: 1 + 3 (the trial) + (3 + 4 + 4) + 3 * 4
+    (-0.25, 3, 27),
+    # the same with refine = 1: no refinement, whatever the band
+    (-0.25, 1, 16),
+])
+def test_a_period_evaluates_the_dynamics_as_often_as_rk4_needs(v0, refine, expected):
+    """RK4 evaluates the dynamics four times a step; the first stage of a period is the one
+    the simulator logs, so it is computed once and reused by the step (and by the first of
+    its refined steps) that starts there."""
+    plant = _ConstantAcceleration((1.0, 0.0), _two_joints((0.1, 0.0), (1e-3, 1.0)))
+    plant.advance(np.zeros(2), np.array([v0, 5.0]), np.zeros(2), 2.0, 4, refine=refine,
+                  band=1e-9)
+    assert plant.evaluations == expected
 
 
 @pytest.mark.parametrize("backend", ["python", "native"])

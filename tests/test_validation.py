@@ -94,7 +94,9 @@ def test_cli_validate_writes_summary(tmp_path, params):
                     theta_ddot=theta_ddot, zeta_hat=zeta_hat)
     out = tmp_path / "out"
     assert main(["validate", str(log), "--out", str(out), "--model", "lumped"]) == 0
-    summary = json.loads((out / "summary.json").read_text())
+    text = (out / "summary.json").read_text()
+    assert text.startswith('{\n  "log": ') and text.endswith("}\n")  # for people: indented
+    summary = json.loads(text)
     np.testing.assert_allclose(summary["zeta_error_rms"], [0.1] * 3, atol=1e-9)
     np.testing.assert_allclose(summary["zeta_error_max"], [0.1] * 3, atol=1e-9)
     for key in ("zeta_rms", "inverse_dynamics_residual_rms", "inverse_dynamics_residual_max",
