@@ -99,3 +99,15 @@ def test_the_shoulders_are_where_the_urdf_puts_the_motor_joints(distributed):
                        for i in (1, 2, 3)])
     np.testing.assert_allclose(distributed.geometry.shoulders(), placed, atol=1e-15)
     assert np.allclose(np.linalg.norm(placed, axis=1), distributed.geometry.base_radius)
+
+
+@pytest.mark.parametrize(("field", "value"), [
+    ("base_radius", 0.0), ("platform_radius", -0.055), ("upper_arm_length", math.inf),
+    ("lower_arm_length", math.nan)])
+def test_a_geometry_with_a_length_that_is_not_positive_and_finite_is_refused(field, value):
+    from delta_pin import ParameterError
+
+    lengths = {"base_radius": 0.1, "platform_radius": 0.055, "upper_arm_length": 0.18,
+               "lower_arm_length": 0.435, field: value}
+    with pytest.raises(ParameterError, match=rf"{field}.*{value}.*positive finite length in m"):
+        DeltaGeometry(**lengths)
