@@ -161,6 +161,37 @@ def test_a_urdf_that_is_no_delta_is_refused_with_the_element_named(old, new, mat
         DeltaModel(text.replace(old, new, 1))
 
 
+def _first_removed(tag):
+    import re
+
+    return re.sub(rf"<{tag}.*?</{tag}>\n", "", urdf_text(), count=1, flags=re.S)
+
+
+_FIXED_MOUNT = ('<link name="world"/>\n  <joint name="mount" type="fixed"><parent link="world"/>'
+                '<child link="base_link"/></joint>\n  <link name="base_link">')
+
+
+@pytest.mark.parametrize("text, match", [
+    (urdf_text().replace(_MOTOR_1, _MOTOR_1.replace("revolute", "continuous")),  # nq 2, nv 1
+     r'<joint name="motor_1">: only one-degree-of-freedom joints'),
+    (_first_removed("transmission"), r"URDF: declares 2 transmissions, a Delta has 3"),
+    (_first_removed("loop_joint"), r"URDF: 2 spherical closures give 6 equations for 9 "
+                                   r"passive joints; the passive block must be square"),
+    (urdf_text().replace('<link2 link="platform" xyz="-0.027500000000000024',
+                         '<link2 link="lower_arm_2" xyz="-0.027500000000000024'),
+     r"<loop_joint> link2: names \['lower_arm_2', 'platform'\]; all closures must end on "
+     r"one platform link"),
+    (urdf_text().replace('<link name="base_link">', _FIXED_MOUNT, 1).replace(
+        '<joint name="motor_3">\n      <hardware', '<joint name="mount">\n      <hardware'),
+     r'<transmission> joint "mount": is not a movable joint of the tree'),
+], ids=["continuous_motor", "two_transmissions", "two_closures", "closure_on_a_rod",
+        "transmission_on_a_fixed_joint"])
+def test_a_tree_that_is_no_delta_is_refused_with_the_reason(text, match):
+    assert text != urdf_text()
+    with pytest.raises(ModelError, match=match):
+        DeltaModel(text)
+
+
 def test_a_delta_mounted_turned_reads_its_arm_azimuths_off_the_tree(sample_states):
     """The same robot under a fixed mount turned 90 degrees about z: its arms stand at 90,
     210 and 330 degrees, and the closed-form kinematics built from what the tree says
