@@ -151,7 +151,8 @@ class DeltaModel:
         if known_inertia is None:
             known_inertia = self._paper_known_inertia()
         ki = np.asarray(known_inertia, dtype=float)
-        ki = np.diag(np.broadcast_to(ki, (3,))) if ki.ndim < 2 else ki
+        if ki.ndim < 2 and ki.size in (1, 3):
+            ki = np.diag(np.broadcast_to(ki, (3,)))
         if ki.shape != (3, 3) or np.any(np.diag(ki) <= 0) or np.any(ki != np.diag(np.diag(ki))):
             raise ParameterError("known_inertia", known_inertia,
                                  "a positive scalar, 3 values or a (3, 3) diagonal matrix")

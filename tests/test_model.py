@@ -201,3 +201,26 @@ def test_potential_energy_is_m_g_z_summed_over_the_bodies(params):
                       for j, inertia in enumerate(fresh.model.inertias))
         assert energy == pytest.approx(by_hand, rel=1e-12)
     assert asked[0] != asked[1]
+
+
+@pytest.mark.parametrize("given", [0.004, (0.004, 0.005, 0.006), np.diag([0.004, 0.005, 0.006])],
+                         ids=["scalar", "three_values", "diagonal_matrix"])
+def test_the_known_inertia_may_be_given_three_ways(given, params):
+    from delta_pin.urdf_writer import urdf_text
+
+    model = DeltaModel(urdf_text(params), known_inertia=given)
+    expected = np.diag(np.broadcast_to(np.diag(given) if np.ndim(given) == 2 else given, (3,)))
+    np.testing.assert_array_equal(model.known_inertia, expected)
+
+
+@pytest.mark.parametrize("bad", [(0.004, 0.0, 0.004), (0.004, -0.001, 0.004), (0.004, 0.004),
+                                 [[0.004, 1e-4, 0.0], [1e-4, 0.004, 0.0], [0.0, 0.0, 0.004]],
+                                 np.ones((3, 3, 1))],
+                         ids=["zero", "negative", "two_values", "not_diagonal", "three_axes"])
+def test_a_known_inertia_that_is_not_a_positive_diagonal_is_refused(bad, params):
+    from delta_pin import ParameterError
+    from delta_pin.urdf_writer import urdf_text
+
+    with pytest.raises(ParameterError, match=r"(?s)known_inertia.*positive scalar, 3 values or "
+                                             r"a \(3, 3\) diagonal matrix"):
+        DeltaModel(urdf_text(params), known_inertia=bad)

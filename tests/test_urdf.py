@@ -150,10 +150,14 @@ _ELBOW_2 = '<child link="elbow_cross_2"/>\n    <origin xyz="0.18 0 0"'
      r'<joint name="motor_1">: at zero the upper arm must be horizontal and radial'),
     (_SHOULDER_1, _SHOULDER_1.replace('rpy="0 0 0"', 'rpy="0 0 0.1"'),  # arm turned aside
      r'<joint name="motor_1">: at zero the upper arm must be horizontal and radial'),
+    # shoulder 1 cm up and the arm pointing straight away from the base's centre: radial,
+    # but not horizontal (pitched by atan(0.01 / 0.1))
+    (_SHOULDER_1, '<origin xyz="0.1 0 0.01" rpy="0 -0.09966865249116204 0"/>',
+     r'<joint name="motor_1">: at zero the upper arm must be horizontal and radial'),
     (_ELBOW_2, _ELBOW_2.replace("0.18", "0.19"),
      r"URDF: arms differ in L_a: \[0\.18.*, 0\.18.*9.*, 0\.18.*\]"),
 ], ids=["floating_motor", "unknown_joint_type", "shoulder_above_base", "arm_turned_aside",
-        "one_upper_arm_longer"])
+        "shoulder_above_base_arm_radial", "one_upper_arm_longer"])
 def test_a_urdf_that_is_no_delta_is_refused_with_the_element_named(old, new, match):
     text = urdf_text()
     assert text.count(old) >= 1
