@@ -92,7 +92,10 @@ class DeltaModel:
         for jid in range(1, model.njoints):
             if model.joints[jid].nq != 1 or model.joints[jid].nv != 1:
                 raise ModelError(f'<joint name="{model.names[jid]}">',
-                                 "only one-degree-of-freedom joints are supported")
+                                 f"has nq = {model.joints[jid].nq} and nv = "
+                                 f"{model.joints[jid].nv}; only joints with nq = nv = 1 are "
+                                 "supported (revolute or prismatic with limits, not "
+                                 "continuous, floating or planar)")
         self.actuated_names = tuple(a.joint for a in ext.actuators)
         if len(self.actuated_names) != 3:
             raise ModelError("URDF", f"declares {len(self.actuated_names)} transmissions, "

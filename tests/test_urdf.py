@@ -143,7 +143,7 @@ _ELBOW_2 = '<child link="elbow_cross_2"/>\n    <origin xyz="0.18 0 0"'
 
 @pytest.mark.parametrize("old, new, match", [
     (_MOTOR_1, _MOTOR_1.replace("revolute", "floating"),
-     r'<joint name="motor_1">: only one-degree-of-freedom joints'),
+     r'<joint name="motor_1">: has nq = 7 and nv = 6; only joints with nq = nv = 1'),
     (_MOTOR_1, _MOTOR_1.replace("revolute", "revolutee"),
      r"URDF: Pinocchio could not parse it \(.*valid URDF"),
     (_SHOULDER_1, _SHOULDER_1.replace("0.1 0 0", "0.1 0 0.01"),  # shoulder above the base
@@ -177,7 +177,8 @@ _FIXED_MOUNT = ('<link name="world"/>\n  <joint name="mount" type="fixed"><paren
 
 @pytest.mark.parametrize("text, match", [
     (urdf_text().replace(_MOTOR_1, _MOTOR_1.replace("revolute", "continuous")),  # nq 2, nv 1
-     r'<joint name="motor_1">: only one-degree-of-freedom joints'),
+     r'<joint name="motor_1">: has nq = 2 and nv = 1; only joints with nq = nv = 1 are '
+     r'supported \(revolute or prismatic with limits, not continuous'),
     (_first_removed("transmission"), r"URDF: declares 2 transmissions, a Delta has 3"),
     (_first_removed("loop_joint"), r"URDF: 2 spherical closures give 6 equations for 9 "
                                    r"passive joints; the passive block must be square"),
