@@ -68,8 +68,20 @@ def test_unreachable_point_names_point_and_arm(geom):
 def test_fk_refuses_angles_that_do_not_assemble():
     # Elbow centres (shifted by e) on a circle of radius 0.225 m cannot meet with L_b = 0.2 m.
     short = DeltaGeometry(0.1, 0.055, 0.18, 0.2)
-    with pytest.raises(AssemblyError, match="theta=.*cannot be assembled"):
+    with pytest.raises(AssemblyError, match=r"theta=\(0, 0, 0\) rad cannot be assembled: the "
+                                            "lower arms cannot all reach one platform"):
         short.forward_kinematics(np.zeros(3))
+
+
+def test_fk_refuses_an_assembly_above_the_base():
+    """Arms straight up (-pi/2) with lower arms of 0.1 m: the platform hangs
+    sqrt(0.1^2 - (f - e)^2) = 0.089 m below elbows 0.18 m up, so both assemblies are above
+    the base."""
+    short = DeltaGeometry(0.1, 0.055, 0.18, 0.1)
+    with pytest.raises(AssemblyError, match=r"theta=\(-1\.5708, -1\.5708, -1\.5708\) rad "
+                                            "cannot be assembled: the only assembly has the "
+                                            "platform above the base"):
+        short.forward_kinematics(np.full(3, -math.pi / 2))
 
 
 def test_serial_singularity_is_refused(geom):
