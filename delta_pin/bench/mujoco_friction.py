@@ -11,7 +11,7 @@ write it in C. ``_mujoco_friction.c`` (beside this file) is that C: MuJoCo's
 The library is compiled with the system C compiler (``$CC``, else ``cc`` or ``gcc``)
 against the headers shipped in the ``mujoco`` wheel, cached beside the plant kernel by a
 hash of the source, MuJoCo's version and the flags, and checked by the same SHA-256 before
-it is loaded (:func:`delta_pin.kernel.build.build_library`). The callback is process-wide:
+it is loaded (:func:`delta_pin.kernel.build.open_library`). The callback is process-wide:
 it acts only on the models registered with it, by address.
 """
 
@@ -28,7 +28,7 @@ import numpy as np
 
 from ..console import note
 from ..exceptions import KernelUnavailable, ModelError
-from ..kernel.build import build_library, cache_dir, cache_problem
+from ..kernel.build import cache_dir, open_library
 from ..parameters import FrictionParameters
 
 SOURCE = Path(__file__).with_name("_mujoco_friction.c")
@@ -67,6 +67,14 @@ def _command(output: Path) -> list[str]:
     return [compiler, *_FLAGS, f"-I{_mujoco_include()}", str(SOURCE), "-o", str(output), "-lm"]
 
 
+def _declare(lib: ctypes.CDLL) -> None:
+    lib.dp_friction_register.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p,
+                                         ctypes.c_void_p]
+    lib.dp_friction_register.restype = ctypes.c_int
+    lib.dp_friction_forget.argtypes = [ctypes.c_void_p]
+    lib.dp_friction_registered.restype = ctypes.c_int
+
+
 def load_library(announce: bool = True) -> ctypes.CDLL | None:
     """The loaded callback library, building it if needed; None (reason kept) if impossible.
 
@@ -77,19 +85,9 @@ def load_library(announce: bool = True) -> ctypes.CDLL | None:
     if _lib is not None or _error is not None:
         return _lib
     try:
-        path = build_library(library_path(), _command, "MuJoCo's friction callback",
-                             BUILD_ESTIMATE, verbose=announce)
-        problem = cache_problem(path)
-        if problem is not None:
-            raise KernelUnavailable(f"the cached callback {path} is unusable: {problem}")
-        lib = ctypes.CDLL(str(path))
-        lib.dp_friction_register.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p,
-                                             ctypes.c_void_p]
-        lib.dp_friction_register.restype = ctypes.c_int
-        lib.dp_friction_forget.argtypes = [ctypes.c_void_p]
-        lib.dp_friction_registered.restype = ctypes.c_int
-        _lib = lib
-        return lib
+        _lib = open_library(library_path(), _command, "MuJoCo's friction callback",
+                            BUILD_ESTIMATE, _declare, verbose=announce)
+        return _lib
     except (KernelUnavailable, OSError, AttributeError) as exc:
         _error = str(exc).strip().splitlines()[0]
     if announce:

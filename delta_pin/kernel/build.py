@@ -200,6 +200,25 @@ def build_library(target: Path, command: Callable[[Path], list[str]], what: str,
     return target
 
 
+def open_library(target: Path, command: Callable[[Path], list[str]], what: str,
+                 estimate: str, declare: Callable[[ctypes.CDLL], None],
+                 verbose: bool = True) -> ctypes.CDLL:
+    """Build ``target`` if needed (:func:`build_library`), verify it, load it, declare it.
+
+    Raises:
+        KernelUnavailable: when it cannot be built, or its checksum no longer matches.
+        OSError, AttributeError: when it does not load, or lacks a declared symbol.
+
+    """
+    path = build_library(target, command, what, estimate, verbose)
+    problem = cache_problem(path)
+    if problem is not None:  # changed under us since the build: never map it
+        raise KernelUnavailable(f"{what}, cached at {path}, is unusable: {problem}")
+    lib = ctypes.CDLL(str(path))
+    declare(lib)
+    return lib
+
+
 def _declare(lib: ctypes.CDLL) -> None:
     """The kernel's C signatures."""
     p, i, d, lg = ctypes.c_void_p, ctypes.c_int, ctypes.c_double, ctypes.c_long
@@ -240,14 +259,9 @@ def load_kernel(announce: bool = True) -> ctypes.CDLL | None:
         _kernel_error = "disabled by DELTA_PIN_NO_NATIVE"
     else:
         try:
-            path = build_kernel(verbose=announce)
-            problem = cache_problem(path)
-            if problem is not None:  # changed under us since the build: never map it
-                raise KernelUnavailable(f"the cached kernel {path} is unusable: {problem}")
-            lib = ctypes.CDLL(str(path))
-            _declare(lib)
-            _kernel = lib
-            return lib
+            _kernel = open_library(kernel_path(), _command, "the plant kernel", BUILD_ESTIMATE,
+                                   _declare, verbose=announce)
+            return _kernel
         except (KernelUnavailable, OSError, AttributeError) as exc:
             _kernel_error = str(exc).strip().splitlines()[0]
     if announce:
