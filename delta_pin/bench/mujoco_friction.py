@@ -2,10 +2,10 @@
 
 MuJoCo has no tanh friction of its own (its ``frictionloss`` is a hard Coulomb term solved
 as a constraint), so the Section 6 law enters as a callback. Applied from Python before
-each ``mj_step`` it costs about as much as the step itself (3 to 5 us against 6 us here)
-and holds the friction over each step, RK4 stages included; a careful MuJoCo user would
-write it in C. ``_mujoco_friction.c`` (beside this file) is that C: MuJoCo's
-``mjcb_passive`` adds the law to ``qfrc_passive`` at every evaluation of the dynamics, so
+each ``mj_step`` it costs nearly as much as the step itself (5.8 us against 7 us here,
+``benchmarks/mujoco_friction_cost.py``) and holds the friction over each step, RK4
+stages included; a careful MuJoCo user would write it in C. ``_mujoco_friction.c``
+(beside this file) is that C: MuJoCo's ``mjcb_passive`` adds the law to ``qfrc_passive`` at every evaluation of the dynamics, so
 ``mj_step`` may run many steps in one call (``nstep``), none of them in Python.
 
 The library is compiled with the system C compiler (``$CC``, else ``cc`` or ``gcc``)
@@ -35,8 +35,8 @@ SOURCE = Path(__file__).with_name("_mujoco_friction.c")
 _FLAGS = ["-O2", "-shared", "-fPIC"]
 #: What a build costs, once.
 BUILD_ESTIMATE = "about a second, once"
-#: What applying the friction from Python costs instead (measured by the precision bench).
-PYTHON_FRICTION_COST = "3-5 us more per MuJoCo step, and the friction held over each step"
+#: What applying the friction from Python costs instead (benchmarks/mujoco_friction_cost.py).
+PYTHON_FRICTION_COST = "about 6 us more per MuJoCo step, and the friction held over each step"
 
 _lib: ctypes.CDLL | None = None
 _error: str | None = None
