@@ -5,8 +5,9 @@ as a constraint), so the Section 6 law enters as a callback. Applied from Python
 each ``mj_step`` it costs nearly as much as the step itself (5.8 us against 7 us here,
 ``benchmarks/mujoco_friction_cost.py``) and holds the friction over each step, RK4
 stages included; a careful MuJoCo user would write it in C. ``_mujoco_friction.c``
-(beside this file) is that C: MuJoCo's ``mjcb_passive`` adds the law to ``qfrc_passive`` at every evaluation of the dynamics, so
-``mj_step`` may run many steps in one call (``nstep``), none of them in Python.
+(beside this file) is that C: MuJoCo's ``mjcb_passive`` adds the law to ``qfrc_passive``
+at every evaluation of the dynamics, so ``mj_step`` may run many steps in one call
+(``nstep``), none of them in Python.
 
 The library is compiled with the system C compiler (``$CC``, else ``cc`` or ``gcc``)
 against the headers shipped in the ``mujoco`` wheel, cached beside the plant kernel by a
