@@ -57,6 +57,10 @@ class DeltaGeometry:
         object.__setattr__(self, "_rot", np.array([
             [[math.cos(a), -math.sin(a), 0.0], [math.sin(a), math.cos(a), 0.0], [0.0, 0.0, 1.0]]
             for a in self.arm_angles]))
+        # Rz(alpha_i) maps the arm's local (x, 0, z) to x u_i + z e_z, u_i its first column:
+        # the points below are formed from u_i so (the same values as the rotations give,
+        # at a fraction of an einsum's cost: the simulator checks them every 20 samples).
+        object.__setattr__(self, "_u", np.ascontiguousarray(self._rot[:, :, 0]))
 
     @classmethod
     def from_parameters(cls, params: DeltaParameters) -> DeltaGeometry:
@@ -73,8 +77,10 @@ class DeltaGeometry:
     def elbows(self, theta: np.ndarray) -> np.ndarray:
         """Elbow positions, rows i = 1..3 [m]."""
         la, f = self.upper_arm_length, self.base_radius
-        local = np.stack([f + la * np.cos(theta), np.zeros(3), -la * np.sin(theta)], axis=1)
-        return np.einsum("ijk,ik->ij", self.rotations, local)
+        theta = np.asarray(theta, dtype=float)
+        out = self._u * (f + la * np.cos(theta))[:, None]  # Rz(alpha_i) (f + L_a c, 0, -L_a s)
+        out[:, 2] = -la * np.sin(theta)
+        return out
 
     def shoulders(self) -> np.ndarray:
         """Actuated joint positions, rows i = 1..3 [m]."""
@@ -82,7 +88,7 @@ class DeltaGeometry:
 
     def platform_joints(self, p: np.ndarray) -> np.ndarray:
         """Platform joint positions for platform centre ``p``, rows i = 1..3 [m]."""
-        return np.asarray(p, dtype=float)[None, :] + self.rotations[:, :, 0] * self.platform_radius
+        return np.asarray(p, dtype=float)[None, :] + self._u * self.platform_radius
 
     # -- position -----------------------------------------------------------------------
     def inverse_kinematics(self, p: np.ndarray) -> np.ndarray:
@@ -151,9 +157,8 @@ class DeltaGeometry:
     def _velocity_matrices(self, theta: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, ...]:
         la = self.upper_arm_length
         d = self.platform_joints(p) - self.elbows(theta)  # rows d_i = B_i - E_i
-        s, c = np.sin(theta), np.cos(theta)
-        de = np.einsum("ijk,ik->ij", self.rotations,
-                       np.stack([-la * s, np.zeros(3), -la * c], axis=1))  # dE_i/dt_i
+        de = self._u * (-la * np.sin(theta))[:, None]  # dE_i/dt_i = Rz(alpha_i) (-L_a s, 0, -L_a c)
+        de[:, 2] = -la * np.cos(theta)
         return d, de
 
     def jacobian(self, theta: np.ndarray, p: np.ndarray | None = None) -> np.ndarray:
@@ -220,12 +225,13 @@ class DeltaGeometry:
         diagonal with |b_i| <= L_a L_b, reached with the lower arm perpendicular to the
         upper arm's motion; L_a L_b / min |b_i| is its scale-free condition number.
         """
-        cond_a = np.linalg.cond(a)
+        largest, _, smallest = np.linalg.svd(a, compute_uv=False).tolist()
+        cond_a = largest / smallest if smallest > 0 else math.inf  # np.linalg.cond's 2-norm
         if not cond_a < SINGULARITY_CONDITION_BOUND:
             raise SingularConfigurationError(theta, cond_a, SINGULARITY_CONDITION_BOUND,
                                              "parallel")
         scale = self.upper_arm_length * self.lower_arm_length
-        cond_b = scale / max(float(np.min(np.abs(b))), 1e-300)
+        cond_b = scale / max(min(map(abs, b.tolist())), 1e-300)
         if not cond_b < SINGULARITY_CONDITION_BOUND:
             raise SingularConfigurationError(theta, cond_b, SINGULARITY_CONDITION_BOUND,
                                              "serial")
@@ -235,7 +241,8 @@ def _check_theta(theta: np.ndarray) -> np.ndarray:
     theta = np.asarray(theta, dtype=float)
     if theta.shape != (3,):
         raise ParameterError("theta", theta, "an array of shape (3,) in rad")
-    if not np.all(np.isfinite(theta)):
+    # A float sum is finite unless an angle is not (an overflow needs |theta| ~ 1e308).
+    if not (math.isfinite(sum(theta.tolist())) or np.all(np.isfinite(theta))):
         raise NonFiniteError("theta", f"theta={theta}")
     return theta
 

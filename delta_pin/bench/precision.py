@@ -13,7 +13,9 @@ engines (ours, MuJoCo, Drake) are compared the same way, on two cases of the pap
 The reference is ours at steps fine enough that halving them moves theta by less than
 :data:`REFERENCE_TOL` (checked, and recorded). Every point is one engine at one setting:
 its wall time per simulated second (the median of interleaved rounds, in one process), its
-largest |theta - theta_ref| over the run, and its largest closure gap. A setting at which an
+largest |theta - theta_ref| over the run, and its largest closure gap; the seconds inside the
+engine's period calls come from :data:`ENGINE_ROUNDS` more rounds with a clock around them,
+so that the clock's own cost stays out of the wall time. A setting at which an
 engine goes unstable or stops is recorded as diverged, with no error.
 """
 
@@ -44,6 +46,8 @@ ACCURACIES = (1e-3, 1e-4, 1e-6)
 #: A closure gap beyond this, or a non-finite state, is a diverged run [m].
 DIVERGED_GAP = 0.05
 CASES = {"open_loop": 1.0, "closed_loop": 5.0}
+#: Rounds, after the timed ones, that clock the time inside each engine's period calls.
+ENGINE_ROUNDS = 2
 #: The open loop holds each torque for 2 ms, so that MuJoCo's 2 ms step fits it.
 OPEN_LOOP_PERIOD = 2e-3
 
@@ -54,7 +58,7 @@ class Setting:
 
     engine: str  # delta_pin, mujoco or drake
     name: str  # e.g. "multirate 2 substeps", "RK4 0.5 ms"
-    scheme: str | None = None  # ours: multirate or rk4
+    scheme: str | None = None  # ours: multirate, multistep or rk4
     substeps: int | None = None
     integrator: str | None = None  # MuJoCo's
     timestep: float | None = None  # MuJoCo's or Drake's [s]
@@ -63,12 +67,12 @@ class Setting:
 def ladder(period: float, mujoco: bool = True, drake: bool = True) -> list[Setting]:
     """Every setting of the comparison at control period ``period``.
 
-    Ours multirate at 1, 2, 4 substeps and rk4 at 250, 125, 62.5 us; MuJoCo's Euler,
+    Ours multirate and multistep at 1, 2, 4 substeps and rk4 at 250, 125, 62.5 us; MuJoCo's Euler,
     implicitfast and RK4 at 2, 1, 0.5, 0.25, 0.1 ms; Drake's SAP at 1, 0.5, 0.25, 0.1 ms
     (the steps that divide the period).
     """
-    out = [Setting("delta_pin", f"multirate {n} substep{'s' if n > 1 else ''}", "multirate", n)
-           for n in (1, 2, 4)]
+    out = [Setting("delta_pin", f"{scheme} {n} substep{'s' if n > 1 else ''}", scheme, n)
+           for scheme in ("multirate", "multistep") for n in (1, 2, 4)]
     out += [Setting("delta_pin", f"rk4 {dt * 1e6:g} us", "rk4", int(round(period / dt)))
             for dt in (250e-6, 125e-6, 62.5e-6)]
 
@@ -151,11 +155,13 @@ class EngineClock:
         return getattr(self._plant, name)
 
 
-def _run(setting: Setting, prepared: tuple, model: DeltaModel, friction: FrictionParameters):
+def _run(setting: Setting, prepared: tuple, model: DeltaModel, friction: FrictionParameters,
+         clocked: bool = False):
     """One run of a case ``prepared`` by :func:`_case`.
 
     Returns theta (n, 3) or None if diverged, the largest closure gap, the wall seconds and
-    the seconds inside the engine.
+    the seconds inside the engine (``clocked``; else NaN: the clock's own cost, about half
+    a microsecond a period, is then kept out of the wall time).
     """
     make, reference, settings = prepared
     if setting.engine == "delta_pin":
@@ -163,16 +169,19 @@ def _run(setting: Setting, prepared: tuple, model: DeltaModel, friction: Frictio
                                        substeps=setting.substeps)
     else:
         settings = dataclasses.replace(settings, closure_bound=DIVERGED_GAP)
-    plant = EngineClock(_plant(setting, model, friction))
+    plant = _plant(setting, model, friction)
+    if clocked:
+        plant = EngineClock(plant)
     start = time.perf_counter()
     try:
         result = simulate(model, make(), reference, settings, friction, plant=plant)
     except (DeltaPinError, RuntimeError, FloatingPointError):
-        return None, math.nan, time.perf_counter() - start, plant.seconds
+        result = None
     wall = time.perf_counter() - start
-    if result.error or not np.all(np.isfinite(result.theta)):
-        return None, math.nan, wall, plant.seconds
-    return result.theta, float(np.max(result.closure_residual)), wall, plant.seconds
+    inside = plant.seconds if clocked else math.nan
+    if result is None or result.error or not np.all(np.isfinite(result.theta)):
+        return None, math.nan, wall, inside
+    return result.theta, float(np.max(result.closure_residual)), wall, inside
 
 
 def reference_run(prepared: tuple, model: DeltaModel, friction: FrictionParameters
@@ -216,10 +225,12 @@ def run_precision(rounds: int = 3, mujoco: bool = True, drake: bool = True,
         outcome: dict[Setting, tuple] = {}
         for _ in range(rounds):
             for s in chosen:  # interleaved: each round sees every engine on the same host
-                theta, gap, wall, inside = _run(s, prepared, model, friction)
+                theta, gap, wall, _ = _run(s, prepared, model, friction)
                 walls[s].append(wall)
-                engine[s].append(inside)
                 outcome[s] = (theta, gap)
+        for _ in range(ENGINE_ROUNDS):  # the engines' share, from runs of their own
+            for s in chosen:
+                engine[s].append(_run(s, prepared, model, friction, clocked=True)[3])
         duration = CASES[case]
         for s in chosen:
             theta, gap = outcome[s]

@@ -90,8 +90,18 @@ struct Plant {
   Node node;
   Eigen::MatrixXd rhs;
   bool node_valid = false;
+  // The multistep variant's memory: the exact nodes at the last two interval starts before
+  // the state it ended at (hist_q, hist_v), oldest first, with intervals of hist_h [s].
+  Node past[2];
+  int past_count = 0;
+  Eigen::VectorXd hist_q, hist_v;
+  double hist_h = 0.0;
+  bool hist_valid = false;
   Work w;
   NodeWork nw;
+  // The caller's buffers of the bound multirate call (dp_plant_bind).
+  double *b_q = nullptr, *b_v = nullptr, *b_a1 = nullptr, *b_info = nullptr;
+  const double *b_tau = nullptr, *b_params = nullptr;
 };
 
 // Adds the time from its construction to its destruction to `total` [s].
@@ -704,12 +714,14 @@ int dp_plant_advance(void* handle, double* q, double* v, const double* tau, doub
 // Arguments and info as dp_plant_advance, except that info[0] is the closure residual of the
 // assembled end state (the scheme integrates only theta, so there is no drift to project
 // away), and that the scalars come in one array, params = (period, intervals, steps,
-// refine, band, resolution): one pointer for the Python side instead of six conversions.
+// refine, band, resolution, extrapolate): one pointer for the Python side instead of seven
+// conversions; extrapolate != 0 runs the multistep variant (one node an interval).
 int dp_plant_advance_multirate(void* handle, double* q, double* v, const double* tau,
                                const double* params, double* a1, double* info) {
   const double period = params[0], band = params[4], resolution = params[5];
   const int intervals = static_cast<int>(params[1]), steps = static_cast<int>(params[2]);
   const int refine = static_cast<int>(params[3]);
+  const bool extrapolate = params[6] != 0.0;
   Plant& P = *static_cast<Plant*>(handle);
   Stopwatch watch{P.kernel_seconds};
   const int nv = P.model.nv;
@@ -733,14 +745,39 @@ int dp_plant_advance_multirate(void* handle, double* q, double* v, const double*
   const double h = period / intervals;
   long refined = 0;
   info[0] = 0.0;
+  // The multistep variant continues its history only from where it ended, at the same h.
+  if (!(extrapolate && P.hist_valid && P.hist_h == h && P.hist_q == q0 && P.hist_v == v0))
+    P.past_count = 0;
   for (int k = 0; k < intervals; ++k) {
     Aug y0 = Aug::Zero();
     for (int i = 0; i < 3; ++i) {
       y0[i] = q0[P.act[i]];
       y0[3 + i] = v0[P.act[i]];
     }
-    // Predict the middle with the slow terms frozen at the start.
     Slow slow;
+    if (extrapolate && P.past_count == 2) {
+      // The multistep interval: the slow terms quadratic through the exact nodes at the
+      // starts of the two intervals before and of this one, extrapolated over it; one
+      // pass, refined in the band. The passive guess takes the tree terms linear through
+      // the last interval's start and this one's (as a node at s = 1/2 would give them).
+      slow.set(0, -2.0, P, P.past[0]);
+      slow.set(1, -1.0, P, P.past[1]);
+      slow.set(2, 0.0, P, start);
+      Aug y = y0;
+      refined += fine_pass<18>(P, slow, tau, h, 0.0, 1.0, steps, refine, band, resolution, y);
+      middle.a = 1.5 * start.a - 0.5 * P.past[1].a;
+      middle.K = 1.5 * start.K - 0.5 * P.past[1].K;
+      tree_predict(P, q0, v0, start, &middle, h, 1.0, y, q1, v1);
+      info[0] = std::max(info[0], assemble(P, q1, v1, &info[1]));
+      if (!q1.allFinite() || !v1.allFinite()) return 1;
+      P.past[0] = P.past[1];
+      P.past[1] = start;
+      node_dynamics(P, v1, start);
+      q0 = q1;
+      v0 = v1;
+      continue;
+    }
+    // Predict the middle with the slow terms frozen at the start.
     slow.set(0, 0.0, P, start);
     Aug y = y0;
     fine_pass<18>(P, slow, tau, h, 0.0, 0.5, steps, 1, 0.0, resolution, y);
@@ -770,10 +807,19 @@ int dp_plant_advance_multirate(void* handle, double* q, double* v, const double*
     }
     info[0] = std::max(info[0], assemble(P, q1, v1, &info[1]));
     if (!q1.allFinite() || !v1.allFinite()) return 1;
+    if (extrapolate) {  // this interval's start joins the history
+      if (P.past_count == 2) P.past[0] = P.past[1];
+      P.past[std::min(P.past_count, 1)] = start;
+      P.past_count = std::min(P.past_count + 1, 2);
+    }
     node_dynamics(P, v1, start);  // the next interval's start, at the assembled state
     q0 = q1;
     v0 = v1;
   }
+  P.hist_valid = extrapolate;
+  P.hist_h = h;
+  P.hist_q = q0;
+  P.hist_v = v0;
   P.node_q = q0;
   P.node_v = v0;
   P.node.a = start.a;
@@ -785,6 +831,27 @@ int dp_plant_advance_multirate(void* handle, double* q, double* v, const double*
   Q = q0;
   V = v0;
   return 0;
+}
+
+// Keeps the buffers of dp_plant_advance_multirate's arguments, so that a period is a call
+// with one argument (a ctypes call costs about half a microsecond per pointer argument).
+void dp_plant_bind(void* handle, double* q, double* v, const double* tau, const double* params,
+                   double* a1, double* info) {
+  Plant& P = *static_cast<Plant*>(handle);
+  P.b_q = q;
+  P.b_v = v;
+  P.b_tau = tau;
+  P.b_params = params;
+  P.b_a1 = a1;
+  P.b_info = info;
+}
+
+// dp_plant_advance_multirate on the buffers of the last dp_plant_bind; -1 if none is bound.
+int dp_plant_advance_bound(void* handle) {
+  Plant& P = *static_cast<Plant*>(handle);
+  if (P.b_q == nullptr) return -1;
+  return dp_plant_advance_multirate(handle, P.b_q, P.b_v, P.b_tau, P.b_params, P.b_a1,
+                                    P.b_info);
 }
 
 // The node at (q, v): a (nv) and K (nv x 3, row-major), by the null-space formula

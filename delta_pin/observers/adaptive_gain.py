@@ -38,4 +38,5 @@ class AdaptiveGain:
         if not self.enabled:
             return np.ones_like(error)
         k = 1.0 - (1.0 - self.kt) / self.e_max * np.abs(error)  # Eq. (18)
-        return np.minimum(np.maximum(k, self.kt), 1.0)  # np.clip, at a third of its cost
+        # Clipped to [kt, 1]: k <= 1 already (kt < 1, e_max > 0), so only the floor acts.
+        return np.maximum(k, self.kt)

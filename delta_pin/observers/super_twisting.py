@@ -111,10 +111,11 @@ class SuperTwistingObserver:
         """Injections from the measured ``theta``; return zeta_hat = I z2 [N m] (Eq. (16))."""
         g = self.gains
         err = theta - self.x1_hat  # x1_tilde = x1 - x1_hat
-        root = np.sqrt(np.abs(err)) * np.sign(err)
+        sign = np.sign(err)
+        root = np.sqrt(np.abs(err)) * sign
         self.z1 = g.lambda1 * root  # Eq. (6), z1
         if g.z2_form == "standard":
-            self.z2 = g.lambda2 * np.sign(err)  # Eq. (6) corrected (docs/reading-the-paper.md)
+            self.z2 = g.lambda2 * sign  # Eq. (6) corrected (docs/reading-the-paper.md)
         else:
             self.z2 = g.lambda2 * root  # Eq. (6) as printed
         return self.inertia * self.z2  # Eq. (16) with the dot restored (docs/reading-the-paper.md)

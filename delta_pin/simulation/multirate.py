@@ -25,6 +25,20 @@ So each interval of the control period is integrated as:
    instead saves one and integrates as well, but the logged theta_ddot would then be that
    of the predicted state, 1e-4 N m off in zeta: not a ground truth.)
 
+The multistep variant (``extrapolate``, ``SimulationSettings.scheme = "multistep"``) costs
+one node an interval: alpha and K are taken quadratic in time through the exact nodes at the
+starts of this interval and of the two before it (s = -2, -1, 0), extrapolated over the
+interval as an Adams-Bashforth method extrapolates a rate, and the interval is integrated
+once (the corrector's pass, refined in the band). The passive guess takes the tree terms
+linear through the last two starts; the end is assembled and evaluated as above, so the
+logged theta_ddot stays exact at the logged state. The history is kept only while each
+period starts where the last one ended, at the same interval; elsewhere, and for the first
+two intervals, the three-node interval runs. Where the torque is smooth the extrapolation
+is far below the friction passes' error (the open-loop replay: the same 4e-9 rad as the
+three-node scheme at 2 ms); where it jumps every sample, alpha's slope jumps with it and the
+extrapolation's error is second order in the interval (a PD run: 4e-7 rad over 1 s at 1 ms,
+against 3e-9), so it is not the default.
+
 Every pass is fixed-step RK4 on the six reduced states (theta, theta_dot) with the friction
 evaluated at every stage. In the corrector, a step that touches the friction band (as in
 the RK4 scheme of :mod:`delta_pin.simulation.plant`) and moves some g5 w by more than
@@ -81,6 +95,9 @@ class MultirateScheme:
     """
 
     _node_cache: tuple[np.ndarray, np.ndarray, Node] | None = None
+    # The multistep variant's memory: the last end state, its interval and the nodes at
+    # the two interval starts before it.
+    _history: tuple[np.ndarray, np.ndarray, float, list] | None = None
 
     def node(self, q: np.ndarray, v: np.ndarray) -> Node:
         """The node at (q, v), exactly: one constraintDynamics and its factorisation."""
@@ -156,6 +173,18 @@ class MultirateScheme:
         v[self._act] = y[3:6]
         return q, v
 
+    def _past_nodes(self, q: np.ndarray, v: np.ndarray, h: float) -> list[Node]:
+        """The nodes at the two interval starts before (q, v), oldest first.
+
+        They are kept if (q, v) is where the last multistep period ended, with intervals of
+        ``h``; else there are none, and the history starts again.
+        """
+        hist = self._history
+        if (hist is None or hist[2] != h or not np.array_equal(hist[0], q)
+                or not np.array_equal(hist[1], v)):
+            return []
+        return list(hist[3])
+
     def assemble(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
         """(q, v) on the closures at the actuated (theta, theta_dot) they hold.
 
@@ -176,9 +205,14 @@ class MultirateScheme:
 
     def advance_multirate(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, period: float,
                           intervals: int = 1, steps: int = 4, refine: int = 16,
-                          band: float = 3.0, resolution: float = 0.5) -> PeriodOutcome:
+                          band: float = 3.0, resolution: float = 0.5,
+                          extrapolate: bool = False) -> PeriodOutcome:
         """One control period with ``tau`` held, in ``intervals`` intervals (module doc).
 
+        ``extrapolate`` takes the slow terms of an interval from the exact nodes at the
+        starts of it and of the two intervals before it (the multistep variant, one node an
+        interval; module doc), where the state continues the last period's end at the same
+        interval; elsewhere, and for the first two intervals, the three-node interval runs.
         The residual returned is the closure residual of the assembled end state [m].
         """
         tau = np.asarray(tau, dtype=float)
@@ -192,24 +226,39 @@ class MultirateScheme:
         h = period / intervals
         worst = 0.0
         refined = 0
+        past = self._past_nodes(q, v, h) if extrapolate else []
         for _ in range(intervals):
             y0 = np.concatenate([q[act], v[act], np.zeros(12)])
             slow = [(0.0, start.a[act], start.K[act])]
-            y, _ = self._fine_pass(slow, tau, h, 0.0, 0.5, steps, 1, 0.0, resolution, y0)
-            middle = self.node(*self._tree_predict(q, v, start, None, h, 0.5, y))
-            slow.append((0.5, middle.a[act], middle.K[act]))
-            y, _ = self._fine_pass(slow, tau, h, 0.5, 1.0, steps, 1, 0.0, resolution, y)
-            q1, v1 = self._tree_predict(q, v, start, middle, h, 1.0, y)
-            end = self.node(q1, v1)
-            slow.append((1.0, end.a[act], end.K[act]))
-            y, n = self._fine_pass(slow, tau, h, 0.0, 1.0, steps, refine, band, resolution, y0)
-            q1[act], v1[act] = y[0:3], y[3:6]
+            if len(past) == 2:  # the multistep interval: one node, at its assembled end
+                slow = [(-2.0, past[0].a[act], past[0].K[act]),
+                        (-1.0, past[1].a[act], past[1].K[act]), slow[0]]
+                y, n = self._fine_pass(slow, tau, h, 0.0, 1.0, steps, refine, band,
+                                       resolution, y0)
+                # The passive guess: the tree terms linear through the last interval's start
+                # and this one's (as the node at s = 1/2 would give them; Newton does the rest).
+                ahead = Node(1.5 * start.a - 0.5 * past[1].a, 1.5 * start.K - 0.5 * past[1].K)
+                q1, v1 = self._tree_predict(q, v, start, ahead, h, 1.0, y)
+            else:  # the three-node interval
+                y, _ = self._fine_pass(slow, tau, h, 0.0, 0.5, steps, 1, 0.0, resolution, y0)
+                middle = self.node(*self._tree_predict(q, v, start, None, h, 0.5, y))
+                slow.append((0.5, middle.a[act], middle.K[act]))
+                y, _ = self._fine_pass(slow, tau, h, 0.5, 1.0, steps, 1, 0.0, resolution, y)
+                q1, v1 = self._tree_predict(q, v, start, middle, h, 1.0, y)
+                end = self.node(q1, v1)
+                slow.append((1.0, end.a[act], end.K[act]))
+                y, n = self._fine_pass(slow, tau, h, 0.0, 1.0, steps, refine, band,
+                                       resolution, y0)
+                q1[act], v1[act] = y[0:3], y[3:6]
             q, v, residual = self.assemble(q1, v1)
             if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
                 raise NonFiniteError("plant state", f"theta={q[act]}")
             worst = max(worst, residual)
             refined += n
+            if extrapolate:
+                past = [*past, start][-2:]
             start = self.node(q, v)
         self._node_cache = (q.copy(), v.copy(), start)
+        self._history = (q.copy(), v.copy(), h, past) if extrapolate else None
         self.refined_steps += refined
         return PeriodOutcome(q, v, a_start, worst, math.nan, self.platform_position(q))

@@ -12,6 +12,7 @@ computes the same thing more slowly (tests hold the two to round-off), and says 
 from __future__ import annotations
 
 import ctypes
+import functools
 
 import numpy as np
 
@@ -42,13 +43,21 @@ class NativePlant:
         self._nv = m.nv
         # Buffers the kernel reads and writes, with their pointers made once (a ctypes
         # pointer costs microseconds, as much as a fifth of a period's work).
-        self._q, self._v, self._a1 = np.zeros(m.nv), np.zeros(m.nv), np.zeros(m.nv)
+        # q, v, a1 and info are views of one buffer, so that an outcome is one copy of it.
+        nv = m.nv
+        self._buffer = np.zeros(3 * nv + 6)
+        self._q, self._v = self._buffer[:nv], self._buffer[nv:2 * nv]
+        self._a1, self._info = self._buffer[2 * nv:3 * nv], self._buffer[3 * nv:]
         self._tau = np.zeros(3)
-        self._info = np.zeros(6)
-        self._params, self._params_key = np.zeros(6), None  # the multirate call's scalars
+        self._params, self._params_key = np.zeros(7), None  # the multirate call's scalars
         self._ptrs = tuple(_ptr(a, ctypes.c_double) for a in (self._q, self._v, self._tau,
                                                                 self._a1, self._info))
         self._params_ptr = _ptr(self._params, ctypes.c_double)
+        # The multirate period reads and writes these buffers, bound once: its call then
+        # passes one argument, not seven.
+        pq, pv, ptau, pa1, pinfo = self._ptrs
+        self._lib.dp_plant_bind(self._handle, pq, pv, ptau, self._params_ptr, pa1, pinfo)
+        self._advance_bound = functools.partial(self._lib.dp_plant_advance_bound, self._handle)
         self.refined_steps = 0
 
     @property
@@ -136,28 +145,30 @@ class NativePlant:
 
     def advance_multirate(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, period: float,
                           intervals: int = 1, steps: int = 4, refine: int = 16,
-                          band: float = 3.0, resolution: float = 0.5) -> PeriodOutcome:
-        """One control period by the multirate scheme (:mod:`.multirate`), in C++."""
+                          band: float = 3.0, resolution: float = 0.5,
+                          extrapolate: bool = False) -> PeriodOutcome:
+        """One control period by the multirate scheme (:mod:`.multirate`), in C++.
+
+        ``extrapolate`` runs its multistep variant (one node an interval).
+        """
         self._q[:], self._v[:], self._tau[:] = q, v, tau
-        key = (period, intervals, steps, refine, band, resolution)
+        key = (period, intervals, steps, refine, band, resolution, float(bool(extrapolate)))
         if key != self._params_key:  # a run passes the same scalars every period
             for name, value in (("intervals", intervals), ("steps", steps), ("refine", refine)):
                 if not (isinstance(value, int | np.integer) and value >= 1):
                     raise ParameterError(name, value, "an integer >= 1")
             self._params[:] = key
             self._params_key = key
-        pq, pv, ptau, pa1, pinfo = self._ptrs
-        status = self._lib.dp_plant_advance_multirate(self._handle, pq, pv, ptau,
-                                                      self._params_ptr, pa1, pinfo)
-        return self._outcome(status)
+        return self._outcome(self._advance_bound())  # the buffers bound in __init__
 
     def _outcome(self, status: int) -> PeriodOutcome:
         if status != 0:
             raise NonFiniteError("plant state", f"theta={self._q[self.model.idx_act]}")
-        info = self._info
-        residual, rcond, refined = info[:3].tolist()  # one conversion, not three
+        nv = self._nv
+        out = self._buffer.copy()  # the outcome's arrays are views of this copy
+        residual, rcond, refined = out[3 * nv:3 * nv + 3].tolist()  # one conversion, not three
         self.refined_steps += int(refined)
-        return PeriodOutcome(self._q.copy(), self._v.copy(), self._a1.copy(), residual, rcond,
-                             info[3:].copy())
+        return PeriodOutcome(out[:nv], out[nv:2 * nv], out[2 * nv:3 * nv], residual, rcond,
+                             out[3 * nv + 3:])
 
 

@@ -39,10 +39,53 @@ from .plant import ClosedChainPlant
 from .result import SimulationResult
 
 BACKENDS = ("auto", "native", "python")
-SCHEMES = ("multirate", "rk4")
+
+
+@dataclass(frozen=True)
+class Scheme:
+    """One way of integrating the plant over a sample, declared once in :data:`SCHEME_TABLE`.
+
+    Attributes:
+        name: the name ``SimulationSettings.scheme`` takes.
+        method: the plant's period method: ``advance_multirate`` or ``advance``.
+        max_step: when ``substeps`` is None, the plant step is at most this [s], whatever
+            the sampling.
+        friction_refine: the default of ``SimulationSettings.friction_refine``.
+        extrapolate: the multistep variant of the multirate scheme (one node an interval).
+        summary: one line for the docs and the CLI's help.
+
+    """
+
+    name: str
+    method: str
+    max_step: float
+    friction_refine: int
+    extrapolate: bool
+    summary: str
+
+
+SCHEME_TABLE = {s.name: s for s in (
+    Scheme("multirate", "advance_multirate", 1e-3, 16, False,
+           "the slow terms exact at three nodes an interval (the default; the reference)"),
+    Scheme("multistep", "advance_multirate", 1e-3, 16, True,
+           "the slow terms extrapolated from the exact nodes of the last three interval "
+           "starts: one node an interval (about half the cost, for smooth torques)"),
+    Scheme("rk4", "advance", 2.5e-4, 4, False,
+           "RK4 on the whole tree, projected onto the closures after every step"),
+)}
+SCHEMES = tuple(SCHEME_TABLE)
 # When substeps is None, the plant step is at most max_step [s], whatever the sampling.
-SCHEME_DEFAULTS = {"multirate": {"max_step": 1e-3, "friction_refine": 16},
-                   "rk4": {"max_step": 2.5e-4, "friction_refine": 4}}
+SCHEME_DEFAULTS = {s.name: {"max_step": s.max_step, "friction_refine": s.friction_refine}
+                   for s in SCHEME_TABLE.values()}
+
+
+def schemes_markdown() -> str:
+    """The README's table of the integration schemes (generated from SCHEME_TABLE, tested)."""
+    lines = ["| scheme | plant step when `substeps` is unset | friction refinement | what |",
+             "|---|---|---|---|"]
+    lines += [f"| `{s.name}` | {s.max_step * 1e3:g} ms | up to {s.friction_refine} | "
+              f"{s.summary} |" for s in SCHEME_TABLE.values()]
+    return "\n".join(lines) + "\n"
 
 
 def make_plant(model: DeltaModel, friction: FrictionParameters, backend: str = "auto"
@@ -79,9 +122,12 @@ class SimulationSettings:
         sample_period: T, the controller's period [s] (Section 6: 1 ms).
         scheme: how the plant is integrated over a sample: ``multirate`` (the default; the
             slow terms exact at three nodes per interval, the friction at every fine stage,
-            the passive joints assembled on the closures; :mod:`.multirate`) or ``rk4``
-            (RK4 on the whole tree with a projection after every step; :mod:`.plant`).
-            Both converge to the same motion; halving ``substeps`` is the test (README).
+            the passive joints assembled on the closures; :mod:`.multirate`),
+            ``multistep`` (the same with the slow terms extrapolated from the last three
+            interval starts' exact nodes: one node an interval) or ``rk4`` (RK4 on the
+            whole tree with a projection after every step; :mod:`.plant`). All converge to
+            the same motion; halving ``substeps`` is the test (README; the declared table
+            is :data:`SCHEME_TABLE`).
         substeps: multirate: intervals per sample, three node evaluations (the
             constrained dynamics' slow terms) each; rk4: steps per sample, each followed
             by the projection onto the closures.
@@ -250,12 +296,15 @@ def simulate(plant_model: DeltaModel, controller: Controller,
         plant, backend = make_plant(plant_model, friction, settings.backend)
     else:
         backend = type(plant).__name__
-    # MuJoCo's plant and the serial arm's have one scheme of their own.
-    multirate = settings.scheme == "multirate" and hasattr(plant, "advance_multirate")
-    plan = settings.integration(None if multirate else "rk4")
+    # MuJoCo's plant and the serial arm's have one scheme of their own (``advance``).
+    scheme = SCHEME_TABLE[settings.scheme]
+    if not hasattr(plant, scheme.method):
+        scheme = SCHEME_TABLE["rk4"]
+    multirate = scheme.method == "advance_multirate"
+    plan = settings.integration(scheme.name)
     steps = ((plan["substeps"], plan["friction_steps"], plan["friction_refine"],
-              plan["friction_band"], plan["friction_resolution"]) if multirate
-             else (plan["substeps"], plan["friction_refine"], plan["friction_band"]))
+              plan["friction_band"], plan["friction_resolution"], scheme.extrapolate)
+             if multirate else (plan["substeps"], plan["friction_refine"], plan["friction_band"]))
     inertia = np.diag(plant_model.known_inertia if known_inertia is None
                       else np.asarray(known_inertia, dtype=float))
     traj_info = (trajectory.describe() if isinstance(trajectory, CartesianTrajectory)
@@ -278,8 +327,9 @@ def simulate(plant_model: DeltaModel, controller: Controller,
                         else plan),
     }
     out = SimulationResult.empty(len(t), config, n_joints)
-    noise = np.random.default_rng(settings.seed).normal(
+    noise = (np.random.default_rng(settings.seed).normal(
         0.0, math.sqrt(settings.noise_variance), size=(len(t), n_joints))
+        if settings.noise_variance > 0 else np.zeros((len(t), n_joints)))  # the same zeros
     period = settings.sample_period
     bar = Progress(label or controller.name, len(t), progress, unit="sample", fractions=(1.0,))
     shown = max(len(t) // 200, 1)  # the bar moves every half per cent, not every sample
@@ -300,47 +350,57 @@ def simulate(plant_model: DeltaModel, controller: Controller,
     def finish(n: int) -> SimulationResult:
         return _finish(out, n, t, ref, noise, inertia, friction)
 
+    # The loop below runs once a sample, so what it reads is bound here: the per-sample
+    # Python is as much as the plant's own work (README, "Speed").
+    advance = getattr(plant, scheme.method)
+    update = controller.update
+    times = t.tolist()
+    ref_theta, ref_theta_dot, ref_theta_ddot = ref.theta, ref.theta_dot, ref.theta_ddot
+    logs = {name: getattr(out, name) for name in ("zeta_hat", "x1_hat", "x2_hat", "gain")}
+    log_theta, log_theta_dot, log_theta_ddot = out.theta, out.theta_dot, out.theta_ddot
+    log_tau, log_platform, log_residual = out.tau, out.platform, out.closure_residual
+    closure_bound, max_angle = settings.closure_bound, settings.max_joint_angle
+    check_every = settings.check_every
     k = logged = 0
     try:
         for k in range(len(t)):
             theta, theta_dot = q[act], v[act]
-            measured = theta + noise[k]
-            tau = np.asarray(controller.update(t[k], measured, ref.theta[k], ref.theta_dot[k],
-                                               ref.theta_ddot[k]), dtype=float)
-            if tau.shape != (n_joints,) or not np.isfinite(tau).all():
-                raise SimulationError(t[k], f"controller {controller.name!r} returned "
-                                            f"torque {tau!r}; expected {n_joints} finite "
-                                            "values")
-            if multirate:
-                step = plant.advance_multirate(q, v, tau, period, *steps)
-            else:
-                step = plant.advance(q, v, tau, period, *steps)
+            tk = times[k]
+            tau = np.asarray(update(tk, theta + noise[k], ref_theta[k], ref_theta_dot[k],
+                                    ref_theta_ddot[k]), dtype=float)
+            # A float sum of the torques is finite unless one is not (or they overflow,
+            # which the exact test below tells apart): a twentieth of np.isfinite's cost.
+            if tau.shape != (n_joints,) or not math.isfinite(sum(tau.tolist())):
+                if tau.shape != (n_joints,) or not np.isfinite(tau).all():
+                    raise SimulationError(tk, f"controller {controller.name!r} returned "
+                                              f"torque {tau!r}; expected {n_joints} finite "
+                                              "values")
+            step = advance(q, v, tau, period, *steps)
             # What is known before the run (times, references, noise) and what follows from
             # the logged rows (zeta) is filled for all samples at once by _finish.
-            out.theta[k], out.theta_dot[k], out.theta_ddot[k] = theta, theta_dot, step.a_start[act]
-            out.tau[k] = tau
-            tel = controller.telemetry
-            for name in ("zeta_hat", "x1_hat", "x2_hat", "gain"):
-                if name in tel:
-                    getattr(out, name)[k] = tel[name]
-            out.platform[k] = platform
-            out.closure_residual[k] = residual
+            log_theta[k], log_theta_dot[k], log_theta_ddot[k] = theta, theta_dot, step.a_start[act]
+            log_tau[k] = tau
+            for name, value in controller.telemetry.items():
+                column = logs.get(name)
+                if column is not None:
+                    column[k] = value
+            log_platform[k] = platform
+            log_residual[k] = residual
             logged = k + 1
 
             q, v, residual, platform = step.q, step.v, step.residual_before, step.platform
             theta_next = q[act]
-            if residual > settings.closure_bound:
-                raise SimulationError(t[k] + period, f"closure residual {residual:.3g} m "
-                                                     f"exceeds {settings.closure_bound:.3g} m")
-            if np.abs(theta_next).max() > settings.max_joint_angle:
-                raise SimulationError(t[k] + period, f"theta = {theta_next} rad left the "
-                                                     f"workspace |theta_i| <= "
-                                                     f"{settings.max_joint_angle} rad")
+            if residual > closure_bound:
+                raise SimulationError(tk + period, f"closure residual {residual:.3g} m "
+                                                   f"exceeds {closure_bound:.3g} m")
+            if max(map(abs, theta_next.tolist())) > max_angle:
+                raise SimulationError(tk + period, f"theta = {theta_next} rad left the "
+                                                   f"workspace |theta_i| <= {max_angle} rad")
             if step.rcond < rcond_bound:  # NaN (Python plant) compares False
                 raise SingularConfigurationError(theta_next, 1.0 / step.rcond,
                                                  SINGULARITY_CONDITION_BOUND,
                                                  "parallel (passive closure block)")
-            if geometry is not None and k % settings.check_every == 0:
+            if geometry is not None and k % check_every == 0:
                 geometry.check_conditioning(theta_next, platform)
             if progress and ((k + 1) % shown == 0 or k + 1 == len(t)):
                 bar.update(k + 1)
