@@ -224,3 +224,31 @@ def test_a_known_inertia_that_is_not_a_positive_diagonal_is_refused(bad, params)
     with pytest.raises(ParameterError, match=r"(?s)known_inertia.*positive scalar, 3 values or "
                                              r"a \(3, 3\) diagonal matrix"):
         DeltaModel(urdf_text(params), known_inertia=bad)
+
+
+def test_the_velocity_map_takes_the_given_configuration_and_names_a_singular_block(distributed):
+    """velocity_map(theta, q) takes the closure Jacobian at the q given. Off the closures its
+    passive rows are -J_p^-1 J_a of a central-difference Jacobian of the closure residual at
+    that q (every joint has one dof, so dq = v dt). An elbow swung by 90 degrees puts its
+    rod on its hinge axis, so the hinge moves nothing: the passive block is singular, and
+    the error names theta, the condition number and the bound."""
+    from delta_pin.kinematics import SINGULARITY_CONDITION_BOUND
+
+    theta = np.array([0.1, 0.2, -0.1])
+    q = distributed.solve_configuration(theta).copy()
+    q[distributed.idx_pas[0]] += 0.05  # elbow 1's hinge: off the closures
+    step = 1e-6
+    jac = np.column_stack([
+        (distributed._closure_residual(q + step * e) - distributed._closure_residual(q - step * e))
+        / (2 * step) for e in np.eye(distributed.model.nq)])
+    expected = -np.linalg.solve(jac[:, distributed.idx_pas], jac[:, distributed.idx_act])
+    s = distributed.velocity_map(theta, q)
+    np.testing.assert_allclose(s[distributed.idx_pas], expected, atol=1e-8)
+    assert np.max(np.abs(s - distributed.velocity_map(theta))) > 1e-3  # not at the solved q
+    locked = distributed.solve_configuration(theta).copy()
+    locked[distributed.idx_pas[1]] = np.pi / 2  # elbow 1's swing
+    with pytest.raises(SingularConfigurationError, match=r"passive closure block") as info:
+        distributed.velocity_map(theta, locked)
+    assert info.value.theta == tuple(theta)
+    assert info.value.bound == SINGULARITY_CONDITION_BOUND
+    assert info.value.condition_number > 1e12
