@@ -29,6 +29,7 @@ ROOT = Path(__file__).resolve().parents[1]
 SOURCE = Path("delta_pin/kernel/_plant_kernel.cpp")
 SIMULATION = "tests/test_simulation.py"
 MULTIRATE = "tests/test_multirate.py"
+MULTISTEP = "tests/test_multistep.py"
 
 
 @dataclass(frozen=True)
@@ -96,6 +97,18 @@ MUTANTS = (
            "da[2] = ((alpha[2] - alpha[1]) / (s[2] - s[1]) - da[1]) / (s[2] - s[0]);",
            "da[2] = ((alpha[2] - alpha[1]) / (s[2] - s[1]) - da[1]) / (s[2] - s[1]);",
            (SIMULATION, MULTIRATE)),
+    Mutant("history kept across a change of interval (multistep)",
+           "extrapolate && P.hist_valid && P.hist_h == h && P.hist_q == q0",
+           "extrapolate && P.hist_valid && P.hist_q == q0",
+           (MULTISTEP,)),
+    Mutant("the oldest node placed at s = -1.5 (multistep)",
+           "slow.set(0, -2.0, P, P.past[0]);",
+           "slow.set(0, -1.5, P, P.past[0]);",
+           (MULTISTEP,)),
+    Mutant("the history shifted the wrong way (multistep)",
+           "      P.past[0] = P.past[1];\n      P.past[1] = start;",
+           "      P.past[1] = P.past[0];\n      P.past[0] = start;",
+           (MULTISTEP,)),
 )
 
 
