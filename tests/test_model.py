@@ -5,6 +5,7 @@ import pinocchio as pin
 import pytest
 
 from delta_pin import CodoureyModel, DeltaModel, NonFiniteError, SingularConfigurationError
+from delta_pin.exceptions import AssemblyError
 
 LUMPED_REL = 1e-12  # lumped URDF through Pinocchio against Section 2 in closed form
 CONSTRAINT_DYNAMICS_REL = 1e-10  # reduced forward dynamics against pin.constraintDynamics
@@ -252,3 +253,19 @@ def test_the_velocity_map_takes_the_given_configuration_and_names_a_singular_blo
     assert info.value.theta == tuple(theta)
     assert info.value.bound == SINGULARITY_CONDITION_BOUND
     assert info.value.condition_number > 1e12
+
+
+def test_a_warm_start_on_another_branch_falls_back_to_the_cold_solve(params):
+    """The warm start is the last solution when theta is near the last one. If Newton from
+    there lands on another assembly (here the last solution's elbow hinges turned by pi,
+    which Newton closes with the rods flipped), the branch check refuses it and the cold
+    solve from the reference assembly gives the right configuration."""
+    model = DeltaModel.from_parameters(params)  # its own: the test rewrites its warm start
+    theta = np.array([0.1, 0.2, -0.1])
+    expected = model.solve_configuration(theta).copy()
+    flipped = expected.copy()
+    flipped[model.idx_pas[[0, 2, 4]]] += math.pi  # the three elbow hinges
+    with pytest.raises(AssemblyError, match="left the assembly branch"):
+        model._checked_branch(theta, model._newton(theta, flipped))
+    model._q_last, model._theta_last = flipped, theta.copy()
+    np.testing.assert_allclose(model.solve_configuration(theta), expected, rtol=0, atol=1e-12)
