@@ -78,8 +78,9 @@ def test_the_kernel_runs_the_python_variant_and_evaluates_one_node_an_interval(
 
 
 def test_the_history_starts_again_where_the_state_or_the_interval_changes(distributed, state):
-    """A period from a state the last one did not end at, or at another interval, runs
-    three-node intervals until two new starts are known, in both implementations."""
+    """A period from a state the last one did not end at (another configuration, or the
+    same at other rates), or at another interval, runs three-node intervals until two new
+    starts are known, in both implementations; the three-node scheme never extrapolates."""
     plant_c, plant_py = _kernel_plant(distributed), ClosedChainPlant(distributed)
     tau = np.array([3.0, -2.0, 1.0])
     for plant in (plant_c, plant_py):
@@ -94,6 +95,13 @@ def test_the_history_starts_again_where_the_state_or_the_interval_changes(distri
     a += _periods(plant_py, a[-1].q, a[-1].v, [tau] * 2, 1e-3, 1)  # the same end, h halved
     b += _periods(plant_c, b[-1].q, b[-1].v, [tau] * 2, 1e-3, 1)
     assert plant_c.evaluations - count == 3 + 3  # the start node is the cached one
+    # The same configuration at other rates is another state: the history starts again.
+    v_other = a[-1].v * 0.9
+    a += _periods(plant_py, a[-1].q, v_other, [tau] * 2, 1e-3, 1)
+    b += _periods(plant_c, b[-1].q, v_other, [tau] * 2, 1e-3, 1)
+    # And the three-node scheme after multistep periods does not extrapolate.
+    for plant, runs in ((plant_py, a), (plant_c, b)):
+        runs.append(plant.advance_multirate(runs[-1].q, runs[-1].v, tau, 1e-3))
     for x, y in zip(a, b, strict=True):
         _close(x.q, y.q)
 
