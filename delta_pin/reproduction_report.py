@@ -208,13 +208,16 @@ FIGURES = [
 
 
 def _integration(s) -> str:
+    from .simulation.simulator import SCHEME_TABLE
+
     plan = s.integration()
-    if plan["scheme"] == "rk4":
+    scheme = SCHEME_TABLE[plan["scheme"]]
+    if scheme.method == "advance":  # steps on the whole tree
         return (f"plant: RK4 on the whole tree, {plan['substeps']} steps per sample "
                 f"(refined {plan['friction_refine']}-fold in the friction band), projected "
                 "onto the closures after every step.")
-    return (f"plant: the multirate scheme, {plan['substeps']} interval(s) per sample with the "
-            "constrained dynamics exact at three nodes each, the friction resolved by "
+    return (f"plant: the {scheme.name} scheme, {plan['substeps']} interval(s) per sample "
+            f"({scheme.summary}); the friction resolved by "
             f"{plan['friction_steps']} RK4 steps on the reduced state (refined up to "
             f"{plan['friction_refine']}-fold in the band), the end assembled on the closures.")
 

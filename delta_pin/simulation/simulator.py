@@ -66,10 +66,10 @@ class Scheme:
 
 SCHEME_TABLE = {s.name: s for s in (
     Scheme("multirate", "advance_multirate", 1e-3, 16, False,
-           "the slow terms exact at three nodes an interval (the default; the reference)"),
+           "the slow terms exact at three nodes an interval; the default, and the reference"),
     Scheme("multistep", "advance_multirate", 1e-3, 16, True,
            "the slow terms extrapolated from the exact nodes of the last three interval "
-           "starts: one node an interval (about half the cost, for smooth torques)"),
+           "starts, one node an interval: about half the cost, for smooth torques"),
     Scheme("rk4", "advance", 2.5e-4, 4, False,
            "RK4 on the whole tree, projected onto the closures after every step"),
 )}
