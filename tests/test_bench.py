@@ -281,3 +281,45 @@ def test_the_memory_figure_is_the_childs_own_not_its_parents():
     beside = peak_memory_of_one_run_mb()
     assert ballast.sum() == 50_000_000
     assert abs(beside - alone) < 0.2 * alone and beside < 350
+
+
+def test_the_replay_harness_moves_every_engine_as_the_simulator_does(distributed, monkeypatch):
+    """The open loop's harness calls each plant as the closed-loop simulator does: theta at
+    every sample and the largest closure gap equal a run of the same torques through
+    ``simulate`` (TorqueReplay as its controller) to the bit, for our schemes and for
+    MuJoCo; a gap past the bound, an angle past the workspace, or a non-finite torque is a
+    diverged run, not an error."""
+    import dataclasses
+
+    from delta_pin.bench import precision
+    from delta_pin.simulation.simulator import simulate
+
+    monkeypatch.setattr(precision, "CASES", {"open_loop": 0.2})
+    make, reference, settings, torques = precision._case("open_loop", distributed)
+    friction = FrictionParameters()
+    for setting in (precision.Setting("delta_pin", "multistep", "multistep", 1),
+                    precision.Setting("delta_pin", "rk4", "rk4", 8),
+                    precision.Setting("mujoco", "Euler", integrator="Euler", timestep=5e-4)):
+        if setting.engine == "delta_pin":
+            s = dataclasses.replace(settings, scheme=setting.scheme, substeps=setting.substeps)
+        else:
+            s = dataclasses.replace(settings, closure_bound=precision.DIVERGED_GAP)
+        theta, gap = precision.replay(precision._plant(setting, distributed, friction),
+                                      distributed, torques, s)
+        run = simulate(distributed, make(), reference, s, friction,
+                       plant=precision._plant(setting, distributed, friction))
+        np.testing.assert_array_equal(theta, run.theta)
+        assert gap == float(np.max(run.closure_residual))
+    mj = precision.Setting("mujoco", "Euler", integrator="Euler", timestep=5e-4)
+    tight = dataclasses.replace(settings, closure_bound=1e-5)  # MuJoCo's gap is 0.8 mm
+    assert precision.replay(precision._plant(mj, distributed, friction), distributed,
+                            torques, tight)[0] is None
+    ours = precision.Setting("delta_pin", "multistep", "multistep", 1)
+    narrow = dataclasses.replace(settings, max_joint_angle=1e-4)  # it reaches 2.3e-4 rad
+    assert precision.replay(precision._plant(ours, distributed, friction), distributed,
+                            torques, narrow)[0] is None
+    bad = torques.copy()
+    bad[5, 1] = np.nan
+    theta, gap = precision.replay(precision._plant(ours, distributed, friction), distributed,
+                                  bad, settings)
+    assert theta is None and np.isnan(gap)

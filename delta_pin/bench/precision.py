@@ -5,10 +5,13 @@ engines (ours, MuJoCo, Drake) are compared the same way, on two cases of the pap
 
 ``open_loop``
     one torque sequence (a gravity hold plus small sines) replayed for 1 s, every engine
-    fed the same torques whatever it does with them;
+    fed the same torques whatever it does with them, through :func:`replay`: one period
+    call a sample and nothing of the closed loop (it moves every engine as the simulator
+    does, to the bit, tested);
 ``closed_loop``
     the paper's PD on the circle for 5 s at 1 ms, without angle noise (noise would make
-    every engine's friction band chatter differently, and the comparison one of noise).
+    every engine's friction band chatter differently, and the comparison one of noise),
+    through the closed-loop simulator.
 
 The reference is ours at steps fine enough that halving them moves theta by less than
 :data:`REFERENCE_TOL` (checked, and recorded). Every point is one engine at one setting:
@@ -35,7 +38,7 @@ from ..controllers.pd import PDController
 from ..exceptions import DeltaPinError
 from ..model import DeltaModel
 from ..parameters import FrictionParameters
-from ..simulation.simulator import SimulationSettings, make_plant, simulate
+from ..simulation.simulator import SimulationSettings, make_plant, period_call, simulate
 from ..trajectories import Circle, joint_reference
 from .crosscheck import TorqueReplay, replay_torques
 
@@ -91,8 +94,13 @@ def ladder(period: float, mujoco: bool = True, drake: bool = True) -> list[Setti
 
 
 def _case(case: str, model: DeltaModel):
-    """(controller factory, reference or None, settings) of a case."""
+    """(controller factory, reference, settings, torques or None) of a case.
+
+    The open loop has torques: it runs through :func:`replay`, not the closed-loop
+    simulator, and its controller and reference serve only :func:`simulate`'s check of it.
+    """
     duration = CASES[case]
+    torques = None
     if case == "open_loop":
         torques = replay_torques(model, duration, OPEN_LOOP_PERIOD)
         settings = SimulationSettings(duration=duration, sample_period=OPEN_LOOP_PERIOD,
@@ -101,10 +109,43 @@ def _case(case: str, model: DeltaModel):
     else:
         settings = SimulationSettings(duration=duration, noise_variance=0.0)
         make = PDController
-    # Made once, outside the timings: the replay ignores it, and a reference is not engine
-    # work (computing the circle costs about 0.15 s, five times our plant's whole run).
+    # Made once, outside the timings: a reference is not engine work (computing the
+    # circle costs about 0.15 s, five times our plant's whole run).
     reference = joint_reference(Circle(), model.geometry, settings.times())
-    return make, reference, settings
+    return make, reference, settings, torques
+
+
+def replay(plant: object, model: DeltaModel, torques: np.ndarray,
+           settings: SimulationSettings) -> tuple[np.ndarray | None, float]:
+    """``torques`` (one row a sample) replayed on ``plant`` from rest at theta = 0.
+
+    The open loop's harness, the same for every engine: one period call a sample (the
+    simulator's, :func:`~delta_pin.simulation.simulator.period_call`), theta and the closure
+    gap recorded, and none of the closed loop's controller, noise, log or guards. Returns
+    theta at every sample (n, 3) and the largest closure gap over the samples [m], or
+    (None, NaN) when the run diverges: a gap past ``settings.closure_bound``, an angle past
+    ``settings.max_joint_angle``, or a non-finite state.
+    """
+    _, advance, steps, _ = period_call(plant, settings)
+    state = model.full_state(np.zeros(3))
+    q, v, act = state.q, state.v, model.idx_act
+    period, bound, limit = settings.sample_period, settings.closure_bound, \
+        settings.max_joint_angle
+    theta = np.empty((len(torques), 3))
+    gap = residual = state.closure_residual
+    try:
+        for k, tau in enumerate(torques):
+            gap = max(gap, residual)  # the gap of the state at sample k, as the log's
+            theta[k] = q[act]
+            step = advance(q, v, tau, period, *steps)
+            q, v, residual = step.q, step.v, step.residual_before
+            if not (residual <= bound and max(map(abs, q[act].tolist())) <= limit):
+                return None, math.nan
+    except (DeltaPinError, RuntimeError, FloatingPointError):
+        return None, math.nan
+    if not np.all(np.isfinite(theta)):
+        return None, math.nan
+    return theta, float(gap)
 
 
 def _plant(setting: Setting, model: DeltaModel, friction: FrictionParameters):
@@ -163,7 +204,7 @@ def _run(setting: Setting, prepared: tuple, model: DeltaModel, friction: Frictio
     the seconds inside the engine (``clocked``; else NaN: the clock's own cost, about half
     a microsecond a period, is then kept out of the wall time).
     """
-    make, reference, settings = prepared
+    make, reference, settings, torques = prepared
     if setting.engine == "delta_pin":
         settings = dataclasses.replace(settings, scheme=setting.scheme,
                                        substeps=setting.substeps)
@@ -173,6 +214,10 @@ def _run(setting: Setting, prepared: tuple, model: DeltaModel, friction: Frictio
     if clocked:
         plant = EngineClock(plant)
     start = time.perf_counter()
+    if torques is not None:  # the open loop: the replay harness
+        theta, gap = replay(plant, model, torques, settings)
+        wall = time.perf_counter() - start
+        return theta, gap, wall, plant.seconds if clocked else math.nan
     try:
         result = simulate(model, make(), reference, settings, friction, plant=plant)
     except (DeltaPinError, RuntimeError, FloatingPointError):

@@ -18,6 +18,7 @@ from __future__ import annotations
 import functools
 import math
 import sys
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from importlib import metadata
 
@@ -228,6 +229,26 @@ class SimulationSettings:
         return np.arange(self.samples) * self.sample_period
 
 
+def period_call(plant: object, settings: SimulationSettings
+                ) -> tuple[Scheme, Callable, tuple, dict]:
+    """How ``plant`` runs one period under ``settings``.
+
+    Returns the scheme (``rk4`` for a plant with only ``advance``, such as MuJoCo's or the
+    serial arm's), the bound period method, the step arguments that follow (q, v, tau,
+    period) in every call, and the plan a run records.
+    """
+    scheme = SCHEME_TABLE[settings.scheme]
+    if not hasattr(plant, scheme.method):
+        scheme = SCHEME_TABLE["rk4"]
+    plan = settings.integration(scheme.name)
+    if scheme.method == "advance_multirate":
+        steps = (plan["substeps"], plan["friction_steps"], plan["friction_refine"],
+                 plan["friction_band"], plan["friction_resolution"], scheme.extrapolate)
+    else:
+        steps = (plan["substeps"], plan["friction_refine"], plan["friction_band"])
+    return scheme, getattr(plant, scheme.method), steps, plan
+
+
 def versions() -> dict[str, str]:
     """Versions of Python and the packages that determine a result."""
     return dict(_versions())  # a copy: a run's record is its own
@@ -297,14 +318,7 @@ def simulate(plant_model: DeltaModel, controller: Controller,
     else:
         backend = type(plant).__name__
     # MuJoCo's plant and the serial arm's have one scheme of their own (``advance``).
-    scheme = SCHEME_TABLE[settings.scheme]
-    if not hasattr(plant, scheme.method):
-        scheme = SCHEME_TABLE["rk4"]
-    multirate = scheme.method == "advance_multirate"
-    plan = settings.integration(scheme.name)
-    steps = ((plan["substeps"], plan["friction_steps"], plan["friction_refine"],
-              plan["friction_band"], plan["friction_resolution"], scheme.extrapolate)
-             if multirate else (plan["substeps"], plan["friction_refine"], plan["friction_band"]))
+    scheme, advance, steps, plan = period_call(plant, settings)
     inertia = np.diag(plant_model.known_inertia if known_inertia is None
                       else np.asarray(known_inertia, dtype=float))
     traj_info = (trajectory.describe() if isinstance(trajectory, CartesianTrajectory)
@@ -352,7 +366,6 @@ def simulate(plant_model: DeltaModel, controller: Controller,
 
     # The loop below runs once a sample, so what it reads is bound here: the per-sample
     # Python is as much as the plant's own work (README, "Speed").
-    advance = getattr(plant, scheme.method)
     update = controller.update
     times = t.tolist()
     ref_theta, ref_theta_dot, ref_theta_ddot = ref.theta, ref.theta_dot, ref.theta_ddot
