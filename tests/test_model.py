@@ -1,4 +1,5 @@
 import math
+import re
 
 import numpy as np
 import pinocchio as pin
@@ -269,3 +270,33 @@ def test_a_warm_start_on_another_branch_falls_back_to_the_cold_solve(params):
         model._checked_branch(theta, model._newton(theta, flipped))
     model._q_last, model._theta_last = flipped, theta.copy()
     np.testing.assert_allclose(model.solve_configuration(theta), expected, rtol=0, atol=1e-12)
+
+
+def test_newton_names_a_stall_and_a_singular_guess(params):
+    """Newton from a wild guess (passive angles drawn in +-3 rad) that does not close the
+    loops in its iterations names the residual it stalled at, and the warm start that
+    stalls falls back to the cold solve; a guess at a singular passive block (elbow 1 swung
+    by 90 degrees) is named with its theta."""
+    from delta_pin.kinematics import SINGULARITY_CONDITION_BOUND
+
+    model = DeltaModel.from_parameters(params)  # its own: the test rewrites its warm start
+    theta = np.array([0.1, 0.2, -0.1])
+    expected = model.solve_configuration(theta).copy()
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        wild = expected.copy()
+        wild[model.idx_pas] = rng.uniform(-3.0, 3.0, len(model.idx_pas))
+        try:
+            model._newton(theta, wild)
+        except AssemblyError as exc:
+            assert re.search(r"stalled at \d", str(exc)), str(exc)
+            break
+    else:
+        pytest.fail("no wild guess stalled")
+    model._q_last, model._theta_last = wild, theta.copy()
+    np.testing.assert_allclose(model.solve_configuration(theta), expected, rtol=0, atol=1e-12)
+    locked = expected.copy()
+    locked[model.idx_pas[1]] = math.pi / 2
+    with pytest.raises(SingularConfigurationError) as info:
+        model._newton(theta, locked)
+    assert info.value.theta == tuple(theta) and info.value.bound == SINGULARITY_CONDITION_BOUND
