@@ -123,3 +123,28 @@ def test_a_geometry_with_a_length_that_is_not_positive_and_finite_is_refused(fie
                "lower_arm_length": 0.435, field: value}
     with pytest.raises(ParameterError, match=rf"{field}.*{value}.*positive finite length in m"):
         DeltaGeometry(**lengths)
+
+
+def test_the_closed_form_check_names_a_parallel_singularity(distributed):
+    """A's rows are the lower arms d_i = B_i - E_i. With the platform point put at the
+    elbows' height (theta equal on every arm, so the elbows share z = -L_a sin theta), every
+    d_i is horizontal: A loses rank and the check refuses it as parallel, naming theta. The
+    same theta at its assembled platform passes; there A, built here by hand from the
+    elbows and the platform joints, has rows of length L_b and is far from the bound."""
+    g = distributed.geometry
+    theta = np.full(3, 0.3)
+    alphas = np.array(g.arm_angles)
+    u = np.stack([np.cos(alphas), np.sin(alphas), np.zeros(3)], axis=1)
+    la, lb = g.upper_arm_length, g.lower_arm_length
+    elbows = u * (g.base_radius + la * np.cos(theta))[:, None]
+    elbows[:, 2] = -la * np.sin(theta)
+    level = np.array([0.0, 0.0, -la * math.sin(0.3)])
+    with pytest.raises(SingularConfigurationError, match="parallel") as info:
+        g.check_conditioning(theta, level)
+    assert info.value.theta == tuple(theta) and info.value.condition_number > 1e12
+    p = g.forward_kinematics(theta)
+    g.check_conditioning(theta, p)  # regular
+    a = p + g.platform_radius * u - elbows
+    np.testing.assert_allclose(np.linalg.norm(a, axis=1), lb, rtol=1e-12)
+    s = np.linalg.svd(a, compute_uv=False)
+    assert s[0] / s[-1] < 1e3  # far from the bound
