@@ -128,7 +128,8 @@ def test_a_geometry_with_a_length_that_is_not_positive_and_finite_is_refused(fie
 def test_the_closed_form_check_names_a_parallel_singularity(distributed):
     """A's rows are the lower arms d_i = B_i - E_i. With the platform point put at the
     elbows' height (theta equal on every arm, so the elbows share z = -L_a sin theta), every
-    d_i is horizontal: A loses rank and the check refuses it as parallel, naming theta. The
+    d_i is horizontal and A loses rank; 1e-10 m above it the condition number is about
+    L_b / 1e-10 m, and the check refuses it as parallel, naming theta. The
     same theta at its assembled platform passes; there A, built here by hand from the
     elbows and the platform joints, has rows of length L_b and is far from the bound."""
     g = distributed.geometry
@@ -138,10 +139,12 @@ def test_the_closed_form_check_names_a_parallel_singularity(distributed):
     la, lb = g.upper_arm_length, g.lower_arm_length
     elbows = u * (g.base_radius + la * np.cos(theta))[:, None]
     elbows[:, 2] = -la * np.sin(theta)
-    level = np.array([0.0, 0.0, -la * math.sin(0.3)])
+    # 1e-10 m above the elbows, so that A is near singular but not exactly (cond ~ L_b / dz).
+    level = np.array([0.0, 0.0, -la * math.sin(0.3) + 1e-10])
     with pytest.raises(SingularConfigurationError, match="parallel") as info:
         g.check_conditioning(theta, level)
-    assert info.value.theta == tuple(theta) and info.value.condition_number > 1e12
+    assert info.value.theta == tuple(theta)
+    assert 1e9 < info.value.condition_number < 1e11
     p = g.forward_kinematics(theta)
     g.check_conditioning(theta, p)  # regular
     a = p + g.platform_radius * u - elbows
