@@ -145,6 +145,10 @@ def test_the_closed_form_check_names_a_parallel_singularity(distributed):
         g.check_conditioning(theta, level)
     assert info.value.theta == tuple(theta)
     assert 1e9 < info.value.condition_number < 1e11
+    exact = np.array([0.0, 0.0, g.elbows(theta)[0, 2]])  # A's z column exactly zero: inf
+    with pytest.raises(SingularConfigurationError, match="parallel") as info:
+        g.check_conditioning(theta, exact)
+    assert info.value.condition_number == math.inf
     p = g.forward_kinematics(theta)
     g.check_conditioning(theta, p)  # regular
     a = p + g.platform_radius * u - elbows
