@@ -7,6 +7,7 @@ from delta_pin import (
     AssemblyError,
     DeltaGeometry,
     NonFiniteError,
+    ParameterError,
     SingularConfigurationError,
     UnreachableError,
 )
@@ -155,3 +156,35 @@ def test_the_closed_form_check_names_a_parallel_singularity(distributed):
     np.testing.assert_allclose(np.linalg.norm(a, axis=1), lb, rtol=1e-12)
     s = np.linalg.svd(a, compute_uv=False)
     assert s[0] / s[-1] < 1e3  # far from the bound
+
+
+def test_the_serial_check_is_la_lb_over_the_smallest_b_and_theta_is_named(geom):
+    """Near the folded arm the serial condition number is L_a L_b / min |b_i|, b_i the lower
+    arm d_i dotted with dE_i/dtheta_i, both built here by hand: a pose just past the bound
+    is refused with that number, and one just inside it passes. A theta of the wrong shape
+    is refused by name."""
+    t = -math.acos((0.055 - 0.1) / (0.18 - 0.435))  # the folded arm (test above)
+    la, lb = geom.upper_arm_length, geom.lower_arm_length
+    alphas = np.array(geom.arm_angles)
+    u = np.stack([np.cos(alphas), np.sin(alphas), np.zeros(3)], axis=1)
+
+    def by_hand(theta):
+        p = geom.forward_kinematics(theta)
+        elbows = u * (geom.base_radius + la * np.cos(theta))[:, None]
+        elbows[:, 2] = -la * np.sin(theta)
+        d = p + geom.platform_radius * u - elbows
+        de = u * (-la * np.sin(theta))[:, None]
+        de[:, 2] = -la * np.cos(theta)
+        return la * lb / np.min(np.abs(np.sum(d * de, axis=1)))
+
+    # b is linear in the distance from the fold: find the offsets at 2e8 and 5e7.
+    slope = by_hand(np.full(3, t + 1e-6)) * 1e-6
+    past, inside = np.full(3, t + slope / 2e8), np.full(3, t + slope / 5e7)
+    expected = by_hand(past)
+    assert 1.5e8 < expected < 2.5e8 and by_hand(inside) < 1e8
+    with pytest.raises(SingularConfigurationError, match="serial") as info:
+        geom.check_conditioning(past)
+    assert info.value.condition_number == pytest.approx(expected, rel=1e-6)
+    geom.check_conditioning(inside)
+    with pytest.raises(ParameterError, match="theta"):
+        geom.check_conditioning(np.zeros(2))
