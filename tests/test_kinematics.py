@@ -186,5 +186,5 @@ def test_the_serial_check_is_la_lb_over_the_smallest_b_and_theta_is_named(geom):
         geom.check_conditioning(past)
     assert info.value.condition_number == pytest.approx(expected, rel=1e-6)
     geom.check_conditioning(inside)
-    with pytest.raises(ParameterError, match="theta"):
+    with pytest.raises(ParameterError, match=r"^theta=array\(\[0\., 0\.\]\) is invalid"):
         geom.check_conditioning(np.zeros(2))
