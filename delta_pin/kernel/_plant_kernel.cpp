@@ -91,10 +91,10 @@ struct Plant {
   Eigen::MatrixXd rhs;
   bool node_valid = false;
   // The multistep variant's memory: the exact nodes at the last two interval starts before
-  // the state it ended at (hist_q, hist_v), oldest first, with intervals of hist_h [s].
+  // the state the last period ended at (node_q, node_v), oldest first, with intervals of
+  // hist_h [s].
   Node past[2];
   int past_count = 0;
-  Eigen::VectorXd hist_q, hist_v;
   double hist_h = 0.0;
   bool hist_valid = false;
   Work w;
@@ -746,7 +746,8 @@ int dp_plant_advance_multirate(void* handle, double* q, double* v, const double*
   long refined = 0;
   info[0] = 0.0;
   // The multistep variant continues its history only from where it ended, at the same h.
-  if (!(extrapolate && P.hist_valid && P.hist_h == h && P.hist_q == q0 && P.hist_v == v0))
+  if (!(extrapolate && P.hist_valid && P.hist_h == h && P.node_valid && P.node_q == q0 &&
+        P.node_v == v0))
     P.past_count = 0;
   for (int k = 0; k < intervals; ++k) {
     Aug y0 = Aug::Zero();
@@ -818,8 +819,6 @@ int dp_plant_advance_multirate(void* handle, double* q, double* v, const double*
   }
   P.hist_valid = extrapolate;
   P.hist_h = h;
-  P.hist_q = q0;
-  P.hist_v = v0;
   P.node_q = q0;
   P.node_v = v0;
   P.node.a = start.a;

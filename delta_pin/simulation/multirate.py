@@ -95,9 +95,9 @@ class MultirateScheme:
     """
 
     _node_cache: tuple[np.ndarray, np.ndarray, Node] | None = None
-    # The multistep variant's memory: the last end state, its interval and the nodes at
-    # the two interval starts before it.
-    _history: tuple[np.ndarray, np.ndarray, float, list] | None = None
+    # The multistep variant's memory: the interval of the last period and the nodes at the
+    # two interval starts before the state it ended at (the node cache's).
+    _history: tuple[float, list[Node]] | None = None
 
     def node(self, q: np.ndarray, v: np.ndarray) -> Node:
         """The node at (q, v), exactly: one constraintDynamics and its factorisation."""
@@ -179,11 +179,11 @@ class MultirateScheme:
         They are kept if (q, v) is where the last multistep period ended, with intervals of
         ``h``; else there are none, and the history starts again.
         """
-        hist = self._history
-        if (hist is None or hist[2] != h or not np.array_equal(hist[0], q)
-                or not np.array_equal(hist[1], v)):
+        hist, cache = self._history, self._node_cache
+        if (hist is None or cache is None or hist[0] != h or not np.array_equal(cache[0], q)
+                or not np.array_equal(cache[1], v)):
             return []
-        return list(hist[3])
+        return list(hist[1])
 
     def assemble(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
         """(q, v) on the closures at the actuated (theta, theta_dot) they hold.
@@ -259,6 +259,6 @@ class MultirateScheme:
                 past = [*past, start][-2:]
             start = self.node(q, v)
         self._node_cache = (q.copy(), v.copy(), start)
-        self._history = (q.copy(), v.copy(), h, past) if extrapolate else None
+        self._history = (h, past) if extrapolate else None
         self.refined_steps += refined
         return PeriodOutcome(q, v, a_start, worst, math.nan, self.platform_position(q))
