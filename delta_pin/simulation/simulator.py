@@ -75,9 +75,6 @@ SCHEME_TABLE = {s.name: s for s in (
            "RK4 on the whole tree, projected onto the closures after every step"),
 )}
 SCHEMES = tuple(SCHEME_TABLE)
-# When substeps is None, the plant step is at most max_step [s], whatever the sampling.
-SCHEME_DEFAULTS = {s.name: {"max_step": s.max_step, "friction_refine": s.friction_refine}
-                   for s in SCHEME_TABLE.values()}
 
 
 def schemes_markdown() -> str:
@@ -130,8 +127,8 @@ class SimulationSettings:
             the same motion; halving ``substeps`` is the test (README; the declared table
             is :data:`SCHEME_TABLE`).
         substeps: multirate: intervals per sample, three node evaluations (the
-            constrained dynamics' slow terms) each; rk4: steps per sample, each followed
-            by the projection onto the closures.
+            constrained dynamics' slow terms) each (multistep: one); rk4: steps per
+            sample, each followed by the projection onto the closures.
             None: as many as keep the step at most 1 ms (multirate; 1 at T = 1 ms) or
             0.25 ms (rk4; 4 at T = 1 ms). Slower sampling does not coarsen the plant: at
             T = 5 ms the rk4 scheme with 4 steps breaks the 1e-8 m closure guard.
@@ -208,14 +205,14 @@ class SimulationSettings:
         ``scheme`` overrides ``self.scheme`` (the simulator passes ``rk4`` for a plant that
         has only that scheme, such as the serial arm's).
         """
-        scheme = scheme or self.scheme
-        defaults = SCHEME_DEFAULTS[scheme]
-        substeps = self.substeps or max(1, math.ceil(self.sample_period / defaults["max_step"]
+        declared = SCHEME_TABLE[scheme or self.scheme]
+        # When substeps is None, the plant step is at most max_step, whatever the sampling.
+        substeps = self.substeps or max(1, math.ceil(self.sample_period / declared.max_step
                                                      - 1e-9))
-        return {"scheme": scheme,
+        return {"scheme": declared.name,
                 "substeps": substeps,
                 "friction_steps": self.friction_steps,
-                "friction_refine": self.friction_refine or defaults["friction_refine"],
+                "friction_refine": self.friction_refine or declared.friction_refine,
                 "friction_band": self.friction_band,
                 "friction_resolution": self.friction_resolution}
 
@@ -318,7 +315,7 @@ def simulate(plant_model: DeltaModel, controller: Controller,
     else:
         backend = type(plant).__name__
     # MuJoCo's plant and the serial arm's have one scheme of their own (``advance``).
-    scheme, advance, steps, plan = period_call(plant, settings)
+    _, advance, steps, plan = period_call(plant, settings)
     inertia = np.diag(plant_model.known_inertia if known_inertia is None
                       else np.asarray(known_inertia, dtype=float))
     traj_info = (trajectory.describe() if isinstance(trajectory, CartesianTrajectory)
