@@ -105,9 +105,9 @@ MUTANTS = (
            "slow.set(0, -2.0, P, P.past[0]);",
            "slow.set(0, -1.5, P, P.past[0]);",
            (MULTISTEP,)),
-    Mutant("the history shifted the wrong way (multistep)",
-           "      P.past[0] = P.past[1];\n      P.past[1] = start;",
-           "      P.past[1] = P.past[0];\n      P.past[0] = start;",
+    Mutant("the history not shifted (multistep)",
+           "      if (P.past_count == 2) P.past[0] = P.past[1];\n",
+           "",
            (MULTISTEP,)),
 )
 

@@ -769,42 +769,35 @@ int dp_plant_advance_multirate(void* handle, double* q, double* v, const double*
       middle.a = 1.5 * start.a - 0.5 * P.past[1].a;
       middle.K = 1.5 * start.K - 0.5 * P.past[1].K;
       tree_predict(P, q0, v0, start, &middle, h, 1.0, y, q1, v1);
-      info[0] = std::max(info[0], assemble(P, q1, v1, &info[1]));
-      if (!q1.allFinite() || !v1.allFinite()) return 1;
-      P.past[0] = P.past[1];
-      P.past[1] = start;
-      node_dynamics(P, v1, start);
-      q0 = q1;
-      v0 = v1;
-      continue;
-    }
-    // Predict the middle with the slow terms frozen at the start.
-    slow.set(0, 0.0, P, start);
-    Aug y = y0;
-    fine_pass<18>(P, slow, tau, h, 0.0, 0.5, steps, 1, 0.0, resolution, y);
-    tree_predict(P, q0, v0, start, nullptr, h, 0.5, y, qm, vm);
-    eval_node(P, qm, vm, middle);
-    // Predict the end with them linear through the start and the middle.
-    slow.set(1, 0.5, P, middle);
-    fine_pass<18>(P, slow, tau, h, 0.5, 1.0, steps, 1, 0.0, resolution, y);
-    tree_predict(P, q0, v0, start, &middle, h, 1.0, y, q1, v1);
-    eval_node(P, q1, v1, end);
-    // Correct: the whole interval again with them quadratic through the three nodes.
-    slow.set(2, 1.0, P, end);
-    Reduced<6> x = y0.head<6>();
-    refined += fine_pass<6>(P, slow, tau, h, 0.0, 1.0, steps, refine, band, resolution, x);
-    // The passive guess follows the corrector's theta to first order: at the predicted end
-    // the passive rows of K are S_p times its actuated rows, so S_p = K_p K_a^-1.
-    Eigen::Matrix3d Ka;
-    for (int i = 0; i < 3; ++i)
-      for (int j = 0; j < 3; ++j) Ka(i, j) = end.K(P.act[i], j);
-    Eigen::Vector3d dtheta;
-    for (int i = 0; i < 3; ++i) dtheta[i] = x[i] - q1[P.act[i]];
-    const Eigen::Vector3d z = Ka.partialPivLu().solve(dtheta);
-    for (int k = 0; k < static_cast<int>(P.pas.size()); ++k) q1[P.pas[k]] += end.K.row(P.pas[k]).dot(z);
-    for (int i = 0; i < 3; ++i) {
-      q1[P.act[i]] = x[i];
-      v1[P.act[i]] = x[3 + i];
+    } else {
+      // Predict the middle with the slow terms frozen at the start.
+      slow.set(0, 0.0, P, start);
+      Aug y = y0;
+      fine_pass<18>(P, slow, tau, h, 0.0, 0.5, steps, 1, 0.0, resolution, y);
+      tree_predict(P, q0, v0, start, nullptr, h, 0.5, y, qm, vm);
+      eval_node(P, qm, vm, middle);
+      // Predict the end with them linear through the start and the middle.
+      slow.set(1, 0.5, P, middle);
+      fine_pass<18>(P, slow, tau, h, 0.5, 1.0, steps, 1, 0.0, resolution, y);
+      tree_predict(P, q0, v0, start, &middle, h, 1.0, y, q1, v1);
+      eval_node(P, q1, v1, end);
+      // Correct: the whole interval again with them quadratic through the three nodes.
+      slow.set(2, 1.0, P, end);
+      Reduced<6> x = y0.head<6>();
+      refined += fine_pass<6>(P, slow, tau, h, 0.0, 1.0, steps, refine, band, resolution, x);
+      // The passive guess follows the corrector's theta to first order: at the predicted end
+      // the passive rows of K are S_p times its actuated rows, so S_p = K_p K_a^-1.
+      Eigen::Matrix3d Ka;
+      for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j) Ka(i, j) = end.K(P.act[i], j);
+      Eigen::Vector3d dtheta;
+      for (int i = 0; i < 3; ++i) dtheta[i] = x[i] - q1[P.act[i]];
+      const Eigen::Vector3d z = Ka.partialPivLu().solve(dtheta);
+      for (int k = 0; k < static_cast<int>(P.pas.size()); ++k) q1[P.pas[k]] += end.K.row(P.pas[k]).dot(z);
+      for (int i = 0; i < 3; ++i) {
+        q1[P.act[i]] = x[i];
+        v1[P.act[i]] = x[3 + i];
+      }
     }
     info[0] = std::max(info[0], assemble(P, q1, v1, &info[1]));
     if (!q1.allFinite() || !v1.allFinite()) return 1;
