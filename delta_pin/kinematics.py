@@ -225,8 +225,11 @@ class DeltaGeometry:
         diagonal with |b_i| <= L_a L_b, reached with the lower arm perpendicular to the
         upper arm's motion; L_a L_b / min |b_i| is its scale-free condition number.
         """
-        largest, _, smallest = np.linalg.svd(a, compute_uv=False).tolist()
-        cond_a = largest / smallest if smallest > 0 else math.inf  # np.linalg.cond's 2-norm
+        if not _surely_conditioned(a.tolist()):
+            largest, _, smallest = np.linalg.svd(a, compute_uv=False).tolist()
+            cond_a = largest / smallest if smallest > 0 else math.inf  # np.linalg.cond's
+        else:
+            cond_a = 0.0
         if not cond_a < SINGULARITY_CONDITION_BOUND:
             raise SingularConfigurationError(theta, cond_a, SINGULARITY_CONDITION_BOUND,
                                              "parallel")
@@ -235,6 +238,21 @@ class DeltaGeometry:
         if not cond_b < SINGULARITY_CONDITION_BOUND:
             raise SingularConfigurationError(theta, cond_b, SINGULARITY_CONDITION_BOUND,
                                              "serial")
+
+
+def _surely_conditioned(rows: list[list[float]]) -> bool:
+    """True when a 3x3 matrix's 2-norm condition number is surely below the bound.
+
+    With singular values s1 >= s2 >= s3, s1 s2 s3 = |det| and ||A||_F^2 >= s1^2 + s2^2, so
+    ||A||_F^3 / |det| >= (s1^2 + s2^2)^1.5 / (s1^2 s2) cond >= (3^1.5 / 2) cond: the bound
+    exceeds cond by a factor of at least 2.6, far beyond the rounding of either side. Far
+    from a singularity (the Delta's cond(A) is near 1) it passes in a few float operations;
+    elsewhere the singular values decide.
+    """
+    (a, b, c), (d, e, f), (g, h, i) = rows
+    det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+    frobenius2 = a * a + b * b + c * c + d * d + e * e + f * f + g * g + h * h + i * i
+    return frobenius2 ** 1.5 < SINGULARITY_CONDITION_BOUND * abs(det)
 
 
 def _check_theta(theta: np.ndarray) -> np.ndarray:

@@ -6,7 +6,10 @@ import numpy as np
 import pytest
 
 from delta_pin import ParameterError
+from delta_pin.controllers import CompensatedPD, VirtualSensorController
 from delta_pin.controllers.base import DirtyDerivative, PDGains
+from delta_pin.observers.adaptive_gain import AdaptiveGain
+from delta_pin.observers.super_twisting import ObserverGains, SuperTwistingObserver
 
 
 @pytest.mark.parametrize("inertia", [np.array([2.0, 4.0, 0.5]),
@@ -211,3 +214,39 @@ def test_the_filtered_derivative_names_its_limits():
     assert str(caught.value) == ("discretisation='zoh' is invalid: expected one of "
                                  "('backward_euler', 'forward_euler', 'tustin')")
     assert PDGains.for_poles(np.ones(3), 10.0, 1.0).n == PDGains().n  # the PD's own filter
+
+
+@pytest.mark.parametrize("kwargs", [
+    {},
+    {"observer": "standard"},
+    {"adaptive": AdaptiveGain(enabled=False), "compensation_sign": "as_printed"},
+    {"pd": PDGains(kp=(20.0, 25.0, 30.0), kd=(0.5, 1.0, 1.5), n=300.0,
+                   discretisation="tustin"), "adaptive": AdaptiveGain(kt=0.4, e_max=0.3)},
+])
+def test_the_virtual_sensors_joint_by_joint_update_is_the_generic_one_to_the_bit(kwargs):
+    """VirtualSensorController computes CompensatedPD's update on the super-twisting
+    observer in Python floats; the same operations in the same order give the same bits.
+    Measured angles that wander, cross the estimate and sit on it exactly (x1~ = 0, where
+    sign(0) = 0) exercise every branch."""
+    inertia = np.array([4.0e-3, 5.0e-3, 3.0e-3])
+    kwargs = dict(kwargs)
+    observer = ObserverGains(z2_form=kwargs.pop("observer", "as_printed"), x1_hat0=0.05)
+    fast = VirtualSensorController(inertia, observer=observer, **kwargs)
+    generic = CompensatedPD(SuperTwistingObserver(inertia, observer), kwargs.get("pd"),
+                            kwargs.get("adaptive"), kwargs.get("compensation_sign",
+                                                               "corrected"))
+    rng = np.random.default_rng(7)
+    for ctl in (fast, generic):
+        ctl.reset(1e-3)
+    for k in range(400):
+        theta = 0.1 * np.sin(0.02 * k + np.arange(3)) + 1e-3 * rng.standard_normal(3)
+        if k == 200:
+            theta = generic.estimator.x1_hat  # on the estimate exactly
+        theta_d = 0.1 * np.sin(0.02 * k + 0.1 + np.arange(3))
+        taus = [ctl.update(1e-3 * k, theta, theta_d, np.zeros(3), np.zeros(3))
+                for ctl in (fast, generic)]
+        assert np.array_equal(taus[0], taus[1]), k
+        for key in ("zeta_hat", "gain", "x1_hat", "x2_hat"):
+            assert np.array_equal(fast.telemetry[key], generic.telemetry[key]), (k, key)
+    for attr in ("x1_hat", "x2_hat", "z1", "z2"):
+        assert np.array_equal(getattr(fast.estimator, attr), getattr(generic.estimator, attr))

@@ -11,6 +11,9 @@ from delta_pin import (
     SingularConfigurationError,
     UnreachableError,
 )
+from delta_pin.kinematics import SINGULARITY_CONDITION_BOUND
+from delta_pin.model import DeltaModel
+from delta_pin.trajectories import Circle, joint_reference
 
 ROUND_TRIP_RAD = 1e-12
 FD_STEP = 1e-6
@@ -188,3 +191,42 @@ def test_the_serial_check_is_la_lb_over_the_smallest_b_and_theta_is_named(geom):
     geom.check_conditioning(inside)
     with pytest.raises(ParameterError, match=r"^theta=array\(\[0\., 0\.\]\) is invalid"):
         geom.check_conditioning(np.zeros(2))
+
+
+def test_the_conditioning_screen_passes_only_matrices_the_singular_values_pass():
+    """The screen passes A when ||A||_F^3 < bound |det A|. With s1 >= s2 >= s3,
+    |det| = s1 s2 s3 and s1^2 + s2^2 <= ||A||_F^2 <= 3 s1^2, so
+        (3^1.5 / 2) cond <= ||A||_F^3 / |det| <= 3^1.5 cond s1 / s2
+    (the left from min over x = s2/s1 of (1 + x^2)^1.5 / x). Hence (sound) a matrix it
+    passes has cond < bound / 2.598, and (useful) one with 3^1.5 cond s1 / s2 < bound is
+    passed without the singular values. Checked against numpy's singular values over
+    matrices from well to badly conditioned and of any scale (the answer is scale-free, as
+    cond is), and at the Delta's A on the paper's circle, which it passes (so the guard's
+    SVD is not run)."""
+    from delta_pin.kinematics import _surely_conditioned
+
+    rng = np.random.default_rng(3)
+    passed = 0
+    for exponent in np.linspace(0, 9, 200):
+        u, _ = np.linalg.qr(rng.standard_normal((3, 3)))
+        w, _ = np.linalg.qr(rng.standard_normal((3, 3)))
+        a = u @ np.diag([1.0, 10 ** (-exponent / 3), 10 ** -exponent]) @ w * rng.uniform(0.1, 10)
+        s = np.linalg.svd(a, compute_uv=False)
+        cond = s[0] / s[-1]
+        verdict = _surely_conditioned(a.tolist())
+        if verdict:
+            passed += 1
+            assert cond < SINGULARITY_CONDITION_BOUND / (3 ** 1.5 / 2), exponent
+        else:
+            assert 3 ** 1.5 * cond * s[0] / s[1] >= SINGULARITY_CONDITION_BOUND, exponent
+        for scale in (1e-3, 1e3):
+            assert _surely_conditioned((scale * a).tolist()) == verdict, (exponent, scale)
+    assert 100 < passed < 200
+    # diag(1, 1, e): ||A||_F^3 / |det| = 2^1.5 / e, so it passes for e > 2.83e-8 (cond < 3.5e7)
+    assert _surely_conditioned(np.diag([1.0, 1.0, 2.9e-8]).tolist())
+    assert not _surely_conditioned(np.diag([1.0, 1.0, 2.8e-8]).tolist())
+    assert not _surely_conditioned([[1.0, 2.0, 3.0], [2.0, 4.0, 6.0], [0.0, 1.0, 0.0]])
+    g = DeltaModel.from_parameters().geometry
+    for theta in joint_reference(Circle(), g, np.linspace(0.0, 2.0, 9)).theta:
+        d, _ = g._velocity_matrices(theta, g.forward_kinematics(theta))
+        assert _surely_conditioned(d.tolist())

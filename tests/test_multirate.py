@@ -259,3 +259,25 @@ def test_the_refined_steps_add_up_over_periods_and_a_nan_torque_is_named(distrib
     assert counts[1] > counts[0] > 0  # a running total
     with pytest.raises(NonFiniteError, match=r"^plant state.*theta="):
         plant_py.advance_multirate(q, v, np.array([np.nan, 0.0, 0.0]), 1e-3)
+
+
+def test_the_kernel_plant_reloads_its_buffers_unless_the_period_continues_the_last(
+        distributed, state):
+    """The compiled plant skips copying q and v in when they are the last outcome's own
+    (read-only) arrays, whose values its buffers still hold. So: continuing from the last
+    outcome, or from a copy of it, gives the same bits; starting elsewhere is not mistaken
+    for a continuation; and an outcome cannot be changed in place behind the plant's back."""
+    friction = FrictionParameters()
+    tau = np.array([0.2, -0.1, 0.05])
+    plants = [_kernel_plant(distributed, friction) for _ in range(2)]
+    first = [p.advance_multirate(state.q, state.v, tau, 1e-3) for p in plants]
+    by_view = plants[0].advance_multirate(first[0].q, first[0].v, tau, 1e-3)
+    by_copy = plants[1].advance_multirate(first[1].q.copy(), first[1].v.copy(), tau, 1e-3)
+    assert np.array_equal(by_view.q, by_copy.q) and np.array_equal(by_view.v, by_copy.v)
+    with pytest.raises(ValueError, match="read-only"):
+        by_view.q[0] = 0.0
+    # From elsewhere: the period from `state` again, as a fresh plant runs it.
+    again = plants[0].advance_multirate(state.q, state.v, tau, 1e-3)
+    fresh = _kernel_plant(distributed, friction).advance_multirate(state.q, state.v, tau, 1e-3)
+    np.testing.assert_allclose(again.q, fresh.q, rtol=0, atol=1e-13)
+    assert np.max(np.abs(again.q - by_view.q)) > 1e-6

@@ -628,3 +628,21 @@ def test_the_plant_keeps_a_weak_stribeck_term(distributed):
     np.testing.assert_allclose(plant.friction_torque(w), by_hand, rtol=1e-14, atol=0)
     # The Stribeck term is a visible share of it: 0.02 (tanh 0.02 - tanh 0.4) = -7.2e-3 N m.
     assert abs(plant.friction_torque(w)[0] - (2.0 * math.tanh(1.0) + 1e-4)) > 7e-3
+
+
+@pytest.mark.parametrize("indices, expected", [
+    ([0, 3, 6], slice(0, 7, 3)), ([2, 3, 4, 5], slice(2, 6, 1)), ([0, 3, 7], None),
+    ([6, 3, 0], None), ([1], None), ([4, 4], None)])
+def test_the_actuated_indices_become_a_slice_only_where_they_read_the_same(indices, expected):
+    """The loop reads the actuated coordinates through a slice where they are evenly spaced
+    and increasing; the slice must read exactly the indexed entries, and anything else
+    (uneven, decreasing, repeated, single) stays an index array."""
+    from delta_pin.simulation.simulator import _index
+
+    got = _index(np.array(indices))
+    if expected is None:
+        assert isinstance(got, np.ndarray) and got.tolist() == indices
+    else:
+        assert got == expected
+    q = np.arange(10.0) ** 2
+    assert q[got].tolist() == q[indices].tolist()

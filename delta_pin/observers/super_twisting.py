@@ -96,32 +96,59 @@ class SuperTwistingObserver:
     def __init__(self, known_inertia: np.ndarray, gains: ObserverGains | None = None) -> None:
         self.inertia = diagonal_inertia(known_inertia)
         self.gains = gains or ObserverGains()
+        self._inertia = self.inertia.tolist()
         self.reset()
+
+    # The observer runs once a sample on three joints, where a numpy operation costs ten
+    # times the arithmetic it does, so its state is kept as Python floats, one per joint
+    # (README, "Speed"), and shown as arrays.
+    x1_hat = property(lambda self: np.array(self._x1),
+                      lambda self, value: setattr(self, "_x1", _floats(value)),
+                      doc="The position estimate x1_hat (n,) [rad].")
+    x2_hat = property(lambda self: np.array(self._x2),
+                      lambda self, value: setattr(self, "_x2", _floats(value)),
+                      doc="The rate estimate x2_hat (n,) [rad/s].")
+    z1 = property(lambda self: np.array(self._z1),
+                  lambda self, value: setattr(self, "_z1", _floats(value)),
+                  doc="The first injection z1 of the last estimate (n,) [rad/s].")
+    z2 = property(lambda self: np.array(self._z2),
+                  lambda self, value: setattr(self, "_z2", _floats(value)),
+                  doc="The second injection z2 of the last estimate (n,) [rad/s^2].")
 
     def reset(self) -> None:
         """Back to the initial estimates."""
         g = self.gains
-        n = len(self.inertia)
-        self.x1_hat = np.full(n, g.x1_hat0)
-        self.x2_hat = np.full(n, g.x2_hat0)
-        self.z1 = np.zeros(n)
-        self.z2 = np.zeros(n)
+        n = len(self._inertia)
+        self._x1 = [float(g.x1_hat0)] * n
+        self._x2 = [float(g.x2_hat0)] * n
+        self._z1 = [0.0] * n
+        self._z2 = [0.0] * n
 
     def estimate(self, theta: np.ndarray) -> np.ndarray:
         """Injections from the measured ``theta``; return zeta_hat = I z2 [N m] (Eq. (16))."""
         g = self.gains
-        err = theta - self.x1_hat  # x1_tilde = x1 - x1_hat
-        sign = np.sign(err)
-        root = np.sqrt(np.abs(err)) * sign
-        self.z1 = g.lambda1 * root  # Eq. (6), z1
-        if g.z2_form == "standard":
-            self.z2 = g.lambda2 * sign  # Eq. (6) corrected (docs/reading-the-paper.md)
-        else:
-            self.z2 = g.lambda2 * root  # Eq. (6) as printed
-        return self.inertia * self.z2  # Eq. (16) with the dot restored (docs/reading-the-paper.md)
+        lambda1, lambda2, standard = g.lambda1, g.lambda2, g.z2_form == "standard"
+        z1, z2 = [], []
+        for th, x1 in zip(theta.tolist(), self._x1, strict=True):
+            err = th - x1  # x1_tilde = x1 - x1_hat
+            root = math.copysign(math.sqrt(abs(err)), err) if err else err
+            z1.append(lambda1 * root)  # Eq. (6), z1
+            if standard:  # Eq. (6) corrected (docs/reading-the-paper.md)
+                z2.append(lambda2 * (1.0 if err > 0 else -1.0 if err < 0 else err))
+            else:
+                z2.append(lambda2 * root)  # Eq. (6) as printed
+        self._z1, self._z2 = z1, z2
+        # Eq. (16) with the dot restored (docs/reading-the-paper.md)
+        return np.array([i * z for i, z in zip(self._inertia, z2, strict=True)])
 
     def propagate(self, tau: np.ndarray, sample_period: float) -> None:
         """Advance Eq. (5) one sample with the applied torque ``tau`` [N m]."""
-        x2 = self.x2_hat
-        self.x2_hat = x2 + sample_period * (tau / self.inertia + self.z2)  # Eq. (5)
-        self.x1_hat = self.x1_hat + sample_period * (x2 + self.z1)  # Eq. (5)
+        x2 = self._x2
+        self._x2 = [x + sample_period * (t / i + z)  # Eq. (5)
+                    for x, t, i, z in zip(x2, tau.tolist(), self._inertia, self._z2, strict=True)]
+        self._x1 = [x + sample_period * (v + z)  # Eq. (5)
+                    for x, v, z in zip(self._x1, x2, self._z1, strict=True)]
+
+
+def _floats(value) -> list[float]:
+    return np.asarray(value, dtype=float).ravel().tolist()

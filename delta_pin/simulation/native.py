@@ -59,6 +59,7 @@ class NativePlant:
         self._lib.dp_plant_bind(self._handle, pq, pv, ptau, self._params_ptr, pa1, pinfo)
         self._advance_bound = functools.partial(self._lib.dp_plant_advance_bound, self._handle)
         self.refined_steps = 0
+        self._ended: tuple[np.ndarray | None, np.ndarray | None] = (None, None)
 
     @property
     def evaluations(self) -> int:
@@ -137,7 +138,7 @@ class NativePlant:
     def advance(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, period: float,
                 substeps: int, refine: int = 1, band: float = 3.0) -> PeriodOutcome:
         """One control period, as :meth:`ClosedChainPlant.advance` (same scheme, in C++)."""
-        self._q[:], self._v[:], self._tau[:] = q, v, tau
+        self._load(q, v, tau)
         pq, pv, ptau, pa1, pinfo = self._ptrs
         status = self._lib.dp_plant_advance(self._handle, pq, pv, ptau, period, substeps,
                                             refine, band, pa1, pinfo)
@@ -151,7 +152,7 @@ class NativePlant:
 
         ``extrapolate`` runs its multistep variant (one node an interval).
         """
-        self._q[:], self._v[:], self._tau[:] = q, v, tau
+        self._load(q, v, tau)
         key = (period, intervals, steps, refine, band, resolution, float(bool(extrapolate)))
         if key != self._params_key:  # a run passes the same scalars every period
             for name, value in (("intervals", intervals), ("steps", steps), ("refine", refine)):
@@ -161,14 +162,25 @@ class NativePlant:
             self._params_key = key
         return self._outcome(self._advance_bound())  # the buffers bound in __init__
 
+    def _load(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> None:
+        # A period that starts where the last one ended (a closed loop's every period) finds
+        # that state in the buffers already: the kernel leaves its end state there (and
+        # leaves them alone on a failed period), and the last outcome's arrays, read-only,
+        # cannot have been changed since.
+        if q is not self._ended[0] or v is not self._ended[1]:
+            self._q[:], self._v[:] = q, v
+        self._tau[:] = tau
+
     def _outcome(self, status: int) -> PeriodOutcome:
         if status != 0:
             raise NonFiniteError("plant state", f"theta={self._q[self.model.idx_act]}")
         nv = self._nv
-        out = self._buffer.copy()  # the outcome's arrays are views of this copy
+        out = self._buffer.copy()  # the outcome's arrays are read-only views of this copy
+        out.flags.writeable = False
         residual, rcond, refined = out[3 * nv:3 * nv + 3].tolist()  # one conversion, not three
         self.refined_steps += int(refined)
-        return PeriodOutcome(out[:nv], out[nv:2 * nv], out[2 * nv:3 * nv], residual, rcond,
-                             out[3 * nv + 3:])
+        q, v = out[:nv], out[nv:2 * nv]
+        self._ended = (q, v)
+        return PeriodOutcome(q, v, out[2 * nv:3 * nv], residual, rcond, out[3 * nv + 3:])
 
 

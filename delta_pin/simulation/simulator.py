@@ -351,7 +351,7 @@ def simulate(plant_model: DeltaModel, controller: Controller,
         raise ParameterError("initial_theta", settings.initial_theta, f"{n_joints} angles in rad")
     state = plant_model.full_state(theta0)
     q, v = state.q, state.v
-    act = plant_model.idx_act
+    act = _index(plant_model.idx_act)
     residual = state.closure_residual
     platform = state.platform_position
     rcond_bound = 1.0 / SINGULARITY_CONDITION_BOUND
@@ -385,17 +385,18 @@ def simulate(plant_model: DeltaModel, controller: Controller,
                     raise SimulationError(tk, f"controller {controller.name!r} returned "
                                               f"torque {tau!r}; expected {n_joints} finite "
                                               "values")
-            step = advance(q, v, tau, period, *steps)
-            # What is known before the run (times, references, noise) and what follows from
-            # the logged rows (zeta) is filled for all samples at once by _finish.
-            log_theta[k], log_theta_dot[k], log_theta_ddot[k] = theta, theta_dot, step.a_start[act]
-            log_tau[k] = tau
+            # Logged before the plant runs, so that no plant's work on its arguments can
+            # reach the log. What is known before the run (times, references, noise) and what
+            # follows from the logged rows (zeta) is filled for all samples at once by _finish.
+            log_theta[k], log_theta_dot[k], log_tau[k] = theta, theta_dot, tau
             for name, value in controller.telemetry.items():
                 column = logs.get(name)
                 if column is not None:
                     column[k] = value
             log_platform[k] = platform
             log_residual[k] = residual
+            step = advance(q, v, tau, period, *steps)
+            log_theta_ddot[k] = step.a_start[act]
             logged = k + 1
 
             q, v, residual, platform = step.q, step.v, step.residual_before, step.platform
@@ -423,6 +424,19 @@ def simulate(plant_model: DeltaModel, controller: Controller,
     finally:
         bar.close()
     return finish(logged)
+
+
+def _index(indices: np.ndarray) -> slice | np.ndarray:
+    """``indices`` as a slice where they are evenly spaced and increasing, else an array.
+
+    The Delta's actuated joints are every third coordinate, and a slice reads them as a
+    view at a third of an index array's cost.
+    """
+    idx = np.asarray(indices).tolist()
+    if len(idx) > 1 and idx[0] >= 0 and idx[1] > idx[0] and idx == list(
+            range(idx[0], idx[-1] + 1, idx[1] - idx[0])):
+        return slice(idx[0], idx[-1] + 1, idx[1] - idx[0])
+    return np.asarray(indices)
 
 
 def _finish(out: SimulationResult, n: int, t: np.ndarray, ref: JointReference,
