@@ -63,6 +63,11 @@ def test_bench_reports_the_required_keys(tmp_path):
                 "mj_step_over_plant_period_ours"):
         assert isinstance(data[key], float) and data[key] > 0, key
     assert data["closure_violation_ours_m"] < 1e-10
+    if in_kernel:  # one round: the sample's cost is the run's over 5000 samples, in cd calls
+        figures = data["figures"]
+        assert data["paper_sample_over_constraint_dynamics"] == pytest.approx(
+            figures["paper_run_ours_s"]["median"] / 5000
+            / figures["constraint_dynamics_cpp_s"]["median"], rel=1e-12)
 
 
 def test_a_mujoco_run_records_mujocos_integrator(distributed):

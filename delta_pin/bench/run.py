@@ -246,6 +246,11 @@ def run_bench(rounds: int = 5, full: bool = False, mujoco: bool = True) -> dict:
     out["rtf_computed_torque"] = duration / med["paper_run_ct_s"]
     out["rtf_ours"] = duration / med["paper_run_ours_s"]
     out["rtf_ours_rk4"] = duration / med["paper_run_ours_rk4_s"]
+    if rows["constraint_dynamics_cpp_s"]:  # the loop's cost in the host's own unit
+        samples = round(duration / settings.sample_period)
+        out["paper_sample_over_constraint_dynamics"] = statistics.median(
+            run / samples / cd for run, cd in zip(rows["paper_run_ours_s"],
+                                                  rows["constraint_dynamics_cpp_s"], strict=True))
     out["closure_violation_ours_m"] = violations["paper_run_ours_s"]
     out["closure_violation_ours_rk4_m"] = violations["paper_run_ours_rk4_s"]
     out["work_per_sample"] = counts
@@ -335,7 +340,9 @@ _DERIVED: tuple[tuple[str, tuple[tuple[str, str, str, float], ...]], ...] = (
         ("dynamics_over_constraint_dynamics", "dynamics() / constraintDynamics", "x", 1.0),
         ("reduced_terms_over_dynamics", "ReducedTerms / dynamics()", "x", 1.0),
         ("plant_period_mujoco_over_ours", "MuJoCo's period / ours", "x", 1.0),
-        ("mj_step_over_plant_period_ours", "mj_step / our period", "x", 1.0))),
+        ("mj_step_over_plant_period_ours", "mj_step / our period", "x", 1.0),
+        ("paper_sample_over_constraint_dynamics",
+         "a paper-scenario sample / constraintDynamics (C++)", "x", 1.0))),
     ("Real-time factors (simulated s per wall s)", (
         ("rtf_ours", "ours, multirate", "x", 1.0),
         ("rtf_ours_rk4", "ours, rk4", "x", 1.0),
