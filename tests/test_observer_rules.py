@@ -228,3 +228,33 @@ def test_a_bound_below_the_search_grid_is_its_first_point():
     found = min_lambda1("paper_eq15", 1e13, 1.0)
     assert found == pytest.approx(1e-6, rel=1e-12)
     assert paper_eq15(found, 1e13, 1.0)
+
+
+def test_a_reset_observer_shows_float_zeros_and_refuses_the_wrong_number_of_joints():
+    """After a reset the injections are zero (nothing has been measured) and every state
+    reads as a float array, even when set from integers; angles or torques for another
+    number of joints are refused rather than cut to the shorter length, on the observer
+    and on the virtual sensor's joint-by-joint update."""
+    from delta_pin.controllers import VirtualSensorController
+    from delta_pin.observers import SuperTwistingObserver
+
+    obs = SuperTwistingObserver(np.full(3, 4e-3), ObserverGains(x1_hat0=0.25, x2_hat0=-1.0))
+    obs.estimate(np.array([0.3, 0.1, 0.2]))
+    obs.propagate(np.ones(3), 1e-3)
+    obs.reset()
+    assert np.array_equal(obs.z1, np.zeros(3)) and np.array_equal(obs.z2, np.zeros(3))
+    assert obs.x1_hat.tolist() == [0.25] * 3 and obs.x2_hat.tolist() == [-1.0] * 3
+    obs.x1_hat = np.array([1, 2, 3])
+    assert obs.x1_hat.dtype == np.float64 and obs.x1_hat.tolist() == [1.0, 2.0, 3.0]
+    for bad in (np.zeros(2), np.zeros(4)):
+        with pytest.raises(ValueError):
+            obs.estimate(bad)
+    obs.estimate(np.zeros(3))
+    for bad in (np.zeros(2), np.zeros(4)):
+        with pytest.raises(ValueError):
+            obs.propagate(bad, 1e-3)
+    ctl = VirtualSensorController(np.full(3, 4e-3))
+    ctl.reset(1e-3)
+    for theta, theta_d in ((np.zeros(2), np.zeros(3)), (np.zeros(3), np.zeros(2))):
+        with pytest.raises(ValueError):
+            ctl.update(0.0, theta, theta_d, np.zeros(3), np.zeros(3))

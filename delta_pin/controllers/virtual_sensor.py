@@ -47,7 +47,6 @@ class CompensatedPD(Controller):
         self.sign = -1.0 if compensation_sign == "corrected" else 1.0
         self.compensation_sign = compensation_sign
         self.name = name or f"pd_{getattr(estimator, 'name', 'estimator')}"
-        self._period = 0.0
 
     def reset(self, sample_period: float) -> None:
         self.pd.reset(sample_period)
@@ -114,8 +113,8 @@ class VirtualSensorController(CompensatedPD):
         # The constants of one sample, per joint, read once from the parts that own them.
         derivative = DirtyDerivative(gains.n, sample_period, gains.discretisation)
         self._derivative = (derivative._a, derivative._b)
-        self._pd = (np.broadcast_to(np.asarray(gains.kp, float), (n,)).tolist(),
-                    np.broadcast_to(np.asarray(gains.kd, float), (n,)).tolist())
+        self._pd = (np.broadcast_to(gains.kp, (n,)).tolist(),
+                    np.broadcast_to(gains.kd, (n,)).tolist())
         self._slope = ((1.0 - adaptive.kt) / adaptive.e_max if adaptive.enabled else None)
         self._last: list[float] | None = None  # the derivative filter's last error and rate
         self._rate = [0.0] * n
@@ -135,7 +134,7 @@ class VirtualSensorController(CompensatedPD):
         for i, inertia in enumerate(est._inertia):
             th, x1, x2 = measured[i], x1_hat[i], x2_hat[i]
             err = th - x1  # x1_tilde = x1 - x1_hat
-            root = math.copysign(math.sqrt(abs(err)), err) if err else err
+            root = math.copysign(math.sqrt(abs(err)), err)  # 0 at 0, NaN at NaN
             z1_i = lambda1 * root  # Eq. (6), z1
             if standard:  # Eq. (6) corrected (docs/reading-the-paper.md)
                 z2_i = lambda2 * (1.0 if err > 0 else -1.0 if err < 0 else err)

@@ -55,10 +55,13 @@ class ObserverGains:
             raise ParameterError("z2_form", self.z2_form, f"one of {Z2_FORMS}")
 
     def paper_condition_holds(self, rho: float | None = None) -> bool:
-        """Eq. (15): lambda1 > 0 and lambda2 > (rho lambda1^2 + 2 rho^2) / lambda1^2."""
+        """Eq. (15): lambda1 > 0 and lambda2 > (rho lambda1^2 + 2 rho^2) / lambda1^2.
+
+        lambda1 > 0 holds for every ``ObserverGains`` (it refuses others), so only the
+        second inequality is tested.
+        """
         rho = self.rho if rho is None else rho
-        return self.lambda1 > 0 and self.lambda2 > (rho * self.lambda1**2 + 2 * rho**2) / (
-            self.lambda1**2)
+        return self.lambda2 > (rho * self.lambda1**2 + 2 * rho**2) / self.lambda1**2
 
 
 def diagonal_inertia(known_inertia) -> np.ndarray:
@@ -131,7 +134,7 @@ class SuperTwistingObserver:
         z1, z2 = [], []
         for th, x1 in zip(theta.tolist(), self._x1, strict=True):
             err = th - x1  # x1_tilde = x1 - x1_hat
-            root = math.copysign(math.sqrt(abs(err)), err) if err else err
+            root = math.copysign(math.sqrt(abs(err)), err)  # 0 at 0, NaN at NaN
             z1.append(lambda1 * root)  # Eq. (6), z1
             if standard:  # Eq. (6) corrected (docs/reading-the-paper.md)
                 z2.append(lambda2 * (1.0 if err > 0 else -1.0 if err < 0 else err))
@@ -151,4 +154,4 @@ class SuperTwistingObserver:
 
 
 def _floats(value) -> list[float]:
-    return np.asarray(value, dtype=float).ravel().tolist()
+    return [float(x) for x in np.ravel(value)]
