@@ -77,7 +77,7 @@ class DeltaGeometry:
     def elbows(self, theta: np.ndarray) -> np.ndarray:
         """Elbow positions, rows i = 1..3 [m]."""
         la, f = self.upper_arm_length, self.base_radius
-        theta = np.asarray(theta, dtype=float)
+        theta = _vector("theta", theta, "angles in rad")
         out = self._u * (f + la * np.cos(theta))[:, None]  # Rz(alpha_i) (f + L_a c, 0, -L_a s)
         out[:, 2] = -la * np.sin(theta)
         return out
@@ -88,7 +88,7 @@ class DeltaGeometry:
 
     def platform_joints(self, p: np.ndarray) -> np.ndarray:
         """Platform joint positions for platform centre ``p``, rows i = 1..3 [m]."""
-        return np.asarray(p, dtype=float)[None, :] + self._u * self.platform_radius
+        return _vector("p", p, "coordinates in m")[None, :] + self._u * self.platform_radius
 
     # -- position -----------------------------------------------------------------------
     def inverse_kinematics(self, p: np.ndarray) -> np.ndarray:
@@ -102,9 +102,9 @@ class DeltaGeometry:
             UnreachableError: naming the point and the first arm that cannot reach it.
 
         """
-        p = np.asarray(p, dtype=float)
-        if p.shape != (3,) or not np.all(np.isfinite(p)):
-            raise ParameterError("p", p, "a finite platform position of shape (3,) in m")
+        p = _vector("p", p, "coordinates in m (the platform centre)")
+        if not np.all(np.isfinite(p)):
+            raise ParameterError("p", p, "a finite platform position in m")
         la, lb = self.upper_arm_length, self.lower_arm_length
         theta = np.empty(3)
         for i in range(3):
@@ -194,7 +194,7 @@ class DeltaGeometry:
         A_dot p_dot, so J_dot theta_dot = A^-1 (B_dot theta_dot - A_dot p_dot).
         """
         theta, d, de, b = self._conditioned(theta, p)
-        theta_dot = np.asarray(theta_dot, dtype=float)
+        theta_dot = _vector("theta_dot", theta_dot, "rates in rad/s")
         la = self.upper_arm_length
         p_dot = np.linalg.solve(d, b * theta_dot)
         s, c = np.sin(theta), np.cos(theta)
@@ -212,7 +212,7 @@ class DeltaGeometry:
         found from ``theta`` when ``p`` is None.
         """
         theta = _check_theta(theta)
-        p = self.forward_kinematics(theta) if p is None else np.asarray(p, dtype=float)
+        p = self.forward_kinematics(theta) if p is None else _vector("p", p, "coordinates in m")
         d, de = self._velocity_matrices(theta, p)
         b = np.einsum("ij,ij->i", d, de)
         self._check_conditioning(theta, d, b)
@@ -255,10 +255,19 @@ def _surely_conditioned(rows: list[list[float]]) -> bool:
     return frobenius2 ** 1.5 < SINGULARITY_CONDITION_BOUND * abs(det)
 
 
+def _vector(name: str, value: object, what: str) -> np.ndarray:
+    """``value`` as three floats, or a ParameterError naming it and saying what was wanted."""
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(name, value, f"three {what}") from None
+    if array.shape != (3,):
+        raise ParameterError(name, value, f"three {what}")
+    return array
+
+
 def _check_theta(theta: np.ndarray) -> np.ndarray:
-    theta = np.asarray(theta, dtype=float)
-    if theta.shape != (3,):
-        raise ParameterError("theta", theta, "an array of shape (3,) in rad")
+    theta = _vector("theta", theta, "angles in rad")
     # A float sum is finite unless an angle is not (an overflow needs |theta| ~ 1e308).
     if not (math.isfinite(sum(theta.tolist())) or np.all(np.isfinite(theta))):
         raise NonFiniteError("theta", f"theta={theta}")

@@ -230,3 +230,21 @@ def test_the_conditioning_screen_passes_only_matrices_the_singular_values_pass()
     for theta in joint_reference(Circle(), g, np.linspace(0.0, 2.0, 9)).theta:
         d, _ = g._velocity_matrices(theta, g.forward_kinematics(theta))
         assert _surely_conditioned(d.tolist())
+
+
+@pytest.mark.parametrize("call", [
+    lambda g, bad: g.elbows(bad),
+    lambda g, bad: g.platform_joints(bad),
+    lambda g, bad: g.inverse_kinematics(bad),
+    lambda g, bad: g.forward_kinematics(bad),
+    lambda g, bad: g.jacobian(np.zeros(3), bad),
+    lambda g, bad: g.jacobian_drift(np.zeros(3), bad),
+])
+@pytest.mark.parametrize("bad", [["a", "b", "c"], [0.1, 0.2], [[0.0] * 3] * 2, {"x": 1}])
+def test_every_vector_the_geometry_takes_is_three_numbers_or_named(call, bad):
+    """Angles, rates and points that are not three numbers (words, two values, a matrix,
+    a mapping) are refused with a ParameterError naming the argument, never a numpy error
+    from deep inside."""
+    g = DeltaModel.from_parameters().geometry
+    with pytest.raises(ParameterError, match=r"^(theta|theta_dot|p)=.* is invalid.*three "):
+        call(g, bad)
