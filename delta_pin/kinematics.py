@@ -112,8 +112,11 @@ class DeltaGeometry:
             a, b = -2.0 * la * x, 2.0 * la * z
             c = lb**2 - la**2 - x * x - y * y - z * z
             r = math.hypot(a, b)
-            if r == 0.0 or abs(c) > r:
+            if abs(c) > r:
                 raise UnreachableError(p, i + 1, "the lower arm cannot span the distance")
+            if r == 0.0:  # then c = 0: the point is at L_b from every elbow position
+                raise UnreachableError(p, i + 1, "the point lies on the arm's hinge axis, "
+                                                 "where every angle reaches it")
             theta[i] = math.atan2(b, a) + math.acos(c / r)
         theta = (theta + math.pi) % (2 * math.pi) - math.pi
         return theta
@@ -226,13 +229,11 @@ class DeltaGeometry:
         upper arm's motion; L_a L_b / min |b_i| is its scale-free condition number.
         """
         if not _surely_conditioned(a.tolist()):
-            largest, _, smallest = np.linalg.svd(a, compute_uv=False).tolist()
+            largest, _, smallest = np.linalg.svdvals(a).tolist()
             cond_a = largest / smallest if smallest > 0 else math.inf  # np.linalg.cond's
-        else:
-            cond_a = 0.0
-        if not cond_a < SINGULARITY_CONDITION_BOUND:
-            raise SingularConfigurationError(theta, cond_a, SINGULARITY_CONDITION_BOUND,
-                                             "parallel")
+            if not cond_a < SINGULARITY_CONDITION_BOUND:
+                raise SingularConfigurationError(theta, cond_a, SINGULARITY_CONDITION_BOUND,
+                                                 "parallel")
         scale = self.upper_arm_length * self.lower_arm_length
         cond_b = scale / max(min(map(abs, b.tolist())), 1e-300)
         if not cond_b < SINGULARITY_CONDITION_BOUND:

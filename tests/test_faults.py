@@ -118,8 +118,11 @@ def _gone(processes: list) -> bool:
 
 @pytest.mark.parametrize("signum, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_a_signal_stops_a_study_cleanly(signum, status, tmp_path):
-    """The parent alone gets the signal, as from `timeout` or a job scheduler."""
-    study, out = _study_file(tmp_path), tmp_path / "out"
+    """The parent alone gets the signal, as from `timeout` or a job scheduler. The runs are
+    8 s long, so that the study (about 25 s on two workers) is still running when the
+    second writer's process has started, even on a loaded machine: at 4 s the whole study
+    once finished first (a second writer then finds nothing to run)."""
+    study, out = _study_file(tmp_path, duration=8.0), tmp_path / "out"
     proc = _start_study(study, out)
     workers = _wait_for_records(out, proc)
     assert workers, "the study runs on two worker processes"

@@ -248,3 +248,99 @@ def test_every_vector_the_geometry_takes_is_three_numbers_or_named(call, bad):
     g = DeltaModel.from_parameters().geometry
     with pytest.raises(ParameterError, match=r"^(theta|theta_dot|p)=.* is invalid.*three "):
         call(g, bad)
+
+
+def _reaches(g, p, i):
+    """Whether arm i reaches p, from the geometry of its elbow circle: with (x, y, z) the
+    point in the arm's frame (shifted by e - f), the elbow runs on a circle of radius L_a in
+    the x-z plane, so its distance to the point runs between
+    sqrt((rho - L_a)^2 + y^2) and sqrt((rho + L_a)^2 + y^2), rho = hypot(x, z)."""
+    x, y, z = g.rotations[i].T @ p + (g.platform_radius - g.base_radius, 0.0, 0.0)
+    rho, la, lb = math.hypot(x, z), g.upper_arm_length, g.lower_arm_length
+    return (rho - la) ** 2 + y * y <= lb * lb <= (rho + la) ** 2 + y * y
+
+
+def test_an_unreachable_point_names_the_first_arm_whose_circle_cannot_reach_it(geom):
+    """Points around the workspace's edge: inverse kinematics refuses exactly those some
+    arm cannot reach, by the elbow circle's distance range, and names the first such arm
+    and the reason."""
+    rng = np.random.default_rng(11)
+    refused = 0
+    for p in rng.uniform([-0.5, -0.5, -0.8], [0.5, 0.5, 0.1], size=(300, 3)):
+        failing = [i + 1 for i in range(3) if not _reaches(geom, p, i)]
+        if not failing:
+            theta = geom.inverse_kinematics(p)
+            assert np.all(np.abs(theta) <= math.pi)
+            continue
+        refused += 1
+        with pytest.raises(UnreachableError, match="the lower arm cannot span the distance"
+                           ) as info:
+            geom.inverse_kinematics(p)
+        assert info.value.arm == failing[0], p
+        assert info.value.point == tuple(p)
+    assert 50 < refused < 300
+
+
+def test_a_point_on_an_arms_hinge_axis_is_named(geom):
+    """On arm 1's hinge axis (x = z = 0 in its frame, at y = sqrt(L_b^2 - L_a^2)) every
+    elbow position is L_b from the point: every angle reaches it, so none is returned,
+    and the arm is named (it was once a division by zero in waiting)."""
+    la, lb = geom.upper_arm_length, geom.lower_arm_length
+    p = np.array([geom.base_radius - geom.platform_radius, math.sqrt(lb * lb - la * la), 0.0])
+    assert geom.arm_angles[0] == 0.0
+    with pytest.raises(UnreachableError, match="hinge axis, where every angle reaches it"
+                       ) as info:
+        geom.inverse_kinematics(p)
+    assert info.value.arm == 1
+
+
+def test_a_platform_position_that_is_not_finite_is_named(geom):
+    for bad in ([math.nan, 0.0, -0.3], [0.0, math.inf, -0.3]):
+        with pytest.raises(ParameterError, match=r"^p=.* is invalid.*finite platform position"):
+            geom.inverse_kinematics(np.array(bad))
+
+
+def test_fk_refuses_elbow_centres_on_one_line(geom):
+    """With cos t = (e - f) / L_a an arm's shifted elbow centre is on the z axis (its radial
+    offset f + L_a cos t - e is zero); with all three there (t, t, -t: two coincide), the
+    centres are collinear and the spheres meet in a circle, not two points."""
+    f, e, la = geom.base_radius, geom.platform_radius, geom.upper_arm_length
+    t = math.acos((e - f) / la)
+    theta = np.array([t, t, -t])
+    with pytest.raises(AssemblyError, match=r"theta=\(1\.82348, 1\.82348, -1\.82348\) rad "
+                                            "cannot be assembled: the three elbow centres "
+                                            "are collinear"):
+        geom.forward_kinematics(theta)
+
+
+def test_the_jacobian_and_its_drift_are_taken_at_the_platform_point_given(geom):
+    """J = A^-1 B with A's rows d_i = B_i - E_i and B = diag(d_i . dE_i/dt_i), built here
+    from the points at a platform position 1 mm off the assembled one: the point given is
+    used as given (the simulator passes the one it has), and at the assembled one the
+    result equals the one found from theta."""
+    theta = np.array([0.2, 0.4, 0.3])
+    p = geom.forward_kinematics(theta) + np.array([1e-3, 0.0, 0.0])
+    d = geom.platform_joints(p) - geom.elbows(theta)
+    la = geom.upper_arm_length
+    de = np.stack([geom.rotations[i] @ [-la * math.sin(theta[i]), 0.0, -la * math.cos(theta[i])]
+                   for i in range(3)])
+    expected = np.linalg.solve(d, np.diag(np.einsum("ij,ij->i", d, de)))
+    np.testing.assert_allclose(geom.jacobian(theta, p), expected, rtol=1e-12, atol=1e-15)
+    assert np.max(np.abs(expected - geom.jacobian(theta))) > 1e-6
+    w = np.array([0.5, -0.2, 0.1])
+    exact = geom.forward_kinematics(theta)
+    np.testing.assert_allclose(geom.jacobian_drift(theta, w, exact), geom.jacobian_drift(theta, w),
+                               rtol=1e-12, atol=1e-15)
+    assert np.max(np.abs(geom.jacobian_drift(theta, w, p) - geom.jacobian_drift(theta, w))) > 1e-6
+
+
+def test_the_parallel_check_refuses_a_condition_number_at_the_bound_exactly(geom):
+    """The bound is exclusive: diag(1, 1, 1e-8) has singular values 1, 1, 1e-8 and a
+    condition number of exactly 1e8 in floats, and is refused; 1.01e-8 passes (the screen
+    leaves both to the singular values: ||A||_F^3 / |det| = 2^1.5 / 1e-8)."""
+    scale = geom.upper_arm_length * geom.lower_arm_length
+    b = np.full(3, scale)  # the serial check's best case, cond 1
+    with pytest.raises(SingularConfigurationError, match="parallel") as info:
+        geom._check_conditioning(np.zeros(3), np.diag([1.0, 1.0, 1e-8]), b)
+    assert info.value.condition_number == SINGULARITY_CONDITION_BOUND
+    geom._check_conditioning(np.zeros(3), np.diag([1.0, 1.0, 1.01e-8]), b)
