@@ -232,22 +232,26 @@ def test_the_conditioning_screen_passes_only_matrices_the_singular_values_pass()
         assert _surely_conditioned(d.tolist())
 
 
-@pytest.mark.parametrize("call", [
-    lambda g, bad: g.elbows(bad),
-    lambda g, bad: g.platform_joints(bad),
-    lambda g, bad: g.inverse_kinematics(bad),
-    lambda g, bad: g.forward_kinematics(bad),
-    lambda g, bad: g.jacobian(np.zeros(3), bad),
-    lambda g, bad: g.jacobian_drift(np.zeros(3), bad),
+@pytest.mark.parametrize("call, name, what", [
+    (lambda g, bad: g.elbows(bad), "theta", "three angles in rad"),
+    (lambda g, bad: g.platform_joints(bad), "p", "three coordinates in m"),
+    (lambda g, bad: g.inverse_kinematics(bad), "p", "three coordinates in m (the platform "
+                                                    "centre)"),
+    (lambda g, bad: g.forward_kinematics(bad), "theta", "three angles in rad"),
+    (lambda g, bad: g.jacobian(np.zeros(3), bad), "p", "three coordinates in m"),
+    (lambda g, bad: g.jacobian_drift(np.zeros(3), bad), "theta_dot", "three rates in rad/s"),
 ])
 @pytest.mark.parametrize("bad", [["a", "b", "c"], [0.1, 0.2], [[0.0] * 3] * 2, {"x": 1}])
-def test_every_vector_the_geometry_takes_is_three_numbers_or_named(call, bad):
+def test_every_vector_the_geometry_takes_is_three_numbers_or_named(call, name, what, bad):
     """Angles, rates and points that are not three numbers (words, two values, a matrix,
-    a mapping) are refused with a ParameterError naming the argument, never a numpy error
-    from deep inside."""
+    a mapping) are refused with a ParameterError naming the argument, the value given and
+    what was wanted, never a numpy error from deep inside."""
     g = DeltaModel.from_parameters().geometry
-    with pytest.raises(ParameterError, match=r"^(theta|theta_dot|p)=.* is invalid.*three "):
+    with pytest.raises(ParameterError) as info:
         call(g, bad)
+    message = str(info.value)
+    assert message.startswith(f"{name}={bad!r} is invalid"), message
+    assert message.endswith(f"expected {what}"), message
 
 
 def _reaches(g, p, i):
@@ -295,8 +299,10 @@ def test_a_point_on_an_arms_hinge_axis_is_named(geom):
 
 
 def test_a_platform_position_that_is_not_finite_is_named(geom):
-    for bad in ([math.nan, 0.0, -0.3], [0.0, math.inf, -0.3]):
-        with pytest.raises(ParameterError, match=r"^p=.* is invalid.*finite platform position"):
+    for bad, shown in (([math.nan, 0.0, -0.3], r"array\(\[ nan,  0\. , -0\.3\]\)"),
+                       ([0.0, math.inf, -0.3], r"array\(\[ 0\. ,  inf, -0\.3\]\)")):
+        with pytest.raises(ParameterError, match=rf"^p={shown} is invalid.*finite platform "
+                                                 "position in m"):
             geom.inverse_kinematics(np.array(bad))
 
 
@@ -344,3 +350,37 @@ def test_the_parallel_check_refuses_a_condition_number_at_the_bound_exactly(geom
         geom._check_conditioning(np.zeros(3), np.diag([1.0, 1.0, 1e-8]), b)
     assert info.value.condition_number == SINGULARITY_CONDITION_BOUND
     geom._check_conditioning(np.zeros(3), np.diag([1.0, 1.0, 1.01e-8]), b)
+
+
+def test_fk_takes_the_lower_of_the_two_assemblies_whichever_way_the_centres_turn(geom):
+    """The spheres about the shifted elbow centres meet in two points mirrored in the
+    centres' plane. Where the centres turn clockwise seen from above (arms swung past the
+    axis, theta = (-3.1, -3.1, -0.62)) the plane's normal (c1 - c0) x (c2 - c0) points down,
+    so the lower point is the one along +n: FK must still return the lower one. The mirror
+    image across the plane, built here, is the other assembly."""
+    for theta in (np.array([-3.1, -3.1, -0.62]), np.array([0.2, 0.4, 0.3])):
+        p = geom.forward_kinematics(theta)
+        c = geom.elbows(theta) - geom.rotations[:, :, 0] * geom.platform_radius
+        lb = geom.lower_arm_length
+        np.testing.assert_allclose(np.linalg.norm(p - c, axis=1), lb, rtol=1e-12)
+        n = np.cross(c[1] - c[0], c[2] - c[0])
+        n /= np.linalg.norm(n)
+        mirror = p - 2.0 * ((p - c[0]) @ n) * n
+        np.testing.assert_allclose(np.linalg.norm(mirror - c, axis=1), lb, rtol=1e-12)
+        assert p[2] < mirror[2] - 1e-3, (theta, p, mirror)
+    assert np.cross(c[1] - c[0], c[2] - c[0])[2] > 0  # the usual turn, for contrast
+    c0 = (geom.elbows(np.array([-3.1, -3.1, -0.62]))
+          - geom.rotations[:, :, 0] * geom.platform_radius)
+    assert np.cross(c0[1] - c0[0], c0[2] - c0[0])[2] < 0
+
+
+def test_the_serial_check_refuses_a_condition_number_at_the_bound_exactly(geom):
+    """L_a L_b / min |b_i| = 1e8 exactly (min |b_i| = L_a L_b / 1e8, whose quotient rounds
+    back to 1e8) is refused: the bound is exclusive."""
+    scale = geom.upper_arm_length * geom.lower_arm_length
+    b = np.array([scale, -scale, scale / SINGULARITY_CONDITION_BOUND])
+    assert scale / b[2] == SINGULARITY_CONDITION_BOUND
+    with pytest.raises(SingularConfigurationError, match="serial") as info:
+        geom._check_conditioning(np.zeros(3), np.eye(3), b)
+    assert info.value.condition_number == SINGULARITY_CONDITION_BOUND
+    geom._check_conditioning(np.zeros(3), np.eye(3), b * [1.0, 1.0, 1.01])

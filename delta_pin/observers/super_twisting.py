@@ -131,8 +131,8 @@ class SuperTwistingObserver:
         """Injections from the measured ``theta``; return zeta_hat = I z2 [N m] (Eq. (16))."""
         g = self.gains
         lambda1, lambda2, standard = g.lambda1, g.lambda2, g.z2_form == "standard"
-        z1, z2 = [], []
-        for th, x1 in zip(theta.tolist(), self._x1, strict=True):
+        z1, z2, zeta = [], [], []
+        for th, x1, inertia in zip(theta.tolist(), self._x1, self._inertia, strict=True):
             err = th - x1  # x1_tilde = x1 - x1_hat
             root = math.copysign(math.sqrt(abs(err)), err)  # 0 at 0, NaN at NaN
             z1.append(lambda1 * root)  # Eq. (6), z1
@@ -140,17 +140,18 @@ class SuperTwistingObserver:
                 z2.append(lambda2 * (1.0 if err > 0 else -1.0 if err < 0 else err))
             else:
                 z2.append(lambda2 * root)  # Eq. (6) as printed
+            zeta.append(inertia * z2[-1])  # Eq. (16) with the dot restored
         self._z1, self._z2 = z1, z2
-        # Eq. (16) with the dot restored (docs/reading-the-paper.md)
-        return np.array([i * z for i, z in zip(self._inertia, z2, strict=True)])
+        return np.array(zeta)
 
     def propagate(self, tau: np.ndarray, sample_period: float) -> None:
         """Advance Eq. (5) one sample with the applied torque ``tau`` [N m]."""
-        x2 = self._x2
-        self._x2 = [x + sample_period * (t / i + z)  # Eq. (5)
-                    for x, t, i, z in zip(x2, tau.tolist(), self._inertia, self._z2, strict=True)]
-        self._x1 = [x + sample_period * (v + z)  # Eq. (5)
-                    for x, v, z in zip(self._x1, x2, self._z1, strict=True)]
+        x1_next, x2_next = [], []
+        for t, x1, x2, inertia, z1, z2 in zip(tau.tolist(), self._x1, self._x2, self._inertia,
+                                               self._z1, self._z2, strict=True):
+            x1_next.append(x1 + sample_period * (x2 + z1))  # Eq. (5)
+            x2_next.append(x2 + sample_period * (t / inertia + z2))  # Eq. (5)
+        self._x1, self._x2 = x1_next, x2_next
 
 
 def _floats(value) -> list[float]:
