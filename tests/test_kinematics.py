@@ -103,8 +103,18 @@ def test_serial_singularity_is_refused(geom):
 
 
 def test_non_finite_angles_are_refused(geom):
-    with pytest.raises(NonFiniteError, match="theta"):
-        geom.forward_kinematics(np.array([0.0, np.nan, 0.0]))
+    """NaN or infinite angles are named with their values; finite angles whose float sum
+    overflows (the guard's fast path) are not mistaken for them."""
+    for bad in ([0.0, np.nan, 0.0], [np.inf, 0.0, 0.0]):
+        with pytest.raises(NonFiniteError) as info:
+            geom.forward_kinematics(np.array(bad))
+        assert info.value.quantity == "theta"
+        assert str(info.value) == f"theta is not finite for theta={np.array(bad)}"
+    from delta_pin.kinematics import _check_theta
+
+    huge = [1e308, 1e308, -1e308]
+    assert not math.isfinite(sum(huge))
+    assert _check_theta(huge).tolist() == huge
 
 
 def test_the_shoulders_are_where_the_urdf_puts_the_motor_joints(distributed):
