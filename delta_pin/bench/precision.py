@@ -17,8 +17,11 @@ The reference is ours at steps fine enough that halving them moves theta by less
 :data:`REFERENCE_TOL` (checked, and recorded). Every point is one engine at one setting:
 its wall time per simulated second (the median of interleaved rounds, in one process), its
 largest |theta - theta_ref| over the run, and its largest closure gap; the seconds inside the
-engine's period calls come from :data:`ENGINE_ROUNDS` more rounds with a clock around them,
-so that the clock's own cost stays out of the wall time. A setting at which an
+engine's period calls come from :data:`ENGINE_ROUNDS` more runs with a clock around them,
+so that the clock's own cost stays out of the wall time. Each clocked run follows the timed
+run of the same setting in the same round, so that both see the same host (run after all
+the timed rounds, the clocked ones once found a slower host and came out above the whole
+loop's time). A setting at which an
 engine goes unstable or stops is recorded as diverged, with no error.
 """
 
@@ -268,14 +271,14 @@ def run_precision(rounds: int = 3, mujoco: bool = True, drake: bool = True,
         walls: dict[Setting, list[float]] = {s: [] for s in chosen}
         engine: dict[Setting, list[float]] = {s: [] for s in chosen}
         outcome: dict[Setting, tuple] = {}
-        for _ in range(rounds):
+        for k in range(max(rounds, ENGINE_ROUNDS)):
             for s in chosen:  # interleaved: each round sees every engine on the same host
-                theta, gap, wall, _ = _run(s, prepared, model, friction)
-                walls[s].append(wall)
-                outcome[s] = (theta, gap)
-        for _ in range(ENGINE_ROUNDS):  # the engines' share, from runs of their own
-            for s in chosen:
-                engine[s].append(_run(s, prepared, model, friction, clocked=True)[3])
+                if k < rounds:
+                    theta, gap, wall, _ = _run(s, prepared, model, friction)
+                    walls[s].append(wall)
+                    outcome[s] = (theta, gap)
+                if k < ENGINE_ROUNDS:  # the engine's share, from a run of its own beside
+                    engine[s].append(_run(s, prepared, model, friction, clocked=True)[3])
         duration = CASES[case]
         for s in chosen:
             theta, gap = outcome[s]
