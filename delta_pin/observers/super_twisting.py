@@ -86,6 +86,16 @@ def diagonal_inertia(known_inertia) -> np.ndarray:
     return inertia.copy()
 
 
+def _floats(value) -> list[float]:
+    return [float(x) for x in np.ravel(value)]
+
+
+def _float_state(attr: str, doc: str) -> property:
+    """A state kept in ``attr`` as Python floats, one per joint, read as an array."""
+    return property(lambda self: np.array(getattr(self, attr)),
+                    lambda self, value: setattr(self, attr, _floats(value)), doc=doc)
+
+
 class SuperTwistingObserver:
     """Eqs. (5)-(6) for three decoupled joints, explicit Euler at the sample period.
 
@@ -105,18 +115,13 @@ class SuperTwistingObserver:
     # The observer runs once a sample on three joints, where a numpy operation costs ten
     # times the arithmetic it does, so its state is kept as Python floats, one per joint
     # (README, "Speed"), and shown as arrays.
-    x1_hat = property(lambda self: np.array(self._x1),
-                      lambda self, value: setattr(self, "_x1", _floats(value)),
-                      doc="The position estimate x1_hat (n,) [rad].")
-    x2_hat = property(lambda self: np.array(self._x2),
-                      lambda self, value: setattr(self, "_x2", _floats(value)),
-                      doc="The rate estimate x2_hat (n,) [rad/s].")
-    z1 = property(lambda self: np.array(self._z1),
-                  lambda self, value: setattr(self, "_z1", _floats(value)),
-                  doc="The first injection z1 of the last estimate (n,) [rad/s].")
-    z2 = property(lambda self: np.array(self._z2),
-                  lambda self, value: setattr(self, "_z2", _floats(value)),
-                  doc="The second injection z2 of the last estimate (n,) [rad/s^2].")
+    # The observer runs once a sample on three joints, where a numpy operation costs ten
+    # times the arithmetic it does, so its state is kept as Python floats, one per joint
+    # (README, "Speed"), and shown as arrays.
+    x1_hat = _float_state("_x1", "The position estimate x1_hat (n,) [rad].")
+    x2_hat = _float_state("_x2", "The rate estimate x2_hat (n,) [rad/s].")
+    z1 = _float_state("_z1", "The first injection z1 of the last estimate (n,) [rad/s].")
+    z2 = _float_state("_z2", "The second injection z2 of the last estimate (n,) [rad/s^2].")
 
     def reset(self) -> None:
         """Back to the initial estimates."""
@@ -153,6 +158,3 @@ class SuperTwistingObserver:
             x2_next.append(x2 + sample_period * (t / inertia + z2))  # Eq. (5)
         self._x1, self._x2 = x1_next, x2_next
 
-
-def _floats(value) -> list[float]:
-    return [float(x) for x in np.ravel(value)]
