@@ -140,7 +140,7 @@ class VirtualSensorController(CompensatedPD):
                 z2_i = lambda2 * (1.0 if err > 0 else -1.0 if err < 0 else err)
             else:
                 z2_i = lambda2 * root  # Eq. (6) as printed
-            zeta_i = inertia * z2_i  # Eq. (16) with the dot restored
+            zeta_i = inertia * z2_i  # Eq. (16), dot restored (docs/reading-the-paper.md)
             r = reference[i] - th  # the PD's error; e = x1 - x1d = -r
             k = 1.0 if slope is None else max(1.0 - slope * abs(r), kt)  # Eq. (18): |e| = |r|
             rate_i = fa * rate[i] + fb * (r - last[i])  # the filtered derivative of Eq. (19)

@@ -115,9 +115,6 @@ class SuperTwistingObserver:
     # The observer runs once a sample on three joints, where a numpy operation costs ten
     # times the arithmetic it does, so its state is kept as Python floats, one per joint
     # (README, "Speed"), and shown as arrays.
-    # The observer runs once a sample on three joints, where a numpy operation costs ten
-    # times the arithmetic it does, so its state is kept as Python floats, one per joint
-    # (README, "Speed"), and shown as arrays.
     x1_hat = _float_state("_x1", "The position estimate x1_hat (n,) [rad].")
     x2_hat = _float_state("_x2", "The rate estimate x2_hat (n,) [rad/s].")
     z1 = _float_state("_z1", "The first injection z1 of the last estimate (n,) [rad/s].")
@@ -145,7 +142,8 @@ class SuperTwistingObserver:
                 z2.append(lambda2 * (1.0 if err > 0 else -1.0 if err < 0 else err))
             else:
                 z2.append(lambda2 * root)  # Eq. (6) as printed
-            zeta.append(inertia * z2[-1])  # Eq. (16) with the dot restored
+            # Eq. (16) with the dot restored (docs/reading-the-paper.md)
+            zeta.append(inertia * z2[-1])
         self._z1, self._z2 = z1, z2
         return np.array(zeta)
 
@@ -157,4 +155,3 @@ class SuperTwistingObserver:
             x1_next.append(x1 + sample_period * (x2 + z1))  # Eq. (5)
             x2_next.append(x2 + sample_period * (t / inertia + z2))  # Eq. (5)
         self._x1, self._x2 = x1_next, x2_next
-
