@@ -39,15 +39,14 @@ class SavitzkyGolay:
         """The ``n``-th derivative of the columns of ``x`` sampled every ``dt`` [s].
 
         scipy.signal.savgol_filter, centred; in the first and last half-windows the end
-        windows' polynomials are evaluated (``mode="interp"``).
+        windows' polynomials are evaluated (its default ``mode``, "interp").
         """
         x = np.asarray(x, dtype=float)
         if x.shape[0] < self.window:
             raise ParameterError("samples", x.shape[0], f"at least window = {self.window}")
         import scipy.signal  # here, not at import: scipy costs 40 MB and a second a process
 
-        return scipy.signal.savgol_filter(x, self.window, self.order, deriv=n, delta=dt,
-                                          axis=0, mode="interp")
+        return scipy.signal.savgol_filter(x, self.window, self.order, deriv=n, delta=dt, axis=0)
 
     def matched_kernel(self, n: int) -> np.ndarray:
         """The smoothing kernel the ``n``-th derivative estimate applies.
@@ -83,29 +82,35 @@ class SavitzkyGolay:
                                for j in range(flat.shape[1])])
         return out.reshape(x.shape)
 
-    def bandwidth_hz(self, dt: float, n: int = 1) -> float:
+    def bandwidth_hz(self, dt: float, n: int) -> float:
         """Frequency [Hz] where the filter's gain is 3 dB below the ideal (i w)^n.
 
-        The first crossing on a grid of 2000 frequencies up to Nyquist, refined by Brent's
-        method to 1e-9 Hz; Nyquist when the gain never falls that far.
+        The first crossing on a log grid of 2000 frequencies from far below the filter's
+        cut-off up to Nyquist, refined by Brent's method to 1e-9 Hz; Nyquist when the gain
+        never falls that far (a high degree in a short window can hold the second
+        derivative's gain above it: window 13, degree 12).
         """
         import scipy.optimize
         import scipy.signal
 
-        c = scipy.signal.savgol_coeffs(self.window, self.order, deriv=n, delta=dt, use="dot")
+        # Reversed coefficients (scipy's default "conv" order) change the phase only.
+        c = scipy.signal.savgol_coeffs(self.window, self.order, deriv=n, delta=dt)
         floor = 10 ** (-3 / 20)
+        nyquist = 0.5 / dt
 
         def excess(f: np.ndarray) -> np.ndarray:
             # |H| does not depend on where the window is centred (that is phase only).
             _, h = scipy.signal.freqz(c, worN=np.atleast_1d(f), fs=1.0 / dt)
             return np.abs(h) / (2 * np.pi * np.atleast_1d(f)) ** n - floor
 
-        freqs = np.linspace(1e-3, 0.5 / dt, 2000)
+        # The cut-off is about 1 / (window dt) or above; a hundredth of it, the gain is the
+        # ideal's to a few parts in 1e5, so the first grid point is above the floor. The grid
+        # only brackets the first crossing, which Brent's method then finds to xtol whatever
+        # the bracket: other grid ends or counts are equivalent mutants.
+        freqs = np.geomspace(nyquist / (100 * self.window), nyquist, 2000)  # pragma: no mutate
         below = np.flatnonzero(excess(freqs) < 0)
         if not len(below):
-            return 0.5 / dt
-        if below[0] == 0:
-            return float(freqs[0])
+            return nyquist
         return float(scipy.optimize.brentq(lambda f: excess(f)[0], freqs[below[0] - 1],
                                            freqs[below[0]], xtol=1e-9))
 

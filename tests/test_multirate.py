@@ -115,6 +115,9 @@ def test_null_space_node_equals_the_constraint_dynamics_node(distributed, state,
 
 def test_kernel_matches_the_python_reference(distributed, state):
     plant_c, plant_py = _kernel_plant(distributed), ClosedChainPlant(distributed)
+    nodes = []  # the Python plant's node evaluations, counted
+    node = plant_py.node
+    plant_py.node = lambda q, v: nodes.append(1) or node(q, v)
     tau = np.array([3.0, -2.0, 1.0])
     q, v, qc, vc = state.q, state.v, state.q, state.v
     for k in range(3):  # the second and third periods start from the cached node
@@ -123,7 +126,7 @@ def test_kernel_matches_the_python_reference(distributed, state):
         for x, y in ((a.q, b.q), (a.v, b.v), (a.a_start, b.a_start), (a.platform, b.platform)):
             np.testing.assert_allclose(x, y, rtol=KERNEL_AGREES, atol=KERNEL_AGREES)
         q, v, qc, vc = a.q, a.v, b.q, b.v
-    assert plant_c.evaluations == 3 * 3 + 1  # three per period, one first start
+    assert plant_c.evaluations == len(nodes) == 3 * 3 + 1  # three a period, one first start
     assert 0 < b.rcond <= 1
     # The step counts reach the kernel as doubles: anything but a positive integer is refused.
     for bad in ({"intervals": 1.5}, {"steps": 0}, {"refine": "16"}):

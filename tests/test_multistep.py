@@ -134,3 +134,35 @@ def test_the_readme_table_of_schemes_is_generated():
     readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
     assert textwrap.indent(schemes_markdown(), "  ") in readme  # in the plant's bullet
     assert SCHEMES == ("multirate", "multistep", "rk4")
+
+
+#: How far the multistep interval's passive guess may sit from the assembled passive joints
+#: at 1 ms [rad]: the tree terms taken linear through the last two starts leave an error of
+#: third order in the interval, 0.8e-9 to 1.3e-9 here (as the three-node interval's own
+#: prediction, 1.3e-9 to 2e-9). A guess extrapolated another way (another weight, another
+#: past node) lands 3e-9 to 2e-5 off.
+PASSIVE_GUESS_RAD = 2.5e-9
+
+
+def test_the_passive_guess_is_third_order_in_the_interval(distributed, state):
+    """The passive joints Newton starts from, against those it assembles, over the
+    multistep intervals (the third on): within PASSIVE_GUESS_RAD at 1 ms, and at least six
+    times closer at half the interval (a third-order error falls eightfold, a second-order
+    one fourfold)."""
+    pas = distributed.idx_pas
+    worst = {}
+    for period in (1e-3, 5e-4):
+        plant = ClosedChainPlant(distributed)
+        gaps = []
+        assemble = plant.assemble
+
+        def spy(q, v, assemble=assemble, gaps=gaps):
+            out = assemble(q, v)
+            gaps.append(float(np.max(np.abs(q[pas] - out[0][pas]))))
+            return out
+
+        plant.assemble = spy
+        _periods(plant, state.q, state.v, [np.array([3.0, -2.0, 1.0])] * 6, period, 1)
+        worst[period] = max(gaps[2:])
+    assert worst[1e-3] < PASSIVE_GUESS_RAD
+    assert worst[5e-4] < worst[1e-3] / 6

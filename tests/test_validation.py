@@ -287,6 +287,46 @@ def test_the_rate_bandwidth_matches_the_closed_form_savitzky_golay_filter():
         assert SavitzkyGolay(window=window, order=3).bandwidth_hz(dt, 1) > 1.5 * lo
 
 
+def test_a_long_window_on_a_slow_log_has_its_bandwidth_below_a_millihertz():
+    """A quadratic fit over 1001 samples of a 1 s log: the closed-form gain of the first
+    test, 2 sum k sin(k w dt) / (w dt sum k^2), falls monotonically over its first lobe,
+    which ends where tan x = x (x = w m dt = 4.49, 1.4 mHz); its -3 dB point, by bisection
+    from far below, is near 0.58 mHz (a grid starting at a fixed 1 mHz once reported 1 mHz)."""
+    dt, window = 1.0, 1001
+    m = window // 2
+    k = np.arange(1, m + 1)
+    s2 = m * (m + 1) * (2 * m + 1) / 3
+
+    def gain(f):
+        w = 2 * math.pi * f
+        return 2 * float(np.sum(k * np.sin(k * w * dt))) / (w * dt * s2)
+
+    lo, hi = 1e-7, 4.49 / (2 * math.pi * m * dt)
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if gain(mid) > 10 ** (-3 / 20) else (lo, mid)
+    assert 5e-4 < lo < 7e-4
+    assert SavitzkyGolay(window=window, order=2).bandwidth_hz(dt, 1) == pytest.approx(
+        lo, rel=1e-5)
+
+
+def test_a_second_derivative_whose_gain_never_falls_3_db_reports_nyquist():
+    """Degree 12 through 13 samples interpolates them: its second-derivative weights,
+    from numpy's polynomial fit of each unit impulse, keep the gain against -w^2 above
+    -3 dB up to Nyquist (its least, on a fine grid, is about 0.717 > 0.708)."""
+    dt, window, order = 1e-3, 13, 12
+    m = window // 2
+    offsets = np.arange(-m, m + 1).astype(float)  # in samples: the fit is well conditioned
+    c = np.array([2 * np.polyfit(offsets, e, order)[order - 2] for e in np.eye(window)]) / dt**2
+    f = np.linspace(1.0, 0.5 / dt, 5000)
+    w = 2 * math.pi * f
+    ratio = np.abs(np.exp(1j * np.outer(w, offsets * dt)) @ c) / w**2
+    assert ratio.min() > 10 ** (-3 / 20)
+    assert SavitzkyGolay(window=window, order=order).bandwidth_hz(dt, 2) == 0.5 / dt
+    # One degree less does fall below it, somewhere short of Nyquist.
+    assert SavitzkyGolay(window=window, order=order - 2).bandwidth_hz(dt, 2) < 0.5 / dt
+
+
 def test_the_differentiator_needs_a_whole_window_of_samples():
     sg = SavitzkyGolay(window=11, order=3)
     sg.derivative(np.zeros((11, 3)), 1e-3, 1)  # exactly one window is enough

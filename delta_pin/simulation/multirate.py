@@ -119,12 +119,8 @@ class MultirateScheme:
         g = tau - self.friction_torque(y[3:6])
         return np.concatenate([y[3:6], alpha + k @ g, g, y[6:9], s * g, y[12:15]])
 
-    def _rk4(self, slow, tau, h, s0, ds, y, band):
-        """One RK4 step of the reduced state.
-
-        Returns y, whether a stage rate touched the band, and the largest spread of
-        sharp_i * w_i over the stages.
-        """
+    def _rk4(self, slow, tau, h, s0, ds, y):
+        """One RK4 step of the reduced state: y, and the actuated rates at its five stages."""
         dt = h * ds
         k1 = self._rate(slow, tau, s0, y)
         y2 = y + 0.5 * dt * k1
@@ -134,29 +130,40 @@ class MultirateScheme:
         y4 = y + dt * k3
         k4 = self._rate(slow, tau, s0 + ds, y4)
         y5 = y + (dt / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
-        in_band, turn = False, 0.0
-        if band > 0:
-            w = np.array([y[3:6], y2[3:6], y3[3:6], y4[3:6], y5[3:6]])
-            crosses = (w.min(axis=0) < 0) & (w.max(axis=0) > 0)
-            near = np.min(np.abs(w), axis=0) * self._sharp < band
-            # Only a joint with a sharp friction term has a band to resolve.
-            in_band = bool(np.any((crosses | near) & (self._sharp > 0)))
-            turn = float(np.max(self._sharp * (w.max(axis=0) - w.min(axis=0))))
-        return y5, in_band, turn
+        return y5, np.array([y[3:6], y2[3:6], y3[3:6], y4[3:6], y5[3:6]])
 
-    def _fine_pass(self, slow, tau, h, sa, sb, steps, refine, band, resolution, y):
+    def _touches(self, w: np.ndarray, band: float) -> tuple[bool, float]:
+        """Whether stage rates ``w`` (5, 3) touch the friction band, and the largest spread of
+        sharp_i * w_i over them.
+        """
+        crosses = (w.min(axis=0) < 0) & (w.max(axis=0) > 0)
+        near = np.min(np.abs(w), axis=0) * self._sharp < band
+        # Only a joint with a sharp friction term has a band to resolve.
+        in_band = bool(np.any((crosses | near) & (self._sharp > 0)))
+        return in_band, float(np.max(self._sharp * (w.max(axis=0) - w.min(axis=0))))
+
+    def _fine_pass(self, slow, tau, h, sa, sb, steps, y, refinement=None):
+        """RK4 over s in [sa, sb] in about ``steps`` steps an interval.
+
+        ``refinement`` = (refine, band, resolution) redoes a step that touches the band as
+        up to ``refine`` steps (the corrector's pass); the predictor's passes have none.
+        Returns y and the number of steps refined.
+        """
         n = max(1, round(steps * (sb - sa)))
         ds = (sb - sa) / n
         refined = 0
         for i in range(n):
             s0 = sa + i * ds
-            y1, in_band, turn = self._rk4(slow, tau, h, s0, ds, y, band if refine > 1 else 0.0)
-            nr = min(refine, math.ceil(turn / resolution)) if in_band else 1
-            if nr > 1:
-                y1 = y
-                for r in range(nr):
-                    y1, _, _ = self._rk4(slow, tau, h, s0 + r * ds / nr, ds / nr, y1, 0.0)
-                refined += 1
+            y1, w = self._rk4(slow, tau, h, s0, ds, y)
+            if refinement is not None:
+                refine, band, resolution = refinement
+                in_band, turn = self._touches(w, band)
+                nr = min(refine, math.ceil(turn / resolution)) if in_band else 1
+                if nr > 1:
+                    y1 = y
+                    for r in range(nr):
+                        y1, _ = self._rk4(slow, tau, h, s0 + r * ds / nr, ds / nr, y1)
+                    refined += 1
             y = y1
         return y, refined
 
@@ -227,28 +234,27 @@ class MultirateScheme:
         worst = 0.0
         refined = 0
         past = self._past_nodes(q, v, h) if extrapolate else []
+        refinement = (refine, band, resolution) if band > 0 else None  # refine = 1: none redone
         for _ in range(intervals):
             y0 = np.concatenate([q[act], v[act], np.zeros(12)])
             slow = [(0.0, start.a[act], start.K[act])]
             if len(past) == 2:  # the multistep interval: one node, at its assembled end
                 slow = [(-2.0, past[0].a[act], past[0].K[act]),
                         (-1.0, past[1].a[act], past[1].K[act]), slow[0]]
-                y, n = self._fine_pass(slow, tau, h, 0.0, 1.0, steps, refine, band,
-                                       resolution, y0)
+                y, n = self._fine_pass(slow, tau, h, 0.0, 1.0, steps, y0, refinement)
                 # The passive guess: the tree terms linear through the last interval's start
                 # and this one's (as the node at s = 1/2 would give them; Newton does the rest).
                 ahead = Node(1.5 * start.a - 0.5 * past[1].a, 1.5 * start.K - 0.5 * past[1].K)
                 q1, v1 = self._tree_predict(q, v, start, ahead, h, 1.0, y)
             else:  # the three-node interval
-                y, _ = self._fine_pass(slow, tau, h, 0.0, 0.5, steps, 1, 0.0, resolution, y0)
+                y, _ = self._fine_pass(slow, tau, h, 0.0, 0.5, steps, y0)
                 middle = self.node(*self._tree_predict(q, v, start, None, h, 0.5, y))
                 slow.append((0.5, middle.a[act], middle.K[act]))
-                y, _ = self._fine_pass(slow, tau, h, 0.5, 1.0, steps, 1, 0.0, resolution, y)
+                y, _ = self._fine_pass(slow, tau, h, 0.5, 1.0, steps, y)
                 q1, v1 = self._tree_predict(q, v, start, middle, h, 1.0, y)
                 end = self.node(q1, v1)
                 slow.append((1.0, end.a[act], end.K[act]))
-                y, n = self._fine_pass(slow, tau, h, 0.0, 1.0, steps, refine, band,
-                                       resolution, y0)
+                y, n = self._fine_pass(slow, tau, h, 0.0, 1.0, steps, y0, refinement)
                 q1[act], v1[act] = y[0:3], y[3:6]
             q, v, residual = self.assemble(q1, v1)
             if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
