@@ -64,7 +64,9 @@ class SavitzkyGolay:
             raise ParameterError("n", n, f"a derivative order from 0 to {self.order}")
         import scipy.signal
 
-        c = scipy.signal.savgol_coeffs(self.window, self.order, deriv=n, use="dot")
+        # scipy's default order reverses c: c is symmetric or antisymmetric, and the
+        # normalisation below takes the sign away, so the order does not matter.
+        c = scipy.signal.savgol_coeffs(self.window, self.order, deriv=n)
         g = c
         for _ in range(n):
             g = np.cumsum(g)[:-1]
@@ -76,8 +78,8 @@ class SavitzkyGolay:
         The first and last half-windows are not meaningful.
         """
         g = self.matched_kernel(n)
-        x = np.asarray(x, dtype=float)
-        flat = x.reshape(x.shape[0], -1)
+        x = np.asarray(x)
+        flat = x.reshape(x.shape[0], -1)  # pragma: no mutate (numpy reads any size < 0 as -1)
         out = np.column_stack([np.convolve(flat[:, j], g[::-1], mode="same")
                                for j in range(flat.shape[1])])
         return out.reshape(x.shape)

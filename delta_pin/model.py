@@ -277,7 +277,8 @@ class DeltaModel:
     def _passive_block(self, theta: np.ndarray, jac: np.ndarray) -> np.ndarray:
         jp = jac[:, self.idx_pas]
         cond = np.linalg.cond(jp)
-        if not cond < SINGULARITY_CONDITION_BOUND:
+        within = cond < SINGULARITY_CONDITION_BOUND  # pragma: no mutate (boundary: measure 0)
+        if not within:
             raise SingularConfigurationError(theta, cond, SINGULARITY_CONDITION_BOUND,
                                              "parallel (passive closure block)")
         return jp
@@ -411,9 +412,10 @@ class DeltaModel:
         jac = self._platform_rows() @ s
         # Scale-free: a platform moving L_a per radian is the regular case; a vanishing
         # singular value of J is a serial singularity (all three may vanish together).
-        smallest = float(np.linalg.svd(jac, compute_uv=False)[-1])
+        smallest = float(np.linalg.svdvals(jac)[-1])
         cond = self.geometry.upper_arm_length / max(smallest, 1e-300)
-        if not cond < SINGULARITY_CONDITION_BOUND:
+        within = cond < SINGULARITY_CONDITION_BOUND  # pragma: no mutate (boundary: measure 0)
+        if not within:
             raise SingularConfigurationError(theta, cond, SINGULARITY_CONDITION_BOUND, "serial")
         return jac
 
@@ -463,7 +465,8 @@ class DeltaModel:
     def potential_energy(self, theta: np.ndarray) -> float:
         """Gravitational potential energy of the assembled chain [J]."""
         q = self.solve_configuration(theta)
-        return float(pin.computePotentialEnergy(self.model, self.data, q))
+        # Its own data: what solve_configuration leaves in self.data is no input to rely on.
+        return float(pin.computePotentialEnergy(self.model, self.model.createData(), q))
 
     def kinetic_energy(self, theta: np.ndarray, theta_dot: np.ndarray) -> float:
         """Kinetic energy of the assembled chain moving at ``theta_dot`` [J]."""

@@ -284,3 +284,28 @@ def test_the_kernel_plant_reloads_its_buffers_unless_the_period_continues_the_la
     fresh = _kernel_plant(distributed, friction).advance_multirate(state.q, state.v, tau, 1e-3)
     np.testing.assert_allclose(again.q, fresh.q, rtol=0, atol=1e-13)
     assert np.max(np.abs(again.q - by_view.q)) > 1e-6
+
+
+@pytest.mark.parametrize(("rates", "sharp", "band", "touches", "turn"), [
+    # joint 1 changes sign (-0.5 .. 0.5): in the band; its spread 1.0 times g5 = 2
+    ([-0.5, -0.2, 0.0, 0.2, 0.5], [2.0, 2.0], 0.5, True, 2.0),
+    # both far from zero: min |w| g5 = 0.4 * 2 = 0.8, not below 0.5
+    ([0.4, 0.5, 0.6, 0.7, 0.8], [2.0, 2.0], 0.5, False, 0.8),
+    # joint 1 near zero: 0.1 * 2 = 0.2 < 0.5
+    ([0.1, 0.2, 0.3, 0.4, 0.5], [2.0, 2.0], 0.5, True, 0.8),
+    # the same sign change on a joint with no sharp friction term asks for nothing
+    ([-0.5, -0.2, 0.0, 0.2, 0.5], [0.0, 2.0], 0.5, False, 0.0),
+])
+def test_the_multirate_band_test_by_hand(rates, sharp, band, touches, turn):
+    """The corrector's band test on five stage rates of joint 1 (joint 2 held at 10 rad/s,
+    far outside): in the band when a rate changes sign or comes within band / g5 of zero,
+    on a joint with a sharp term only; and the largest spread of g5 w over the stages."""
+    from delta_pin.simulation.multirate import MultirateScheme
+
+    class Host(MultirateScheme):
+        _sharp = np.array(sharp)
+
+    w = np.column_stack([rates, [10.0] * 5])
+    got = Host()._touches(w, band)
+    assert got[0] is touches
+    assert got[1] == pytest.approx(turn, rel=1e-15)

@@ -99,9 +99,11 @@ def test_the_history_starts_again_where_the_state_or_the_interval_changes(distri
     v_other = a[-1].v * 0.9
     a += _periods(plant_py, a[-1].q, v_other, [tau] * 2, 1e-3, 1)
     b += _periods(plant_c, b[-1].q, v_other, [tau] * 2, 1e-3, 1)
-    # And the three-node scheme after multistep periods does not extrapolate.
+    # And the three-node scheme after multistep periods does not extrapolate; multistep
+    # periods after it (a cached node, no history) start their history again.
     for plant, runs in ((plant_py, a), (plant_c, b)):
         runs.append(plant.advance_multirate(runs[-1].q, runs[-1].v, tau, 1e-3))
+        runs += _periods(plant, runs[-1].q, runs[-1].v, [tau] * 3, 1e-3, 1)
     for x, y in zip(a, b, strict=True):
         _close(x.q, y.q)
 

@@ -214,3 +214,33 @@ def test_a_delta_mounted_turned_reads_its_arm_azimuths_off_the_tree(sample_state
         np.testing.assert_allclose(turned.forward_kinematics(theta), tree, atol=1e-12)
         np.testing.assert_allclose(tree, quarter @ upright.forward_kinematics(theta),
                                    atol=1e-12)
+
+
+def test_a_motor_whose_axis_is_written_along_x_is_the_same_robot():
+    """Motor 1's joint frame turned 90 degrees about z with its axis written (1, 0, 0), and
+    a fixed joint turning the upper arm back: the same axis in the world, so the same
+    robot. Pinocchio makes it an RX joint (motion subspace (0, 0, 0, 1, 0, 0)) where the
+    others are RY: the known inertia, the platform and M(theta) are the original's."""
+    half_pi = 1.5707963267948966
+    text = urdf_text()
+    old = ('<joint name="motor_1" type="revolute">\n    <parent link="base_link"/>\n'
+           '    <child link="upper_arm_1"/>\n    <origin xyz="0.1 0 0" rpy="0 0 0"/>\n'
+           '    <axis xyz="0 1.0 0"/>')
+    new = (f'<joint name="motor_1" type="revolute">\n    <parent link="base_link"/>\n'
+           f'    <child link="rotor_1"/>\n    <origin xyz="0.1 0 0" rpy="0 0 {half_pi}"/>\n'
+           f'    <axis xyz="1.0 0 0"/>')
+    assert old in text
+    back = (f'<link name="rotor_1"/>\n  <joint name="rotor_1_back" type="fixed">'
+            f'<parent link="rotor_1"/><child link="upper_arm_1"/>'
+            f'<origin xyz="0 0 0" rpy="0 0 {-half_pi}"/></joint>\n  <link name="upper_arm_1">')
+    turned = DeltaModel(text.replace(old, new).replace('<link name="upper_arm_1">', back, 1))
+    upright = DeltaModel(text)
+    jid = turned.model.getJointId("motor_1")
+    assert turned.model.joints[jid].shortname() == "JointModelRX"
+    assert turned._paper_known_inertia() == pytest.approx(upright._paper_known_inertia(),
+                                                          rel=1e-12)
+    theta = np.array([0.3, -0.2, 0.1])
+    np.testing.assert_allclose(turned.full_state(theta).platform_position,
+                               upright.full_state(theta).platform_position, atol=1e-12)
+    np.testing.assert_allclose(turned.dynamics(theta, np.zeros(3))[0],
+                               upright.dynamics(theta, np.zeros(3))[0], rtol=1e-10, atol=1e-12)

@@ -70,6 +70,11 @@ from .outcome import PeriodOutcome
 
 ASSEMBLY_TOLERANCE = 1e-14  # closure residual at which Newton stops [m]
 MAX_NEWTON = 6
+# The friction passes' defaults, for the plants here and SimulationSettings alike.
+FRICTION_STEPS = 4  # fine RK4 steps an interval
+FRICTION_REFINE = 16  # at most this many steps for one that touches the band
+FRICTION_BAND = 3.0  # the band is |w| < FRICTION_BAND / g5 (tanh is 0.995 at its edge)
+FRICTION_RESOLUTION = 0.5  # a refined step moves g5 w by about this at most
 
 
 @dataclass(frozen=True)
@@ -112,10 +117,10 @@ class MultirateScheme:
 
     def _rate(self, slow: list[tuple[float, np.ndarray, np.ndarray]], tau: np.ndarray,
               s: float, y: np.ndarray) -> np.ndarray:
-        weights = [math.prod((s - sj) / (si - sj) for sj, _, _ in slow if sj != si)
-                   for si, _, _ in slow]
-        alpha = sum(w * a for w, (_, a, _) in zip(weights, slow, strict=True))
-        k = sum(w * kk for w, (_, _, kk) in zip(weights, slow, strict=True))
+        alpha = k = 0.0
+        for si, a, kk in slow:  # Lagrange's interpolation through the nodes
+            w = math.prod((s - sj) / (si - sj) for sj, _, _ in slow if sj != si)
+            alpha, k = alpha + w * a, k + w * kk
         g = tau - self.friction_torque(y[3:6])
         return np.concatenate([y[3:6], alpha + k @ g, g, y[6:9], s * g, y[12:15]])
 
@@ -133,11 +138,11 @@ class MultirateScheme:
         return y5, np.array([y[3:6], y2[3:6], y3[3:6], y4[3:6], y5[3:6]])
 
     def _touches(self, w: np.ndarray, band: float) -> tuple[bool, float]:
-        """Whether stage rates ``w`` (5, 3) touch the friction band, and the largest spread of
-        sharp_i * w_i over them.
-        """
-        crosses = (w.min(axis=0) < 0) & (w.max(axis=0) > 0)
-        near = np.min(np.abs(w), axis=0) * self._sharp < band
+        """Whether stage rates ``w`` (5, 3) touch the band; the largest spread of sharp_i w_i."""
+        # A rate of exactly 0, or exactly at the band's edge, is of measure zero: strict or
+        # not, these two comparisons agree.
+        crosses = (w.min(axis=0) < 0) & (w.max(axis=0) > 0)  # pragma: no mutate (measure 0)
+        near = np.min(np.abs(w), axis=0) * self._sharp < band  # pragma: no mutate (measure 0)
         # Only a joint with a sharp friction term has a band to resolve.
         in_band = bool(np.any((crosses | near) & (self._sharp > 0)))
         return in_band, float(np.max(self._sharp * (w.max(axis=0) - w.min(axis=0))))
@@ -211,8 +216,9 @@ class MultirateScheme:
         return q, v, residual
 
     def advance_multirate(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, period: float,
-                          intervals: int = 1, steps: int = 4, refine: int = 16,
-                          band: float = 3.0, resolution: float = 0.5,
+                          intervals: int = 1, steps: int = FRICTION_STEPS,
+                          refine: int = FRICTION_REFINE, band: float = FRICTION_BAND,
+                          resolution: float = FRICTION_RESOLUTION,
                           extrapolate: bool = False) -> PeriodOutcome:
         """One control period with ``tau`` held, in ``intervals`` intervals (module doc).
 

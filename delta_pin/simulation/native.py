@@ -21,6 +21,7 @@ from ..kernel.handle import KernelModel
 from ..kernel.handle import pointer as _ptr
 from ..model import DeltaModel
 from ..parameters import FrictionParameters
+from .multirate import FRICTION_BAND, FRICTION_REFINE, FRICTION_RESOLUTION, FRICTION_STEPS
 from .outcome import PeriodOutcome
 
 
@@ -136,7 +137,7 @@ class NativePlant:
         return a
 
     def advance(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, period: float,
-                substeps: int, refine: int = 1, band: float = 3.0) -> PeriodOutcome:
+                substeps: int, refine: int = 1, band: float = FRICTION_BAND) -> PeriodOutcome:
         """One control period, as :meth:`ClosedChainPlant.advance` (same scheme, in C++)."""
         self._load(q, v, tau)
         pq, pv, ptau, pa1, pinfo = self._ptrs
@@ -145,8 +146,9 @@ class NativePlant:
         return self._outcome(status)
 
     def advance_multirate(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, period: float,
-                          intervals: int = 1, steps: int = 4, refine: int = 16,
-                          band: float = 3.0, resolution: float = 0.5,
+                          intervals: int = 1, steps: int = FRICTION_STEPS,
+                          refine: int = FRICTION_REFINE, band: float = FRICTION_BAND,
+                          resolution: float = FRICTION_RESOLUTION,
                           extrapolate: bool = False) -> PeriodOutcome:
         """One control period by the multirate scheme (:mod:`.multirate`), in C++.
 

@@ -28,7 +28,7 @@ import pinocchio as pin
 from ..exceptions import NonFiniteError
 from ..model import DeltaModel, require_regular_tree, tree_is_regular
 from ..parameters import FrictionParameters
-from .multirate import MultirateScheme
+from .multirate import FRICTION_BAND, MultirateScheme
 from .outcome import PeriodOutcome
 
 __all__ = ["ClosedChainPlant", "PeriodOutcome", "RK4Plant", "require_regular_tree",
@@ -100,14 +100,16 @@ class RK4Plant:
         in_band = False
         if band > 0:
             w = np.array([v, v2, v3, v4, v5])[:, self._act]
-            crosses = (w.min(axis=0) < 0) & (w.max(axis=0) > 0)
-            near = np.min(np.abs(w), axis=0) * self._sharp < band
+            # Strict or not, these agree but on a set of measure zero (a rate of exactly 0,
+            # or exactly at the band's edge).
+            crosses = (w.min(axis=0) < 0) & (w.max(axis=0) > 0)  # pragma: no mutate (measure 0)
+            near = np.min(np.abs(w), axis=0) * self._sharp < band  # pragma: no mutate (measure 0)
             # Only a joint with a sharp friction term has a band to resolve.
             in_band = bool(np.any((crosses | near) & (self._sharp > 0)))
         return q + sixth * (v + 2.0 * (v2 + v3) + v4), v5, in_band
 
     def advance(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, period: float,
-                substeps: int, refine: int = 1, band: float = 3.0) -> PeriodOutcome:
+                substeps: int, refine: int = 1, band: float = FRICTION_BAND) -> PeriodOutcome:
         """One control period with ``tau`` held.
 
         RK4 steps of period / substeps, each redone as ``refine`` steps when it touches the

@@ -36,6 +36,7 @@ from ..kinematics import SINGULARITY_CONDITION_BOUND
 from ..model import DeltaModel
 from ..parameters import FrictionParameters
 from ..trajectories import CartesianTrajectory, Circle, JointReference, joint_reference
+from .multirate import FRICTION_BAND, FRICTION_REFINE, FRICTION_RESOLUTION, FRICTION_STEPS
 from .plant import ClosedChainPlant
 from .result import SimulationResult
 
@@ -66,9 +67,9 @@ class Scheme:
 
 
 SCHEME_TABLE = {s.name: s for s in (
-    Scheme("multirate", "advance_multirate", 1e-3, 16, False,
+    Scheme("multirate", "advance_multirate", 1e-3, FRICTION_REFINE, False,
            "the slow terms exact at three nodes an interval; the default, and the reference"),
-    Scheme("multistep", "advance_multirate", 1e-3, 16, True,
+    Scheme("multistep", "advance_multirate", 1e-3, FRICTION_REFINE, True,
            "the slow terms extrapolated from the exact nodes of the last three interval "
            "starts, one node an interval: about half the cost, for smooth torques"),
     Scheme("rk4", "advance", 2.5e-4, 4, False,
@@ -157,10 +158,10 @@ class SimulationSettings:
     sample_period: float = 1e-3
     scheme: str = "multirate"
     substeps: int | None = None
-    friction_steps: int = 4
+    friction_steps: int = FRICTION_STEPS
     friction_refine: int | None = None
-    friction_band: float = 3.0
-    friction_resolution: float = 0.5
+    friction_band: float = FRICTION_BAND
+    friction_resolution: float = FRICTION_RESOLUTION
     backend: str = "auto"
     noise_variance: float = 1e-3
     seed: int = 0
