@@ -199,7 +199,7 @@ class DeltaModel:
         for k, name in enumerate(self.actuated_names):
             jid = model.getJointId(name)
             shoulder = data.oMi[jid].translation
-            elbow_children = [j for j in range(1, model.njoints) if model.parents[j] == jid]
+            elbow_children = [j for j in range(model.njoints) if model.parents[j] == jid]
             if not elbow_children:
                 raise ModelError(f'<joint name="{name}">', "has no child joint (no elbow)")
             elbow = data.oMi[elbow_children[0]].translation

@@ -180,7 +180,7 @@ class MultirateScheme:
             a_slope = 2.0 * (middle.a - start.a)
             k_slope = 2.0 * (middle.K - start.K)
             v = v + (t * t / (2.0 * h)) * a_slope + k_slope @ y[12:15]
-            q = q + (t * t * t / (6.0 * h)) * a_slope + k_slope @ y[15:18]
+            q = q + (t * t * t / (6.0 * h)) * a_slope + k_slope @ y[15:]
         q[self._act] = y[0:3]
         v[self._act] = y[3:6]
         return q, v
@@ -228,7 +228,7 @@ class MultirateScheme:
         interval; elsewhere, and for the first two intervals, the three-node interval runs.
         The residual returned is the closure residual of the assembled end state [m].
         """
-        tau = np.asarray(tau, dtype=float)
+        tau = np.asarray(tau)
         cache = self._node_cache
         if cache is not None and np.array_equal(cache[0], q) and np.array_equal(cache[1], v):
             start = cache[2]
