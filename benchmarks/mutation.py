@@ -11,6 +11,13 @@ so an interrupted run resumes. Not in CI: a full run takes about an hour here.
 ``'delta_pin.observers*'``); ``--table-only`` prints the table of the results already
 stored. Survivors are listed with their diffs (``mutmut show NAME``) for triage: each is
 killed by a test or explained as equivalent in the README's table.
+
+A line whose every mutant is equivalent (a comparison of floats whose strict and non-strict
+forms differ on a set of measure zero, for one) carries ``# pragma: no mutate (reason)``,
+and mutmut makes no mutants of the expressions that start on it. The table counts them
+anyway: "excluded" is how many mutants those lines would have had (mutmut's own mutation
+generator run on the source with and without the pragmas), and the last column counts
+them as survivors, so that marking a line cannot lower the share.
 """
 
 from __future__ import annotations
@@ -18,12 +25,14 @@ from __future__ import annotations
 import argparse
 import collections
 import fnmatch
+import re
 import subprocess
 import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 MUTMUT = [sys.executable, "-m", "mutmut"]
+PRAGMA = re.compile(r"#\s*pragma:\s*no mutate[^\n]*")
 STATUSES = ("killed", "survived", "timeout", "suspicious", "no tests", "skipped",
             "segfault", "not checked")
 
@@ -52,31 +61,60 @@ def module_of(name: str) -> str:
     return "/".join(parts[1:mangled]) + ".py"
 
 
-def _row(name: str, c: collections.Counter) -> list[str]:
+def excluded_by_pragma(root: Path = ROOT) -> dict[str, int]:
+    """Per module (``simulation/plant.py``), the mutants its ``no mutate`` lines suppress."""
+    from mutmut.mutation.file_mutation import create_mutations  # mutmut 3's generator
+
+    out = {}
+    for path in sorted((root / "delta_pin").rglob("*.py")):
+        code = path.read_text()
+        if not PRAGMA.search(code):
+            continue
+        bare = PRAGMA.sub("", code)
+        module = path.relative_to(root / "delta_pin").as_posix()
+        out[module] = (len(create_mutations(str(path), bare)[1])
+                       - len(create_mutations(str(path), code)[1]))
+    return out
+
+
+def _share(part: int, whole: int) -> str:
+    return f"{100 * part / whole:.1f}%" if whole else "-"
+
+
+def _row(name: str, c: collections.Counter, excluded: int | None) -> list[str]:
     total = sum(c.values())
     checked = total - c["not checked"]
     other = checked - c["killed"] - c["survived"] - c["timeout"]
-    share = f"{100 * c['survived'] / checked:.1f}%" if checked else "-"
-    return [name, str(total), str(checked), str(c["killed"]), str(c["survived"]),
-            str(c["timeout"]), str(other), share]
+    row = [name, str(total), str(checked), str(c["killed"]), str(c["survived"]),
+           str(c["timeout"]), str(other), _share(c["survived"], checked)]
+    if excluded is not None:
+        row += [str(excluded), _share(c["survived"] + excluded, checked + excluded)]
+    return row
 
 
-def table(statuses: dict[str, str]) -> list[list[str]]:
+def table(statuses: dict[str, str], excluded: dict[str, int] | None = None
+          ) -> list[list[str]]:
     """Rows: module, mutants, checked, killed, survived, timed out, other, and the
-    survivors' share of the checked; a last row for all of them.
+    survivors' share of the checked; a last row for all of them. With ``excluded`` (per
+    module, as :func:`excluded_by_pragma`), two more columns: the excluded mutants, and the
+    share of survivors and excluded together among the checked and excluded.
     """
     counts: dict[str, collections.Counter] = collections.defaultdict(collections.Counter)
     for name, status in statuses.items():
         counts[module_of(name)][status] += 1
-    rows = [_row(module, counts[module]) for module in sorted(counts)]
+    ex = None if excluded is None else {m: excluded.get(m, 0) for m in counts}
+    rows = [_row(m, counts[m], None if ex is None else ex[m]) for m in sorted(counts)]
     if len(rows) > 1:
-        rows.append(_row("**all**", sum(counts.values(), collections.Counter())))
+        rows.append(_row("**all**", sum(counts.values(), collections.Counter()),
+                         None if ex is None else sum(ex.values())))
     return rows
 
 
 def markdown(rows: list[list[str]]) -> str:
     header = ["module", "mutants", "checked", "killed", "survived", "timed out", "other",
               "survivors (of checked)"]
+    if rows and len(rows[0]) > len(header):
+        header += ["excluded (no mutate)", "survivors and excluded"]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(r) + " |" for r in rows]
     return "\n".join(lines) + "\n"
@@ -95,7 +133,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.only:  # the table of the modules run, not of every mutant mutmut knows
         statuses = {n: s for n, s in statuses.items()
                     if any(fnmatch.fnmatchcase(n, g) for g in args.only)}
-    rows = table(statuses)
+    rows = table(statuses, excluded_by_pragma())
     text = markdown(rows)
     print(text)
     survivors = sorted(n for n, s in statuses.items() if s == "survived")

@@ -15,6 +15,9 @@ import numpy as np
 
 from .exceptions import ParameterError
 
+# The bandwidth search's log grid: from this fraction of 1 / (window dt), in this many points.
+_GRID_START, _GRID_POINTS = 0.01, 2000
+
 
 @dataclass(frozen=True)
 class SavitzkyGolay:
@@ -77,12 +80,8 @@ class SavitzkyGolay:
 
         The first and last half-windows are not meaningful.
         """
-        g = self.matched_kernel(n)
-        x = np.asarray(x)
-        flat = x.reshape(x.shape[0], -1)  # pragma: no mutate (numpy reads any size < 0 as -1)
-        out = np.column_stack([np.convolve(flat[:, j], g[::-1], mode="same")
-                               for j in range(flat.shape[1])])
-        return out.reshape(x.shape)
+        g = self.matched_kernel(n)[::-1]
+        return np.apply_along_axis(np.convolve, 0, np.asarray(x), g, mode="same")
 
     def bandwidth_hz(self, dt: float, n: int) -> float:
         """Frequency [Hz] where the filter's gain is 3 dB below the ideal (i w)^n.
@@ -107,9 +106,8 @@ class SavitzkyGolay:
 
         # The cut-off is about 1 / (window dt) or above; a hundredth of it, the gain is the
         # ideal's to a few parts in 1e5, so the first grid point is above the floor. The grid
-        # only brackets the first crossing, which Brent's method then finds to xtol whatever
-        # the bracket: other grid ends or counts are equivalent mutants.
-        freqs = np.geomspace(nyquist / (100 * self.window), nyquist, 2000)  # pragma: no mutate
+        # only brackets the first crossing, which Brent's method then finds to xtol.
+        freqs = np.geomspace(nyquist * _GRID_START / self.window, nyquist, _GRID_POINTS)
         below = np.flatnonzero(excess(freqs) < 0)
         if not len(below):
             return nyquist

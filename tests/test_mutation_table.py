@@ -33,3 +33,37 @@ def test_the_table_counts_per_module_and_shares_of_the_checked():
     assert text.splitlines()[0].startswith("| module | mutants | checked |")
     assert m.table({"delta_pin.metrics.x__rms__mutmut_1": "not checked"}) == [
         ["metrics.py", "1", "0", "0", "0", "0", "0", "-"]]
+
+
+def test_excluded_mutants_count_as_survivors_in_the_last_column():
+    m = _module()
+    statuses = {"delta_pin.metrics.x__rms__mutmut_1": "killed",
+                "delta_pin.metrics.x__rms__mutmut_2": "survived",
+                "delta_pin.model.x_f__mutmut_1": "killed"}
+    rows = m.table(statuses, {"metrics.py": 2, "kinematics.py": 5})
+    assert rows == [
+        ["metrics.py", "2", "2", "1", "1", "0", "0", "50.0%", "2", "75.0%"],
+        ["model.py", "1", "1", "1", "0", "0", "0", "0.0%", "0", "0.0%"],
+        ["**all**", "3", "3", "2", "1", "0", "0", "33.3%", "2", "60.0%"],
+    ]
+    assert "| excluded (no mutate) | survivors and excluded |" in m.markdown(rows)
+
+
+def test_every_no_mutate_line_gives_its_reason_and_suppresses_mutants():
+    """A line is kept from mutmut only with a reason in parentheses, and each such file's
+    count of suppressed mutants (mutmut's generator with and without the pragmas) is
+    positive: a pragma that suppresses nothing is a stale one."""
+    import re
+
+    m = _module()
+    root = SCRIPT.parents[1] / "delta_pin"
+    marked = {}
+    for path in root.rglob("*.py"):
+        for k, line in enumerate(path.read_text().splitlines(), 1):
+            if m.PRAGMA.search(line):
+                assert re.search(r"# pragma: no mutate \(\S[^)]*\)$", line), f"{path}:{k}"
+                marked[path.relative_to(root).as_posix()] = True
+    assert marked
+    excluded = m.excluded_by_pragma()
+    assert set(excluded) == set(marked)
+    assert all(n > 0 for n in excluded.values()), excluded

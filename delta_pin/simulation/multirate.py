@@ -139,10 +139,8 @@ class MultirateScheme:
 
     def _touches(self, w: np.ndarray, band: float) -> tuple[bool, float]:
         """Whether stage rates ``w`` (5, 3) touch the band; the largest spread of sharp_i w_i."""
-        # A rate of exactly 0, or exactly at the band's edge, is of measure zero: strict or
-        # not, these two comparisons agree.
-        crosses = (w.min(axis=0) < 0) & (w.max(axis=0) > 0)  # pragma: no mutate (measure 0)
-        near = np.min(np.abs(w), axis=0) * self._sharp < band  # pragma: no mutate (measure 0)
+        crosses = (w.min(axis=0) < 0) & (w.max(axis=0) > 0)
+        near = np.min(np.abs(w), axis=0) * self._sharp < band
         # Only a joint with a sharp friction term has a band to resolve.
         in_band = bool(np.any((crosses | near) & (self._sharp > 0)))
         return in_band, float(np.max(self._sharp * (w.max(axis=0) - w.min(axis=0))))

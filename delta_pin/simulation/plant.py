@@ -100,10 +100,8 @@ class RK4Plant:
         in_band = False
         if band > 0:
             w = np.array([v, v2, v3, v4, v5])[:, self._act]
-            # Strict or not, these agree but on a set of measure zero (a rate of exactly 0,
-            # or exactly at the band's edge).
-            crosses = (w.min(axis=0) < 0) & (w.max(axis=0) > 0)  # pragma: no mutate (measure 0)
-            near = np.min(np.abs(w), axis=0) * self._sharp < band  # pragma: no mutate (measure 0)
+            crosses = (w.min(axis=0) < 0) & (w.max(axis=0) > 0)
+            near = np.min(np.abs(w), axis=0) * self._sharp < band
             # Only a joint with a sharp friction term has a band to resolve.
             in_band = bool(np.any((crosses | near) & (self._sharp > 0)))
         return q + sixth * (v + 2.0 * (v2 + v3) + v4), v5, in_band
