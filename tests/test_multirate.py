@@ -90,6 +90,28 @@ def test_assembly_reaches_the_tolerance_from_a_rough_guess(distributed, state):
     np.testing.assert_allclose(v2, state.v, rtol=0, atol=1e-12)
 
 
+def test_assembly_stops_where_the_closures_hold_or_after_max_newton_steps(distributed, state):
+    """From an assembled state, one residual evaluation and no step: q comes back bit for
+    bit. From passive joints 0.5 rad off, Newton's residuals run 1.4, 0.49, 0.40, 0.29,
+    0.045, 3.8e-3, 6.8e-6, 5.6e-11 m (measured): the cap of MAX_NEWTON = 6 steps stops it
+    between 1e-7 and 1e-4 m, seven evaluations in all."""
+    from delta_pin.simulation.multirate import MAX_NEWTON
+
+    plant = ClosedChainPlant(distributed)
+    calls = []
+    terms = plant.closure_terms
+    plant.closure_terms = lambda q: calls.append(1) or terms(q)
+    q, _, residual = plant.assemble(state.q, state.v)
+    assert len(calls) == 1 and residual <= ASSEMBLY_TOLERANCE
+    np.testing.assert_array_equal(q, state.q)
+    far = state.q.copy()
+    far[distributed.idx_pas] += 0.5
+    calls.clear()
+    _, _, residual = plant.assemble(far, state.v)
+    assert MAX_NEWTON == 6 and len(calls) == MAX_NEWTON + 1
+    assert 1e-7 < residual < 1e-4
+
+
 @pytest.mark.parametrize("off", [0.0, 1e-6])
 def test_null_space_node_equals_the_constraint_dynamics_node(distributed, state, off):
     """The kernel's node (world-frame RNEA and CRBA projected on the closures' null space)
@@ -226,22 +248,26 @@ def test_a_plant_with_massless_links_is_refused_clearly(lumped):
         simulate(lumped, PDController(), settings=SimulationSettings(duration=0.01))
 
 
-@pytest.mark.parametrize(("intervals", "steps", "refine", "resolution"),
-                         [(2, 4, 16, 0.5), (3, 2, 5, 0.25), (1, 6, 1, 0.5)])
+@pytest.mark.parametrize(("intervals", "steps", "refine", "band", "resolution"),
+                         [(2, 4, 16, 3.0, 0.5), (3, 2, 5, 3.0, 0.25), (1, 6, 1, 3.0, 0.5),
+                          (1, 4, 16, 0.5, 0.5), (1, 4, 16, 0.0, 0.5), (2, 4, 16, 3.0, 4.0)])
 def test_kernel_and_python_agree_on_every_step_count_and_on_what_they_refine(
-        distributed, state, intervals, steps, refine, resolution):
+        distributed, state, intervals, steps, refine, band, resolution):
     """Two implementations of the scheme (Python, C++) from a joint at -0.004 rad/s, inside
-    joint 2's friction band, at step counts other than the defaults: the same state to
-    round-off, and the same number of refined fine steps (none when refine = 1)."""
+    joint 2's friction band, at step counts and bands other than the defaults: the same
+    state to round-off, and the same number of refined fine steps (none when refine = 1 or
+    the band is 0). A coarse resolution (4, against g5 w moving by 6.0 to 6.5 in the steps
+    that touch the band here) splits each in two. Joint 2's torque pushes its rate through
+    zero within the period, so a band of 0 has a crossing to ignore."""
     plant_c, plant_py = _kernel_plant(distributed), ClosedChainPlant(distributed)
-    tau = np.array([3.0, -2.0, 1.0])
-    args = (2e-3, intervals, steps, refine, 3.0, resolution)
+    tau = np.array([3.0, 2.0, 1.0])
+    args = (2e-3, intervals, steps, refine, band, resolution)
     a = plant_py.advance_multirate(state.q, state.v, tau, *args)
     b = plant_c.advance_multirate(state.q, state.v, tau, *args)
     for x, y in ((a.q, b.q), (a.v, b.v), (a.platform, b.platform)):
         np.testing.assert_allclose(x, y, rtol=KERNEL_AGREES, atol=KERNEL_AGREES)
     assert plant_py.refined_steps == plant_c.refined_steps
-    assert (plant_py.refined_steps > 0) is (refine > 1)
+    assert (plant_py.refined_steps > 0) is (refine > 1 and band > 0)
 
 
 def test_the_refined_steps_add_up_over_periods_and_a_nan_torque_is_named(distributed, state):
@@ -295,6 +321,8 @@ def test_the_kernel_plant_reloads_its_buffers_unless_the_period_continues_the_la
     ([0.1, 0.2, 0.3, 0.4, 0.5], [2.0, 2.0], 0.5, True, 0.8),
     # the same sign change on a joint with no sharp friction term asks for nothing
     ([-0.5, -0.2, 0.0, 0.2, 0.5], [0.0, 2.0], 0.5, False, 0.0),
+    # ... but a soft one (g5 = 0.5 s/rad, a Coulomb term turning over within 2 rad/s) does
+    ([-0.5, -0.2, 0.0, 0.2, 0.5], [0.5, 2.0], 0.5, True, 0.5),
 ])
 def test_the_multirate_band_test_by_hand(rates, sharp, band, touches, turn):
     """The corrector's band test on five stage rates of joint 1 (joint 2 held at 10 rad/s,

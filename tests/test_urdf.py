@@ -244,3 +244,29 @@ def test_a_motor_whose_axis_is_written_along_x_is_the_same_robot():
                                upright.full_state(theta).platform_position, atol=1e-12)
     np.testing.assert_allclose(turned.dynamics(theta, np.zeros(3))[0],
                                upright.dynamics(theta, np.zeros(3))[0], rtol=1e-10, atol=1e-12)
+
+
+def test_a_motor_with_no_elbow_joint_is_named():
+    """Arm 1's elbow joints fixed (its rod welded to the upper arm) and a two-joint pendulum
+    hung from the base instead, so the passive count still matches the closures: the
+    geometry then finds no joint after motor_1 and says so."""
+    text = urdf_text()
+    for joint in ("elbow_1_hinge", "elbow_1_swing"):
+        old = f'<joint name="{joint}" type="revolute">'
+        assert old in text
+        text = text.replace(old, f'<joint name="{joint}" type="fixed">')
+    pendulum = (
+        '<joint name="swing_a" type="revolute"><parent link="base_link"/>'
+        '<child link="bob_a"/><origin xyz="0 0 -0.05" rpy="0 0 0"/><axis xyz="1 0 0"/>'
+        '<limit lower="-1" upper="1" effort="0" velocity="1"/></joint>\n  <link name="bob_a">'
+        '<inertial><mass value="0.01"/><inertia ixx="1e-6" ixy="0" ixz="0" iyy="1e-6" '
+        'iyz="0" izz="1e-6"/></inertial></link>\n  <joint name="swing_b" type="revolute">'
+        '<parent link="bob_a"/><child link="bob_b"/><origin xyz="0 0 -0.05" rpy="0 0 0"/>'
+        '<axis xyz="0 1 0"/><limit lower="-1" upper="1" effort="0" velocity="1"/></joint>\n'
+        '  <link name="bob_b"><inertial><mass value="0.01"/><inertia ixx="1e-6" ixy="0" '
+        'ixz="0" iyy="1e-6" iyz="0" izz="1e-6"/></inertial></link>\n  ')
+    text = text.replace('<joint name="motor_1" type="revolute">',
+                        pendulum + '<joint name="motor_1" type="revolute">', 1)
+    with pytest.raises(ModelError, match=r'^<joint name="motor_1">: has no child joint '
+                                         r'\(no elbow\)'):
+        DeltaModel(text)

@@ -204,12 +204,14 @@ class MultirateScheme:
         """
         q, v = q.copy(), v.copy()
         pas, act = self._pas, self._act
-        for it in range(MAX_NEWTON + 1):
+        steps = 0
+        while True:
             r, jac = self.closure_terms(q)
             residual = float(np.linalg.norm(r))
-            if residual <= ASSEMBLY_TOLERANCE or it == MAX_NEWTON or not math.isfinite(residual):
+            if residual <= ASSEMBLY_TOLERANCE or steps == MAX_NEWTON or not math.isfinite(residual):
                 break
             q[pas] -= np.linalg.solve(jac[:, pas], r)
+            steps += 1
         v[pas] = -np.linalg.solve(jac[:, pas], jac[:, act] @ v[act])
         return q, v, residual
 
@@ -261,7 +263,7 @@ class MultirateScheme:
                 y, n = self._fine_pass(slow, tau, h, 0.0, 1.0, steps, y0, refinement)
                 q1[act], v1[act] = y[0:3], y[3:6]
             q, v, residual = self.assemble(q1, v1)
-            if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+            if not np.isfinite(np.concatenate([q, v])).all():
                 raise NonFiniteError("plant state", f"theta={q[act]}")
             worst = max(worst, residual)
             refined += n
@@ -269,6 +271,6 @@ class MultirateScheme:
                 past = [*past, start][-2:]
             start = self.node(q, v)
         self._node_cache = (q.copy(), v.copy(), start)
-        self._history = (h, past) if extrapolate else None
+        self._history = (h, past)  # no nodes unless extrapolating
         self.refined_steps += refined
         return PeriodOutcome(q, v, a_start, worst, math.nan, self.platform_position(q))
