@@ -579,6 +579,12 @@ def test_the_convergence_time_is_the_sample_after_the_last_one_outside_the_band(
     assert m.observer_convergence_time == pytest.approx(r.t[701], abs=1e-15)
     r.x1_hat[:] = r.theta + 0.11
     assert compute_metrics(r).observer_convergence_time is None  # 3 sigma, not 4
+    # Settled for exactly the last fifth of the run (from sample 2400 of 3000) counts;
+    # one sample later does not.
+    for settled, expected in ((2400, r.t[2400]), (2401, None)):
+        r.x1_hat[:] = r.theta
+        r.x1_hat[:settled] += 0.11
+        assert compute_metrics(r).observer_convergence_time == expected
 
 
 def test_rho_without_a_recorded_inertia_is_per_unit_inertia_and_duration_counts_samples():

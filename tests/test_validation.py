@@ -327,6 +327,18 @@ def test_a_second_derivative_whose_gain_never_falls_3_db_reports_nyquist():
     assert SavitzkyGolay(window=window, order=order - 2).bandwidth_hz(dt, 2) < 0.5 / dt
 
 
+def test_a_single_precision_log_is_differentiated_in_double_precision():
+    """scipy's filter keeps float32 input in float32 (relative error ~1e-7); the
+    differentiator takes the samples as doubles first, so a float32 log gives exactly what
+    the same values as doubles give."""
+    rng = np.random.default_rng(3)
+    x = np.cumsum(rng.normal(size=(200, 3)), axis=0).astype(np.float32)
+    sg = SavitzkyGolay(window=11, order=3)
+    np.testing.assert_array_equal(sg.derivative(x, 1e-3, 1),
+                                  sg.derivative(x.astype(np.float64), 1e-3, 1))
+    assert sg.derivative(x, 1e-3, 1).dtype == np.float64
+
+
 def test_the_differentiator_needs_a_whole_window_of_samples():
     sg = SavitzkyGolay(window=11, order=3)
     sg.derivative(np.zeros((11, 3)), 1e-3, 1)  # exactly one window is enough
