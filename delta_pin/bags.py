@@ -99,7 +99,7 @@ def _pick_joints(names_found: Sequence[str], wanted: Sequence[str] | None,
             raise LogError(f"joint {absent[0]!r} is not in the messages of {topic}; the "
                            f"names found: {', '.join(names_found) or 'none'}")
         return [names_found.index(n) for n in wanted]
-    if all(n in names_found for n in default):
+    if default and all(n in names_found for n in default):
         return [names_found.index(n) for n in default]
     if len(names_found) == n_joints:
         return list(range(n_joints))

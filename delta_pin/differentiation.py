@@ -87,8 +87,8 @@ class SavitzkyGolay:
         """Frequency [Hz] where the filter's gain is 3 dB below the ideal (i w)^n.
 
         The first crossing on a log grid of 2000 frequencies from far below the filter's
-        cut-off up to Nyquist, refined by Brent's method to 1e-9 Hz; Nyquist when the gain
-        never falls that far (a high degree in a short window can hold the second
+        cut-off up to Nyquist, refined by Brent's method (to scipy's 2e-12 Hz); Nyquist when
+        the gain never falls that far (a high degree in a short window can hold the second
         derivative's gain above it: window 13, degree 12).
         """
         import scipy.optimize
@@ -112,7 +112,7 @@ class SavitzkyGolay:
         if not len(below):
             return nyquist
         return float(scipy.optimize.brentq(lambda f: excess(f)[0], freqs[below[0] - 1],
-                                           freqs[below[0]], xtol=1e-9))
+                                           freqs[below[0]]))
 
     def describe(self, dt: float) -> dict[str, float]:
         """Window, order, delay and bandwidths for records."""

@@ -89,7 +89,8 @@ class DeltaModel:
             model = pin.buildModelFromXML(text)
         except (RuntimeError, ValueError) as exc:
             raise ModelError("URDF", f"Pinocchio could not parse it ({exc})") from exc
-        for jid in range(1, model.njoints):
+        # Joint 0, the universe, passes: Pinocchio reports it as a revolute, nq = nv = 1.
+        for jid in range(model.njoints):
             if model.joints[jid].nq != 1 or model.joints[jid].nv != 1:
                 raise ModelError(f'<joint name="{model.names[jid]}">',
                                  f"has nq = {model.joints[jid].nq} and nv = "

@@ -65,7 +65,7 @@ class ValidationResult:
 
 
 def _n_joints(model: object) -> int:
-    return int(model.known_inertia.shape[0])  # type: ignore[attr-defined]
+    return len(model.known_inertia)  # type: ignore[attr-defined]
 
 
 def validate(log: JointLog | str | Path, model: object,
@@ -88,7 +88,7 @@ def validate(log: JointLog | str | Path, model: object,
     if not isinstance(log, JointLog):
         from .bags import is_bag, read_bag
 
-        log = (read_bag(log, n, default_names=getattr(model, "actuated_names", ()))
+        log = (read_bag(log, n, default_names=tuple(getattr(model, "actuated_names", ())))
                if is_bag(log) else read_log(log, n, settings.time_unit))
     if log.n_joints != n:
         raise ParameterError("log", log.source, f"{n} joints as the model has; it has "

@@ -206,3 +206,28 @@ def test_the_validator_reads_a_bag_path_itself(run, tmp_path, distributed):
     skip = ("zeta_error_rms", "zeta_error_max")
     assert _close(*({k: v for k, v in _figures(s).items() if k not in skip}
                     for s in (from_bag, from_csv)))
+
+
+def test_a_model_without_joint_names_reads_a_bags_three_joints_in_order(run, tmp_path,
+                                                                        distributed):
+    """validate() takes any model with dynamics() and known_inertia. One without
+    ``actuated_names`` reads a bag of exactly three joints in the messages' order (it used
+    to pick none of them), and gives the named model's figures; a bag of four joints is
+    refused, naming what it found."""
+    from delta_pin.exceptions import LogError
+    from delta_pin.validation import validate
+
+    class Bare:  # the protocol and nothing else
+        known_inertia = distributed.known_inertia
+
+        def dynamics(self, theta, theta_dot):
+            return distributed.dynamics(theta, theta_dot)
+
+    bag = run.write_joint_bag(tmp_path / "log.mcap", ("a", "b", "c"))
+    bare = validate(bag, Bare()).summary
+    named = validate(run.write_joint_bag(tmp_path / "named.mcap", NAMES), distributed).summary
+    assert bare.pop("model") == "Bare" and named.pop("model") == "generated:distributed"
+    assert _close(_figures(bare), _figures(named))
+    four = run.write_joint_bag(tmp_path / "four.mcap", ("a", "b", "c", "d"))
+    with pytest.raises(LogError, match=r"name 4 joints \(a, b, c, d\)"):
+        validate(four, Bare())

@@ -270,3 +270,28 @@ def test_a_motor_with_no_elbow_joint_is_named():
     with pytest.raises(ModelError, match=r'^<joint name="motor_1">: has no child joint '
                                          r'\(no elbow\)'):
         DeltaModel(text)
+
+
+def test_joints_named_like_links_leave_the_robot_unchanged():
+    """URDF joints and links have separate names, and Pinocchio makes a JOINT frame and a
+    BODY frame of each. Arm 1's elbow hinge renamed "platform" and its swing "lower_arm_2"
+    (their JOINT frames come before the BODY frames of those links): the platform and the
+    closures are still read off the links, so the robot is the same; and each closure's
+    point frame hangs off its link's BODY frame."""
+    text = urdf_text()
+    renamed = (text.replace('name="elbow_1_hinge"', 'name="platform"')
+               .replace('name="elbow_1_swing"', 'name="lower_arm_2"'))
+    model, upright = DeltaModel(renamed), DeltaModel(text)
+    kinds = [(f.name, f.type) for f in model.model.frames if f.name == "lower_arm_2"]
+    assert kinds == [("lower_arm_2", pin.FrameType.JOINT), ("lower_arm_2", pin.FrameType.BODY)]
+    theta = np.array([0.3, -0.2, 0.1])
+    np.testing.assert_allclose(model.full_state(theta).platform_position,
+                               upright.full_state(theta).platform_position, atol=1e-12)
+    np.testing.assert_allclose(model.dynamics(theta, np.zeros(3))[0],
+                               upright.dynamics(theta, np.zeros(3))[0], rtol=1e-10, atol=1e-12)
+    frames = model.model.frames
+    assert frames[model.platform_frame].type == pin.FrameType.BODY
+    for closure, spec in zip(model.closures, model.extensions.closures, strict=True):
+        for frame, link in ((closure.frame1, spec.link1), (closure.frame2, spec.link2)):
+            parent = frames[frames[frame].parentFrame]
+            assert (parent.name, parent.type) == (link, pin.FrameType.BODY)
