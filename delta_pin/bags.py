@@ -264,13 +264,13 @@ def write_bag(path: str | Path, t: np.ndarray, theta: np.ndarray, theta_dot: np.
                 ns = int(round(float(t[k]) * 1e9))
                 stamp = time_t(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
                 msg = joint_state(header=header_t(stamp=stamp, frame_id=""), name=names,
-                                  position=np.asarray(theta[k], dtype=float),
-                                  velocity=np.asarray(theta_dot[k], dtype=float),
-                                  effort=np.asarray(tau[k], dtype=float))
+                                  position=np.ascontiguousarray(theta[k], dtype=float),
+                                  velocity=np.ascontiguousarray(theta_dot[k], dtype=float),
+                                  effort=np.ascontiguousarray(tau[k], dtype=float))
                 writer.write(joints, ns, store.serialize_cdr(msg, JOINT_STATE))
                 if estimate is not None:
                     est = multi(layout=layout(dim=[], data_offset=0),
-                                data=np.asarray(zeta_hat[k], dtype=float))
+                                data=np.ascontiguousarray(zeta_hat[k], dtype=float))
                     writer.write(estimate, ns, store.serialize_cdr(est, ESTIMATE))
         (stored,) = folder.glob("*" + path.suffix.lower())
         shutil.move(str(stored), path)

@@ -231,3 +231,24 @@ def test_a_model_without_joint_names_reads_a_bags_three_joints_in_order(run, tmp
     four = run.write_joint_bag(tmp_path / "four.mcap", ("a", "b", "c", "d"))
     with pytest.raises(LogError, match=r"name 4 joints \(a, b, c, d\)"):
         validate(four, Bare())
+
+
+def test_the_validator_picks_the_models_joints_out_of_a_bag_with_more(run, tmp_path,
+                                                                      distributed):
+    """A bag with a gripper joint before the three motors, the motors out of order: the
+    model's joint names pick its three, in its order, and the figures are those of the bag
+    that holds only them."""
+    from delta_pin.bags import write_bag
+    from delta_pin.validation import validate
+
+    order = [2, 0, 1]  # the bag's motor columns: motor_3, motor_1, motor_2
+
+    def shuffled(x):
+        # column_stack gives these Fortran-ordered, so their rows are not contiguous
+        return np.column_stack([np.zeros(len(x)), x[:, order]])
+
+    bag = write_bag(tmp_path / "more.mcap", run.t, shuffled(run.theta), shuffled(run.theta_dot),
+                    shuffled(run.tau), ("gripper",) + tuple(NAMES[i] for i in order))
+    more = validate(bag, distributed).summary
+    only = validate(run.write_joint_bag(tmp_path / "only.mcap", NAMES), distributed).summary
+    assert _close(_figures(more), _figures(only))

@@ -295,3 +295,19 @@ def test_joints_named_like_links_leave_the_robot_unchanged():
         for frame, link in ((closure.frame1, spec.link1), (closure.frame2, spec.link2)):
             parent = frames[frames[frame].parentFrame]
             assert (parent.name, parent.type) == (link, pin.FrameType.BODY)
+
+
+def test_arms_may_differ_by_a_part_in_1e9_of_their_length_and_no_more():
+    """The arms' lengths agree to 1e-9 of the largest: arm 2's upper arm 5e-10 longer
+    (relative) loads, 2e-9 longer is refused with its lengths."""
+    text = urdf_text()
+    old = _ELBOW_2
+    assert old in text
+    for factor, refused in ((1 + 5e-10, False), (1 + 2e-9, True)):
+        new = old.replace("0.18", repr(0.18 * factor))
+        if refused:
+            with pytest.raises(ModelError, match=r"arms differ in L_a"):
+                DeltaModel(text.replace(old, new))
+        else:
+            assert DeltaModel(text.replace(old, new)).geometry.upper_arm_length == \
+                pytest.approx(0.18, rel=1e-9)
