@@ -217,15 +217,27 @@ def test_the_known_inertia_may_be_given_three_ways(given, params):
 
 @pytest.mark.parametrize("bad", [(0.004, 0.0, 0.004), (0.004, -0.001, 0.004), (0.004, 0.004),
                                  [[0.004, 1e-4, 0.0], [1e-4, 0.004, 0.0], [0.0, 0.0, 0.004]],
-                                 np.ones((3, 3, 1))],
-                         ids=["zero", "negative", "two_values", "not_diagonal", "three_axes"])
+                                 np.ones((3, 3, 1)), [[0.004]], [[0.004, 0.005, 0.006]]],
+                         ids=["zero", "negative", "two_values", "not_diagonal", "three_axes",
+                              "one_by_one_matrix", "one_by_three_matrix"])
 def test_a_known_inertia_that_is_not_a_positive_diagonal_is_refused(bad, params):
+    """Refused with the value given: a matrix must be (3, 3), so a 1 x 1 or 1 x 3 one is not
+    read as a scalar or as three values."""
     from delta_pin import ParameterError
     from delta_pin.urdf_writer import urdf_text
 
-    with pytest.raises(ParameterError, match=r"(?s)known_inertia.*positive scalar, 3 values or "
+    with pytest.raises(ParameterError, match=r"(?s)known_inertia=.*(0\.004|1\.).* is invalid.*"
+                                             r"positive scalar, 3 values or "
                                              r"a \(3, 3\) diagonal matrix"):
         DeltaModel(urdf_text(params), known_inertia=bad)
+
+
+def test_a_known_inertia_given_in_integers_is_kept_in_floats(params):
+    from delta_pin.urdf_writer import urdf_text
+
+    model = DeltaModel(urdf_text(params), known_inertia=(1, 2, 3))
+    assert model.known_inertia.dtype == np.float64
+    np.testing.assert_array_equal(np.diag(model.known_inertia), [1.0, 2.0, 3.0])
 
 
 def test_the_velocity_map_takes_the_given_configuration_and_names_a_singular_block(distributed):
@@ -300,3 +312,26 @@ def test_newton_names_a_stall_and_a_singular_guess(params):
     with pytest.raises(SingularConfigurationError) as info:
         model._newton(theta, locked)
     assert info.value.theta == tuple(theta) and info.value.bound == SINGULARITY_CONDITION_BOUND
+
+
+def test_a_tree_with_one_massless_degree_of_freedom_is_not_regular():
+    """Arm 1's rod a point mass on its elbow hinge's axis (0.05 m along it, no rotational
+    inertia): the hinge then moves no mass, so the tree's mass matrix has exactly one zero
+    eigenvalue (the next is 1e-4 kg m^2) and the tree cannot be a constraintDynamics plant."""
+    from delta_pin.model import tree_is_regular
+    from delta_pin.urdf_writer import urdf_text
+
+    old = ('<link name="lower_arm_1">\n    <inertial>\n      <origin xyz="0 0 -0.2175" '
+           'rpy="0 0 0"/>\n      <mass value="0.055"/>\n      <inertia ixx="0.00086728125" '
+           'ixy="0" ixz="0" iyy="0.00086728125" iyz="0" izz="0"/>')
+    new = ('<link name="lower_arm_1">\n    <inertial>\n      <origin xyz="0 0.05 0" '
+           'rpy="0 0 0"/>\n      <mass value="0.055"/>\n      <inertia ixx="0" ixy="0" '
+           'ixz="0" iyy="0" iyz="0" izz="0"/>')
+    text = urdf_text()
+    assert old in text
+    model = DeltaModel(text.replace(old, new))
+    mass = pin.crba(model.model, model.data, model.full_state(np.zeros(3)).q)
+    eig = np.linalg.eigvalsh(mass)
+    assert abs(eig[0]) < 1e-15 and eig[1] > 1e-5
+    assert not tree_is_regular(model)
+    assert tree_is_regular(DeltaModel(text))

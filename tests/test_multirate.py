@@ -242,7 +242,9 @@ def test_computed_torque_gives_the_same_torque_compiled_or_not(distributed, lump
 def test_a_plant_with_massless_links_is_refused_clearly(lumped):
     from delta_pin import ModelError
 
-    with pytest.raises(ModelError, match="distributed mass model"):
+    with pytest.raises(ModelError, match=r"^plant model 'generated:lumped' \(lumped masses\): "
+                                         r"its tree mass matrix is singular.*distributed mass "
+                                         r"model"):
         ClosedChainPlant(lumped)
     with pytest.raises(ModelError, match="singular"):
         simulate(lumped, PDController(), settings=SimulationSettings(duration=0.01))
