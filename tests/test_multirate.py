@@ -237,6 +237,12 @@ def test_computed_torque_gives_the_same_torque_compiled_or_not(distributed, lump
         ctl.reset(1e-3)
         ctl._terms = None  # the Python path
         np.testing.assert_allclose(ctl.update(*args), tau, rtol=1e-12, atol=1e-12)
+    # Before any reset the model's terms come from the model itself.
+    theta, w = np.array([0.1, 0.2, -0.1]), np.array([0.3, -0.2, 0.1])
+    mass, coriolis, grav = distributed.dynamics(theta, w)
+    got = ComputedTorqueController(distributed).model_terms(theta, w)
+    np.testing.assert_array_equal(got[0], mass)
+    np.testing.assert_array_equal(got[1], coriolis + grav)
 
 
 def test_a_plant_with_massless_links_is_refused_clearly(lumped):

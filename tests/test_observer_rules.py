@@ -246,6 +246,11 @@ def test_a_reset_observer_shows_float_zeros_and_refuses_the_wrong_number_of_join
     assert obs.x1_hat.tolist() == [0.25] * 3 and obs.x2_hat.tolist() == [-1.0] * 3
     obs.x1_hat = np.array([1, 2, 3])
     assert obs.x1_hat.dtype == np.float64 and obs.x1_hat.tolist() == [1.0, 2.0, 3.0]
+    obs.z2 = [0.5, 0, 2]  # each state its own list
+    assert obs.z2.tolist() == [0.5, 0.0, 2.0] and obs.z1.tolist() == [0.0] * 3
+    # On the class, each state is its documented descriptor (help() and the docs read it).
+    assert "position estimate" in SuperTwistingObserver.x1_hat.__doc__
+    assert "second injection" in SuperTwistingObserver.z2.__doc__
     for bad in (np.zeros(2), np.zeros(4)):
         with pytest.raises(ValueError):
             obs.estimate(bad)
@@ -258,3 +263,13 @@ def test_a_reset_observer_shows_float_zeros_and_refuses_the_wrong_number_of_join
     for theta, theta_d in ((np.zeros(2), np.zeros(3)), (np.zeros(3), np.zeros(2))):
         with pytest.raises(ValueError):
             ctl.update(0.0, theta, theta_d, np.zeros(3), np.zeros(3))
+
+
+def test_the_published_conditions_at_their_bounds():
+    """At equality, in exact floats: Levant (1998) asks l1^2 >= 4 rho (l2 + rho) / (l2 - rho),
+    which l1 = 2, l2 = 1.5, rho = 0.5 meets (4 = 4); Davila, Fridman and Levant (2005) ask
+    l1 > sqrt(2 / (l2 - rho)) (l2 + rho), which l1 = 3, l2 = 2.5, rho = 0.5 misses (3 = 3)."""
+    from delta_pin.observers.gain_conditions import davila_2005, levant_1998
+
+    assert levant_1998(2.0, 1.5, 0.5) and not levant_1998(1.9999999, 1.5, 0.5)
+    assert not davila_2005(3.0, 2.5, 0.5) and davila_2005(3.0000001, 2.5, 0.5)

@@ -61,8 +61,8 @@ class ComputedTorqueController(Controller):
         diag = diagonal_inertia(model.known_inertia if known_inertia is None else known_inertia)
         self.kp = np.asarray(self.pd.kp) / diag
         self.kd = np.asarray(self.pd.kd) / diag
-        self._rate: DirtyDerivative | None = None
-        self._terms = None
+        self._rate: DirtyDerivative  # set by reset()
+        self._terms = None  # the compiled terms, once reset() has built them
 
     def reset(self, sample_period: float) -> None:
         self._rate = DirtyDerivative(self.pd.n, sample_period, self.pd.discretisation)

@@ -90,10 +90,19 @@ def _floats(value) -> list[float]:
     return [float(x) for x in np.ravel(value)]
 
 
-def _float_state(attr: str, doc: str) -> property:
-    """A state kept in ``attr`` as Python floats, one per joint, read as an array."""
-    return property(lambda self: np.array(getattr(self, attr)),
-                    lambda self, value: setattr(self, attr, _floats(value)), doc=doc)
+class _FloatState:
+    """A state kept in the instance's ``attr`` as Python floats, one per joint, as an array."""
+
+    def __init__(self, attr: str, doc: str) -> None:
+        self.attr, self.__doc__ = attr, doc
+
+    def __get__(self, obj: object, owner: type | None = None):
+        if obj is None:  # on the class: the descriptor, for its documentation
+            return self
+        return np.array(getattr(obj, self.attr))
+
+    def __set__(self, obj: object, value) -> None:
+        setattr(obj, self.attr, _floats(value))
 
 
 class SuperTwistingObserver:
@@ -115,10 +124,10 @@ class SuperTwistingObserver:
     # The observer runs once a sample on three joints, where a numpy operation costs ten
     # times the arithmetic it does, so its state is kept as Python floats, one per joint
     # (README, "Speed"), and shown as arrays.
-    x1_hat = _float_state("_x1", "The position estimate x1_hat (n,) [rad].")
-    x2_hat = _float_state("_x2", "The rate estimate x2_hat (n,) [rad/s].")
-    z1 = _float_state("_z1", "The first injection z1 of the last estimate (n,) [rad/s].")
-    z2 = _float_state("_z2", "The second injection z2 of the last estimate (n,) [rad/s^2].")
+    x1_hat = _FloatState("_x1", "The position estimate x1_hat (n,) [rad].")
+    x2_hat = _FloatState("_x2", "The rate estimate x2_hat (n,) [rad/s].")
+    z1 = _FloatState("_z1", "The first injection z1 of the last estimate (n,) [rad/s].")
+    z2 = _FloatState("_z2", "The second injection z2 of the last estimate (n,) [rad/s^2].")
 
     def reset(self) -> None:
         """Back to the initial estimates."""
