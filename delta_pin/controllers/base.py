@@ -95,7 +95,7 @@ class DirtyDerivative:
         """Feed the next sample; return the derivative estimate [unit of x / s]."""
         if self._last is None:  # no derivative kick on the first sample
             self._last = x.copy()
-            self.value = np.zeros_like(x)
+            self.value = 0.0  # the recursion's start: it returns zeros shaped like x
         self.value = self._a * self.value + self._b * (x - self._last)
         self._last = x.copy()
         return self.value
