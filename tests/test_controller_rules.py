@@ -46,8 +46,9 @@ def test_the_filtered_derivative_has_the_poles_of_its_discretisation(form, pole)
     n, period = 100.0, 1e-3
     filt = DirtyDerivative(n, period, form)
     assert filt._a == pytest.approx(pole(n * period), rel=1e-14)
+    assert filt.value is None  # no estimate before the first sample
     out = [filt.update(np.array([k * period])) for k in range(2000)]
-    assert out[0][0] == 0.0  # no kick on the first sample
+    assert out[0].shape == (1,) and out[0][0] == 0.0  # no kick on the first sample
     assert out[-1][0] == pytest.approx(1.0, abs=1e-12)
     with pytest.raises(ParameterError, match="N T < 2 for forward_euler"):
         DirtyDerivative(2500.0, period, "forward_euler")

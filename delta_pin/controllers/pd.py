@@ -12,7 +12,7 @@ class PDLaw:
 
     def __init__(self, gains: PDGains) -> None:
         self.gains = gains
-        self._kp, self._kd = np.asarray(gains.kp, dtype=float), np.asarray(gains.kd, dtype=float)
+        self._kp, self._kd = np.asarray(gains.kp), np.asarray(gains.kd)  # PDGains holds floats
         self._derivative: DirtyDerivative | None = None
 
     def reset(self, sample_period: float) -> None:
