@@ -309,21 +309,21 @@ class DeltaModel:
         pin.framesForwardKinematics(model, data, q_guess)
         rot = data.oMf[self.platform_frame].rotation
         base = data.oMf[self.platform_frame].translation
-        targets = [p + rot @ (data.oMf[c.frame2].translation - base) for c in self.closures]
+        goals = [(c, p + rot @ (data.oMf[c.frame2].translation - base)) for c in self.closures]
         q = q_guess.copy()
         q[self.idx_act] = theta
         for _ in range(_MAX_NEWTON):
             pin.computeJointJacobians(model, data, q)
             pin.updateFramePlacements(model, data)
             r, rows = [], []
-            for c, t in zip(self.closures, targets, strict=True):
+            for c, t in goals:
                 for f in (c.frame1, c.frame2):
                     r.append(data.oMf[f].translation - t)
                     rows.append(pin.getFrameJacobian(model, data, f, _LWA)[:3, self.idx_pas])
             r_all = np.concatenate(r)
             if np.linalg.norm(r_all) < 1e-12:
                 break
-            q[self.idx_pas] -= np.linalg.lstsq(np.vstack(rows), r_all, rcond=None)[0]
+            q[self.idx_pas] -= np.linalg.lstsq(np.vstack(rows), r_all)[0]  # numpy 2's cutoff
         return self._checked_branch(theta, self._newton(theta, q))
 
     def _checked_branch(self, theta: np.ndarray, q: np.ndarray) -> np.ndarray:
@@ -377,7 +377,7 @@ class DeltaModel:
         theta = _check_theta(theta)
         theta_dot = np.zeros(3) if theta_dot is None else _check_theta(theta_dot)
         q = self.solve_configuration(theta)
-        s = self.velocity_map(theta, q)
+        s = self._velocity_map(theta, self._closure_jacobian(q))[0]
         v = s @ theta_dot
         p = self.data.oMf[self.platform_frame].translation.copy()
         p_dot = self._platform_rows() @ v
