@@ -123,7 +123,10 @@ class DeltaParameters:
 
 
 def _vector(name: str, value: object) -> tuple[float, ...]:
-    values = tuple(float(v) for v in np.atleast_1d(np.asarray(value, dtype=float)))
+    try:
+        values = tuple(float(v) for v in np.atleast_1d(np.asarray(value)))
+    except (TypeError, ValueError):  # words, None, a mapping, a matrix
+        raise ParameterError(name, value, "a number or a sequence of numbers") from None
     if not values:
         raise ParameterError(name, value, "at least one value")
     for i, v in enumerate(values):
@@ -221,7 +224,7 @@ class FrictionParameters:
         Section 6 (Ref. [37]): g1 (tanh(g2 w) - tanh(g3 w)) + g4 tanh(g5 w) + g6 w.
         """
         g1, g2, g3, g4, g5, g6 = self._arrays
-        w = np.asarray(theta_dot, dtype=float)
+        w = np.asarray(theta_dot)
         if not self._stribeck:  # g2 = g3 (Table I) or g1 = 0: the same result, to the bit
             return g4 * np.tanh(g5 * w) + g6 * w
         return g1 * (np.tanh(g2 * w) - np.tanh(g3 * w)) + g4 * np.tanh(g5 * w) + g6 * w

@@ -87,6 +87,13 @@ def test_friction_names_its_bad_values():
     assert str(caught.value) == ("gamma6[1]=-0.9 is invalid: expected a non-negative "
                                  "finite number")
     assert FrictionParameters().torque([1, 0, -1]).dtype == float  # integer rates are fine
+    # Not numbers at all: named, not numpy's or float()'s own error.
+    for bad in ("abc", None, {"a": 1}, [[0.1, 0.2], [0.3, 0.4]], [0.1, "x"]):
+        with pytest.raises(ParameterError) as caught:
+            FrictionParameters(gamma1=bad)
+        assert str(caught.value) == (f"gamma1={bad!r} is invalid: expected a number or a "
+                                     f"sequence of numbers")
+    assert FrictionParameters(gamma1=("0.5",) * 3).gamma1 == (0.5,) * 3  # numbers as text
 
 
 def test_friction_from_a_dictionary_names_what_is_wrong():

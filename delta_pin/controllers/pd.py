@@ -13,7 +13,7 @@ class PDLaw:
     def __init__(self, gains: PDGains) -> None:
         self.gains = gains
         self._kp, self._kd = np.asarray(gains.kp), np.asarray(gains.kd)  # PDGains holds floats
-        self._derivative: DirtyDerivative | None = None
+        self._derivative: DirtyDerivative  # set by reset()
 
     def reset(self, sample_period: float) -> None:
         """Clear the derivative filter for a run sampled every ``sample_period`` [s]."""
