@@ -106,7 +106,7 @@ class SavitzkyGolay:
 
         # The cut-off is about 1 / (window dt) or above; a hundredth of it, the gain is the
         # ideal's to a few parts in 1e5, so the first grid point is above the floor. The grid
-        # only brackets the first crossing, which Brent's method then finds to xtol.
+        # only brackets the first crossing, which Brent's method then finds to its tolerance.
         freqs = np.geomspace(nyquist * _GRID_START / self.window, nyquist, _GRID_POINTS)
         below = np.flatnonzero(excess(freqs) < 0)
         if not len(below):
