@@ -52,16 +52,12 @@ class RK4Plant:
 
     def _init_friction(self, friction: FrictionParameters) -> None:
         self.friction = friction
-        self._g = [np.array(getattr(friction, f"gamma{k}")) for k in range(1, 7)]
         self._sharp = sharp_rates(friction)
         self.refined_steps = 0
 
     def friction_torque(self, theta_dot: np.ndarray) -> np.ndarray:
-        """tau_F at the actuated rates [N m] (Section 6 friction law)."""
-        g1, g2, g3, g4, g5, g6 = self._g
-        # The Stribeck term is exactly 0 where g2 = g3 (Table I) or g1 = 0.
-        return (g4 * np.tanh(g5 * theta_dot) + g6 * theta_dot
-                + g1 * (np.tanh(g2 * theta_dot) - np.tanh(g3 * theta_dot)))
+        """tau_F at the actuated rates [N m] (Section 6 friction law, the parameters' own)."""
+        return self.friction.torque(theta_dot)
 
     def acceleration(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Accelerations under actuated torques ``tau`` minus friction."""
