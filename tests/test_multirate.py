@@ -19,6 +19,7 @@ ONE_PERIOD_RATE = 1e-6  # the same, theta_dot [rad/s]: set by friction_resolutio
 KERNEL_AGREES = 1e-13  # compiled kernel against the Python reference, relative
 NODE_AGREES = 1e-12  # the kernel's null-space node against constraintDynamics, relative
 CLOSURE_M = 1e-13  # the state's closure residual: assembled to the Newton tolerance
+RCOND_AGREES = 1e-10  # the kernel's 1 / cond_1 of the passive block against numpy's
 
 
 def _kernel_plant(model, friction=None):
@@ -154,6 +155,15 @@ def test_kernel_matches_the_python_reference(distributed, state):
     for bad in ({"intervals": 1.5}, {"steps": 0}, {"refine": "16"}):
         with pytest.raises(ParameterError, match=next(iter(bad))):
             plant_c.advance_multirate(q, v, tau, 1e-3, **bad)
+
+
+def test_kernel_rcond_is_the_passive_blocks_exact_one_norm_condition(distributed, state):
+    """The guard's number: 1 / cond_1(J_p) of the end state, from numpy on the model's J."""
+    plant_c, plant_py = _kernel_plant(distributed), ClosedChainPlant(distributed)
+    out = plant_c.advance_multirate(state.q, state.v, np.array([3.0, -2.0, 1.0]), 1e-3)
+    _, jac = plant_py.closure_terms(out.q)
+    expected = 1.0 / np.linalg.cond(jac[:, distributed.idx_pas], 1)
+    assert out.rcond == pytest.approx(expected, rel=RCOND_AGREES)
 
 
 def test_the_logged_acceleration_is_exact_at_the_logged_state(distributed):

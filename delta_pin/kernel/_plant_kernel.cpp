@@ -49,10 +49,15 @@ struct NodeWork {
   pin::container::aligned_vector<pin::Inertia> Io, Ic;  // body, then composite (world)
   std::vector<Eigen::Vector3d> axis;  // each joint's axis in its frame
   std::vector<bool> revolute;
+  // Whether a body has mass or rotational inertia. A massless one (the hinge between a Delta's
+  // two elbow joints, the platform's first two slides) has a zero world inertia and no body
+  // force, so both are left at zero rather than computed (a sixth of a node's work).
+  std::vector<bool> massive;
   Eigen::VectorXd a0, bias, r;  // r: the closure gaps x1 - x2 at the node's q [m]
   Eigen::MatrixXd M;        // the tree's mass matrix (nv x nv)
   Eigen::MatrixXd J;        // closure Jacobian d(x1 - x2)/dv (3 nc x nv)
   Eigen::MatrixXd Jp, rhs, X;  // its passive block; [J_a | gamma]; J_p^-1 of that
+  Eigen::MatrixXd inverse, eye;  // J_p^-1 (velocity_map's condition number) and I
   Eigen::MatrixXd Ja;       // its actuated block, and the passive rates it maps to
   Eigen::VectorXd vp;
   Eigen::MatrixXd S_, MS;   // dv/dtheta_dot on the closures (nv x 3) and M S
@@ -199,7 +204,7 @@ void node_kinematics(Plant& P, const Eigen::VectorXd& q) {
     const Eigen::Vector3d u = oMi.rotation() * N.axis[j];
     if (N.revolute[j]) N.S[j] = pin::Motion(oMi.translation().cross(u), u);
     else N.S[j] = pin::Motion(u, Eigen::Vector3d::Zero());
-    N.Io[j] = oMi.act(m.inertias[j]);
+    if (N.massive[j]) N.Io[j] = oMi.act(m.inertias[j]);
   }
   N.J.setZero(3 * nc, nv);
   N.r.resize(3 * nc);
@@ -222,10 +227,17 @@ void node_kinematics(Plant& P, const Eigen::VectorXd& q) {
 
 // The passive rates that keep the closures at the actuated rates of v, from the Jacobian of
 // the last node_kinematics call (v = S(q) theta_dot exactly); rcond receives the passive
-// block's condition estimate.
+// block's reciprocal condition number (1-norm).
 void velocity_map(Plant& P, Eigen::VectorXd& v, double* rcond) {
   NodeWork& N = P.nw;
-  *rcond = N.lu.rcond();
+  // The passive block's reciprocal condition number in the 1-norm, exactly: its inverse from
+  // the factorisation costs two thirds of Eigen's estimate of the same number (lu.rcond()).
+  // A singular block (an inverse that is not finite) has 0.
+  if (N.eye.rows() != N.Jp.cols()) N.eye.setIdentity(N.Jp.cols(), N.Jp.cols());
+  N.inverse.noalias() = N.lu.solve(N.eye);
+  const double norm_inverse = N.inverse.cwiseAbs().colwise().sum().maxCoeff();
+  const double norm = N.Jp.cwiseAbs().colwise().sum().maxCoeff();
+  *rcond = std::isfinite(norm_inverse) && norm_inverse > 0 ? 1.0 / (norm * norm_inverse) : 0.0;
   N.Ja.resize(N.J.rows(), 3);
   Eigen::Vector3d wa;
   for (int k = 0; k < 3; ++k) {
@@ -319,7 +331,10 @@ void node_dynamics(Plant& P, const Eigen::VectorXd& v, Node& n) {
     const pin::Motion sw = N.S[j] * v[m.idx_vs[j]];
     N.vel[j] = N.vel[p] + sw;
     N.acc[j] = N.acc[p] + N.vel[p].cross(sw);
-    N.F[j] = N.Io[j] * (N.acc[j] - m.gravity) + N.vel[j].cross(N.Io[j] * N.vel[j]);
+    if (N.massive[j])
+      N.F[j] = N.Io[j] * (N.acc[j] - m.gravity) + N.vel[j].cross(N.Io[j] * N.vel[j]);
+    else
+      N.F[j].setZero();
     N.Ic[j] = N.Io[j];
   }
   for (int j = nj - 1; j >= 1; --j) {  // children come after their parents
@@ -426,12 +441,21 @@ template <int N>
 using Reduced = Eigen::Matrix<double, N, 1>;
 using Aug = Reduced<18>;
 
+// The slow terms at one stage time s of a step, evaluated once for the stages that share it.
+struct SlowAt {
+  double s;
+  Eigen::Vector3d alpha;
+  Eigen::Matrix3d K;
+  SlowAt(const Slow& c, double s_) : s(s_) { c.at(s, alpha, K); }
+};
+
 template <int N>
-void reduced_rate(const Plant& P, const Slow& c, const double* tau, double s,
-                  const Reduced<N>& y, Reduced<N>& dy) {
-  Eigen::Vector3d al, g;
-  Eigen::Matrix3d k;
-  c.at(s, al, k);
+void reduced_rate(const Plant& P, const SlowAt& c, const double* tau, const Reduced<N>& y,
+                  Reduced<N>& dy) {
+  const double s = c.s;
+  const Eigen::Vector3d& al = c.alpha;
+  const Eigen::Matrix3d& k = c.K;
+  Eigen::Vector3d g;
   for (int i = 0; i < 3; ++i) g[i] = tau[i] - friction(P, i, y[3 + i]);
   dy.template segment<3>(0) = y.template segment<3>(3);
   dy.template segment<3>(3) = al + k * g;
@@ -451,13 +475,14 @@ bool rk4_reduced(const Plant& P, const Slow& c, const double* tau, double h, dou
                  double ds, Reduced<N>& y, double band, double* turn = nullptr) {
   const double dt = h * ds;
   Reduced<N> k1, k2, k3, k4;
-  reduced_rate<N>(P, c, tau, s0, y, k1);
+  const SlowAt first(c, s0), middle(c, s0 + 0.5 * ds), last(c, s0 + ds);  // k2, k3 share one
+  reduced_rate<N>(P, first, tau, y, k1);
   const Reduced<N> y2 = y + 0.5 * dt * k1;
-  reduced_rate<N>(P, c, tau, s0 + 0.5 * ds, y2, k2);
+  reduced_rate<N>(P, middle, tau, y2, k2);
   const Reduced<N> y3 = y + 0.5 * dt * k2;
-  reduced_rate<N>(P, c, tau, s0 + 0.5 * ds, y3, k3);
+  reduced_rate<N>(P, middle, tau, y3, k3);
   const Reduced<N> y4 = y + dt * k3;
-  reduced_rate<N>(P, c, tau, s0 + ds, y4, k4);
+  reduced_rate<N>(P, last, tau, y4, k4);
   const Reduced<N> y5 = y + (dt / 6.0) * (k1 + 2.0 * (k2 + k3) + k4);
   bool in_band = false;
   if (band > 0) {
@@ -528,7 +553,8 @@ void tree_predict(const Plant& P, const Eigen::VectorXd& q0, const Eigen::Vector
 
 // Put (q, v) on the closures at the actuated (theta, w) they hold: Newton on the passive
 // coordinates from q's, then the velocity map at the final configuration. Returns the
-// closure residual of the result [m]; rcond receives the passive block's condition estimate.
+// closure residual of the result [m]; rcond receives the passive block's reciprocal condition
+// number (1-norm).
 // It leaves node_kinematics at the result, so the node there needs only node_dynamics.
 double assemble(Plant& P, Eigen::VectorXd& q, Eigen::VectorXd& v, double* rcond) {
   Work& W = P.w;
@@ -607,9 +633,12 @@ void* dp_plant_create(int njoints, const int* parents, const int* types, const d
     N.Ic.assign(nj1, pin::Inertia::Zero());
     N.axis.assign(nj1, Eigen::Vector3d::Zero());
     N.revolute.assign(nj1, false);
+    N.massive.assign(nj1, false);
     for (int j = 1; j < nj1; ++j) {  // the joint types add_joint accepted
       const int t = types[j];
       N.revolute[j] = t <= 2 || t == 6;
+      const pin::Inertia& body = P->model.inertias[j];
+      N.massive[j] = body.mass() != 0.0 || !body.inertia().matrix().isZero(0.0);
       if (t <= 5) N.axis[j][t % 3] = 1.0;
       else N.axis[j] = Eigen::Map<const Eigen::Vector3d>(axes + 3 * j);
     }
@@ -669,7 +698,7 @@ void dp_plant_acceleration(void* handle, const double* q, const double* v, const
 // that touches the friction's sharp band is redone as `refine` steps, when refine > 1),
 // each followed by the projection onto the closures. q and v are updated in place; a1 (nv) receives the
 // acceleration at the start (the true theta_ddot of the sample); info[0] the largest
-// closure residual found before a projection [m], info[1] the reciprocal condition estimate of the passive
+// closure residual found before a projection [m], info[1] the reciprocal condition number (1-norm) of the passive
 // block, info[2] the number of refined steps, info[3..5] the platform point at the projected
 // configuration [m]. Returns 0, or 1 when the state is not finite.
 int dp_plant_advance(void* handle, double* q, double* v, const double* tau, double period,

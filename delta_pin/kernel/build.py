@@ -38,7 +38,9 @@ _DEFINES = ["-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30"
             "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION"]
 # No -march=native: it changes Eigen's vectorisation and alignment, so the kernel's Eigen
 # types would no longer match those compiled into libpinocchio_default (it crashes).
-_FLAGS = ["-O2", "-shared", "-fPIC", "-std=c++17", "-DNDEBUG"]
+# -O3 rather than -O2: the paper run's kernel time is 8% shorter (the same floats to the bit:
+# neither level reorders floating-point arithmetic), for about the same build time and memory.
+_FLAGS = ["-O3", "-shared", "-fPIC", "-std=c++17", "-DNDEBUG"]
 #: What a fallback to the Python plant costs, as measured by ``delta-pin bench``.
 PYTHON_PLANT_SLOWDOWN = "4-5x slower"
 #: What a build costs, once (measured on a 2-core machine).

@@ -19,7 +19,8 @@ class PeriodOutcome(NamedTuple):
         residual_before: the closure residual the period reports [m]: for the RK4 scheme
             the largest found before a projection (the integrator's drift); for the
             multirate scheme that of the assembled end state; for MuJoCo its violation.
-        rcond: reciprocal condition estimate of the passive block (NaN where not computed).
+        rcond: reciprocal 1-norm condition number of the passive block (NaN where not
+            computed).
         platform: platform point at the end of the period [m].
 
     """
