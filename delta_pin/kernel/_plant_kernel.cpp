@@ -62,14 +62,13 @@ struct NodeWork {
   Eigen::VectorXd vp;
   Eigen::MatrixXd S_, MS;   // dv/dtheta_dot on the closures (nv x 3) and M S
   Eigen::PartialPivLU<Eigen::MatrixXd> lu;
+  bool lu_valid = false;  // lu holds a finite passive block (of the last node_kinematics)
 };
 
 // Buffers of the multirate period, kept so that a period allocates nothing.
 struct Work {
   Node start, middle, end;
   Eigen::VectorXd q0, v0, qm, vm, q1, v1, r, dq;
-  Eigen::PartialPivLU<Eigen::MatrixXd> lu;
-  bool lu_valid = false;  // lu holds the passive block of the last assembly
 };
 
 struct Plant {
@@ -223,6 +222,7 @@ void node_kinematics(Plant& P, const Eigen::VectorXd& q) {
   N.Jp.resize(3 * nc, np);
   for (int k = 0; k < np; ++k) N.Jp.col(k) = N.J.col(P.pas[k]);
   N.lu.compute(N.Jp);
+  N.lu_valid = N.Jp.allFinite();
 }
 
 // The passive rates that keep the closures at the actuated rates of v, from the Jacobian of
@@ -560,14 +560,17 @@ double assemble(Plant& P, Eigen::VectorXd& q, Eigen::VectorXd& v, double* rcond)
   Work& W = P.w;
   NodeWork& N = P.nw;
   const int np = static_cast<int>(P.pas.size());
-  // Chord steps with the last assembly's factorised passive block (a period away, so they
-  // gain about three digits each), on the residual alone.
-  // A step that does not shrink the residual (a state far from the last one) is undone.
-  if (W.lu_valid) {
+  // Chord steps with the factorised passive block of the last node_kinematics, on the residual
+  // alone (closure_residual leaves that factorisation alone). In the multirate period it is
+  // the end node's, at the predicted end: the guess is that state corrected to the
+  // corrector's theta, so one step usually closes to the tolerance (the last assembly's, a
+  // period away, gained about three digits a step). A step that does not shrink the
+  // residual (a state far from the last node) is undone.
+  if (N.lu_valid) {
     closure_residual(P, q, W.r);
     double norm = W.r.norm();
     for (int it = 0; it < kChordSteps && norm > kAssemblyTolerance; ++it) {
-      W.dq = W.lu.solve(W.r);
+      W.dq = N.lu.solve(W.r);
       for (int k = 0; k < np; ++k) q[P.pas[k]] -= W.dq[k];
       closure_residual(P, q, W.r);
       const double next = W.r.norm();
@@ -588,8 +591,6 @@ double assemble(Plant& P, Eigen::VectorXd& q, Eigen::VectorXd& v, double* rcond)
     W.dq = N.lu.solve(N.r);
     for (int k = 0; k < np; ++k) q[P.pas[k]] -= W.dq[k];
   }
-  W.lu = N.lu;  // the next assembly's chord steps
-  W.lu_valid = std::isfinite(residual);
   velocity_map(P, v, rcond);
   return residual;
 }
