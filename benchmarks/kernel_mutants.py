@@ -109,6 +109,18 @@ MUTANTS = (
            "      if (P.past_count == 2) P.past[0] = P.past[1];\n",
            "",
            (MULTISTEP,)),
+    Mutant("massive bodies taken for the massless ones (multirate node)",
+           "N.massive[j] = P->model.inertias[j].mass() != 0.0;",
+           "N.massive[j] = P->model.inertias[j].mass() == 0.0;",
+           (MULTIRATE,)),
+    Mutant("the last stage's slow terms at the step's middle (multirate)",
+           "last(c, s0 + ds);",
+           "last(c, s0 + 0.5 * ds);",
+           (MULTIRATE,)),
+    Mutant("rcond without the passive block's own norm",
+           "? 1.0 / (norm * norm_inverse) : 0.0;",
+           "? 1.0 / norm_inverse : 0.0;",
+           (MULTIRATE,)),
 )
 
 

@@ -49,9 +49,9 @@ struct NodeWork {
   pin::container::aligned_vector<pin::Inertia> Io, Ic;  // body, then composite (world)
   std::vector<Eigen::Vector3d> axis;  // each joint's axis in its frame
   std::vector<bool> revolute;
-  // Whether a body has mass or rotational inertia. A massless one (the hinge between a Delta's
-  // two elbow joints, the platform's first two slides) has a zero world inertia and no body
-  // force, so both are left at zero rather than computed (a sixth of a node's work).
+  // Whether a body has mass. A massless one (the cross between a Delta's two elbow joints,
+  // the platform's first two slides) has a zero world inertia and no body force, so both
+  // are left at zero rather than computed (a sixth of a node's work).
   std::vector<bool> massive;
   Eigen::VectorXd a0, bias, r;  // r: the closure gaps x1 - x2 at the node's q [m]
   Eigen::MatrixXd M;        // the tree's mass matrix (nv x nv)
@@ -638,8 +638,9 @@ void* dp_plant_create(int njoints, const int* parents, const int* types, const d
     for (int j = 1; j < nj1; ++j) {  // the joint types add_joint accepted
       const int t = types[j];
       N.revolute[j] = t <= 2 || t == 6;
-      const pin::Inertia& body = P->model.inertias[j];
-      N.massive[j] = body.mass() != 0.0 || !body.inertia().matrix().isZero(0.0);
+      // DeltaModel refuses an <inertial> without a positive mass, so a body without mass has
+      // no inertia at all.
+      N.massive[j] = P->model.inertias[j].mass() != 0.0;
       if (t <= 5) N.axis[j][t % 3] = 1.0;
       else N.axis[j] = Eigen::Map<const Eigen::Vector3d>(axes + 3 * j);
     }
