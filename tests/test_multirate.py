@@ -210,6 +210,21 @@ def test_kernel_assembles_a_state_far_from_the_last_one(distributed, state):
     np.testing.assert_allclose(out.q, reference.q, rtol=0, atol=1e-12)
 
 
+def test_kernel_assembly_closes_a_far_guess_by_newton_within_its_cap(distributed):
+    """The assembly's chord steps reuse the last factorisation; from a guess 0.5 rad off
+    (ReducedTerms' warm start, its actuated angles moved) they gain a digit or so, and
+    Newton needs three steps more. The kernel call itself is tested, without the Python
+    fallback to a fresh assembly that ReducedTerms adds."""
+    from delta_pin.kernel import ReducedTerms
+
+    terms = ReducedTerms(distributed)
+    terms(np.array([0.1, 0.2, -0.1]), np.zeros(3))
+    terms._theta[:] = [0.5, -0.3, 0.4]  # the passive joints left at the last assembly
+    assert terms._call() == 0
+    assert ClosedChainPlant(distributed).closure_residual(terms._q) < CLOSURE_M
+    np.testing.assert_array_equal(terms._q[distributed.idx_act], [0.5, -0.3, 0.4])
+
+
 REDUCED_TERMS_REL = 1e-12  # compiled M and C w + G against DeltaModel.dynamics, relative
 
 
