@@ -44,7 +44,7 @@ _FLAGS = ["-O3", "-shared", "-fPIC", "-std=c++17", "-DNDEBUG"]
 #: What a fallback to the Python plant costs, as measured by ``delta-pin bench``.
 PYTHON_PLANT_SLOWDOWN = "4-5x slower"
 #: What a build costs, once (measured on a 2-core machine).
-BUILD_ESTIMATE = "about a minute and 2.5 GB of memory, once"
+BUILD_ESTIMATE = "about a minute and 2.7 GB of memory, once"
 
 _kernel: ctypes.CDLL | None = None
 _kernel_error: str | None = None
@@ -129,7 +129,7 @@ def _remove(paths: list[Path]) -> None:
 def build_kernel(verbose: bool = True) -> Path:
     """Compile the kernel unless a sound cached build exists; return its path.
 
-    Compiling takes about a minute and 2.5 GB of memory, once; it is announced on stderr
+    Compiling takes about a minute and 2.7 GB of memory, once; it is announced on stderr
     (unless ``verbose`` is False). A lock file keeps parallel workers from compiling it
     twice. A cached library whose checksum does not match is removed and rebuilt.
 
