@@ -51,7 +51,7 @@ struct NodeWork {
   std::vector<bool> revolute;
   // Whether a body has mass. A massless one (the cross between a Delta's two elbow joints,
   // the platform's first two slides) has a zero world inertia and no body force, so both
-  // are left at zero rather than computed (a sixth of a node's work).
+  // are left at zero rather than computed (about a tenth of a node's work).
   std::vector<bool> massive;
   Eigen::VectorXd a0, bias, r;  // r: the closure gaps x1 - x2 at the node's q [m]
   Eigen::MatrixXd M;        // the tree's mass matrix (nv x nv)
@@ -698,11 +698,12 @@ void dp_plant_acceleration(void* handle, const double* q, const double* v, const
 
 // One control period: `substeps` RK4 steps of period/substeps with tau held (each step
 // that touches the friction's sharp band is redone as `refine` steps, when refine > 1),
-// each followed by the projection onto the closures. q and v are updated in place; a1 (nv) receives the
-// acceleration at the start (the true theta_ddot of the sample); info[0] the largest
-// closure residual found before a projection [m], info[1] the reciprocal condition number (1-norm) of the passive
-// block, info[2] the number of refined steps, info[3..5] the platform point at the projected
-// configuration [m]. Returns 0, or 1 when the state is not finite.
+// each followed by the projection onto the closures. q and v are updated in place; a1 (nv)
+// receives the acceleration at the start (the true theta_ddot of the sample); info[0] the
+// largest closure residual found before a projection [m], info[1] the reciprocal condition
+// number (1-norm) of the passive block, info[2] the number of refined steps, info[3..5] the
+// platform point at the projected configuration [m]. Returns 0, or 1 when the state is not
+// finite.
 int dp_plant_advance(void* handle, double* q, double* v, const double* tau, double period,
                      int substeps, int refine, double band, double* a1, double* info) {
   Plant& P = *static_cast<Plant*>(handle);
