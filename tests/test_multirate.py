@@ -157,9 +157,14 @@ def test_kernel_matches_the_python_reference(distributed, state):
             plant_c.advance_multirate(q, v, tau, 1e-3, **bad)
 
 
-def test_kernel_rcond_is_the_passive_blocks_exact_one_norm_condition(distributed, state):
-    """The guard's number: 1 / cond_1(J_p) of the end state, from numpy on the model's J."""
+@pytest.mark.parametrize(("theta", "rates"), [([0.1, 0.2, -0.1], [0.5, -0.004, 0.2]),
+                                              ([0.3, -0.2, 0.5], [0.0, 0.0, 0.0])])
+def test_kernel_rcond_is_the_passive_blocks_exact_one_norm_condition(distributed, theta, rates):
+    """The guard's number: 1 / cond_1(J_p) of the end state, from numpy on the model's J.
+    At the second state Eigen's estimate of it (the kernel's until 2026-12-18) read 26% high,
+    so only the exact number passes there."""
     plant_c, plant_py = _kernel_plant(distributed), ClosedChainPlant(distributed)
+    state = distributed.full_state(np.array(theta), np.array(rates))
     out = plant_c.advance_multirate(state.q, state.v, np.array([3.0, -2.0, 1.0]), 1e-3)
     _, jac = plant_py.closure_terms(out.q)
     expected = 1.0 / np.linalg.cond(jac[:, distributed.idx_pas], 1)
