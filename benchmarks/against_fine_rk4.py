@@ -13,7 +13,8 @@ import numpy as np
 
 from delta_pin import DeltaModel
 from delta_pin.controllers import PDController
-from delta_pin.simulation.simulator import SimulationSettings, simulate
+from delta_pin.simulation.settings import SimulationSettings
+from delta_pin.simulation.simulator import simulate
 from delta_pin.trajectories import Circle, joint_reference
 
 noise = float(sys.argv[1]) if len(sys.argv) > 1 else 1e-3

@@ -15,7 +15,7 @@ import pinocchio as pin
 
 from delta_pin import DeltaModel
 from delta_pin.bench.run import per_call
-from delta_pin.model_check import random_states
+from delta_pin.robot.model_check import random_states
 
 
 def main() -> None:

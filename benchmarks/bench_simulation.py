@@ -18,7 +18,8 @@ import pinocchio as pin
 from delta_pin import DeltaModel
 from delta_pin.controllers import PDController, VirtualSensorController
 from delta_pin.simulation.plant import ClosedChainPlant
-from delta_pin.simulation.simulator import SimulationSettings, simulate
+from delta_pin.simulation.settings import SimulationSettings
+from delta_pin.simulation.simulator import simulate
 from delta_pin.trajectories import Circle, joint_reference
 
 

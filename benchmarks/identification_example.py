@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from delta_pin import DeltaModel, DeltaParameters, FrictionParameters
+from delta_pin.analysis.validation import validate
 from delta_pin.identification import ClosedChainRegressor, FrictionShape
 from delta_pin.identification.excitation import (
     ExcitationSettings,
@@ -28,9 +29,8 @@ from delta_pin.identification.excitation import (
 )
 from delta_pin.identification.fit import IdentificationSettings, identify, structure
 from delta_pin.identification.outputs import write_identification
-from delta_pin.logs import JointLog
+from delta_pin.io.logs import JointLog
 from delta_pin.trajectories import Circle, joint_reference
-from delta_pin.validation import validate
 
 
 def main() -> None:

@@ -35,7 +35,8 @@ from delta_pin.controllers import VirtualSensorController
 from delta_pin.kernel import build
 from delta_pin.simulation.native import NativePlant
 from delta_pin.simulation.plant import ClosedChainPlant
-from delta_pin.simulation.simulator import SimulationSettings, simulate
+from delta_pin.simulation.settings import SimulationSettings
+from delta_pin.simulation.simulator import simulate
 from delta_pin.trajectories import Circle, joint_reference
 
 ROOT = Path(__file__).resolve().parents[1]

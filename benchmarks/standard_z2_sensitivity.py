@@ -12,10 +12,11 @@ import dataclasses
 import numpy as np
 
 from delta_pin import DeltaModel
+from delta_pin.analysis.metrics import compute_metrics
 from delta_pin.controllers import VirtualSensorController
-from delta_pin.metrics import compute_metrics
 from delta_pin.observers import ObserverGains
-from delta_pin.simulation.simulator import SimulationSettings, simulate
+from delta_pin.simulation.settings import SimulationSettings
+from delta_pin.simulation.simulator import simulate
 from delta_pin.trajectories import Circle, joint_reference
 
 model = DeltaModel.from_parameters()

@@ -7,7 +7,7 @@ The public names (docs/conventions.md) are stable::
 
 from importlib import metadata as _metadata
 
-from .codourey import CodoureyModel
+from .analysis.validation import validate
 from .exceptions import (
     AssemblyError,
     DeltaPinError,
@@ -19,11 +19,11 @@ from .exceptions import (
     TrajectoryError,
     UnreachableError,
 )
-from .kinematics import DeltaGeometry
-from .model import DeltaModel, DeltaState
-from .parameters import DeltaParameters, FrictionParameters
-from .serial import SerialModel
-from .validation import validate
+from .robot.codourey import CodoureyModel
+from .robot.kinematics import DeltaGeometry
+from .robot.model import DeltaModel, DeltaState
+from .robot.parameters import DeltaParameters, FrictionParameters
+from .robot.serial import SerialModel
 
 try:  # the version lives once, in pyproject.toml
     __version__ = _metadata.version("delta-pin")

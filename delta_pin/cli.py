@@ -56,10 +56,10 @@ def _command_line(args: argparse.Namespace) -> str:
 
 
 def _cmd_model_check(args: argparse.Namespace) -> int:
-    from .model import DeltaModel
-    from .model_check import run_model_check, write_model_check
-    from .plotting.robot import draw_poses, draw_workspace
-    from .urdf_writer import urdf_text
+    from .reports.robot_figures import draw_poses, draw_workspace
+    from .robot.model import DeltaModel
+    from .robot.model_check import run_model_check, write_model_check
+    from .robot.urdf_writer import urdf_text
 
     out = _folder("--out", args.out)
     report = run_model_check(args.samples, args.seed)
@@ -102,9 +102,9 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def _load_model(spec: str, joints: str | None, inertia: str | None) -> object:
-    from .model import DeltaModel
-    from .serial import SerialModel
-    from .urdf_writer import urdf_text
+    from .robot.model import DeltaModel
+    from .robot.serial import SerialModel
+    from .robot.urdf_writer import urdf_text
 
     known = None
     if inertia is not None:
@@ -129,7 +129,7 @@ def _load_model(spec: str, joints: str | None, inertia: str | None) -> object:
     path = Path(spec)
     if not path.is_file():
         raise ParameterError("--model", spec, "distributed, lumped or the path of a URDF file")
-    from .urdf_extensions import read_text
+    from .robot.urdf_extensions import read_text
 
     if "<loop_joint" in read_text(path, "--model"):
         kw = {} if known is None else {"known_inertia": known[0] if len(known) == 1 else known}
@@ -141,7 +141,7 @@ def _load_model(spec: str, joints: str | None, inertia: str | None) -> object:
 def _load_friction(spec: str | None, n_joints: int, model_spec: str = "") -> object:
     import json
 
-    from .parameters import FrictionParameters
+    from .robot.parameters import FrictionParameters
 
     if spec is None:  # the robot file's own friction, else Table I
         if model_spec.endswith(".toml"):
@@ -168,8 +168,8 @@ def _load_friction(spec: str | None, n_joints: int, model_spec: str = "") -> obj
 
 def _read_joint_log(args: argparse.Namespace, model: object) -> object:
     """The log of ``validate``: a ROS 2 bag with its topic options, or a CSV/NPZ file."""
-    from .bags import JOINT_TOPIC, is_bag, read_bag
-    from .logs import read_log
+    from .io.bags import JOINT_TOPIC, is_bag, read_bag
+    from .io.logs import read_log
 
     n_joints = int(model.known_inertia.shape[0])  # type: ignore[attr-defined]
     bag_options = {"--topic": args.topic, "--joint-names": args.joint_names,
@@ -193,7 +193,7 @@ def _read_joint_log(args: argparse.Namespace, model: object) -> object:
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
-    from .validation import ValidationSettings, validate, write_validation
+    from .analysis.validation import ValidationSettings, validate, write_validation
 
     out = _folder("--out", args.out)
     model = _load_model(args.model, args.joints, args.inertia)
@@ -223,7 +223,7 @@ def _cmd_gains(args: argparse.Namespace) -> int:
     from .observers.gain_conditions import assess_gains, levant_2003_setting
 
     if args.log is not None:
-        from .validation import ValidationSettings, validate
+        from .analysis.validation import ValidationSettings, validate
 
         model = _load_model(args.model, args.joints, args.inertia)
         friction = _load_friction(args.friction, int(model.known_inertia.shape[0]), args.model)
@@ -232,8 +232,8 @@ def _cmd_gains(args: argparse.Namespace) -> int:
                        ValidationSettings(after=0.0)).summary["rho_measured"]
         origin = f"measured on {args.log}"
     elif args.simulate:
-        from .metrics import compute_metrics
-        from .reproduction import run_reproduction
+        from .analysis.metrics import compute_metrics
+        from .reproduction.scenario import run_reproduction
 
         rep = run_reproduction(duration=args.duration, progress=False, only=["virtual_sensor"])
         rho = compute_metrics(rep.runs["virtual_sensor"].result).rho_measured
@@ -294,14 +294,14 @@ def _tune_first(config, out: Path, args: argparse.Namespace):
 
 def _cmd_compare(args: argparse.Namespace) -> int:
     from .study import load_config, run_study, write_study_report
-    from .study.grid import count_tasks
+    from .study.records import check_folder_study, stored_records
     from .study.report import ranking_summary
-    from .study.runner import check_folder_study, stored_records
+    from .study.tasks import count_tasks
 
     config = load_config(args.config)
     out = _folder("--out", args.out)
     if args.animate is not None:  # a wrong id is refused before any run
-        from .study.grid import find_task
+        from .study.tasks import find_task
 
         find_task(config, args.animate)
     if args.tune_first:
@@ -317,7 +317,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
                             overwrite=args.overwrite)
     view = None
     if args.animate is not None:
-        from .animation import write_animation
+        from .reports.animation import write_animation
         from .study.replay import replay
 
         result, model = replay(config, args.animate)
@@ -384,7 +384,7 @@ def _run_to_show(run: str, model_spec: str | None):
 
 
 def _cmd_animate(args: argparse.Namespace) -> int:
-    from .animation import AnimationSettings, write_animation
+    from .reports.animation import AnimationSettings, write_animation
 
     out = Path(args.out)
     if out.is_dir():
@@ -395,7 +395,7 @@ def _cmd_animate(args: argparse.Namespace) -> int:
     print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB, self-contained; open it in a "
           "browser)")
     if args.screenshot:
-        from .browser import screenshot
+        from .io.browser import screenshot
 
         errors = screenshot(path, args.screenshot)
         print(f"wrote {args.screenshot} (headless Chromium)")
@@ -411,7 +411,7 @@ def _identification_model(spec: str):
     From distributed, lumped, a Delta URDF or a robot TOML (``[robot]``, as identify
     writes).
     """
-    from .parameters import FrictionParameters
+    from .robot.parameters import FrictionParameters
 
     if spec.endswith(".toml"):
         robot = _robot_file(spec)
@@ -431,7 +431,7 @@ def _robot_file(spec: str):
     """
     import tomllib
 
-    from .study.robot import parse_robot
+    from .robot.robot_file import parse_robot
 
     path = Path(spec)
     if not path.is_file():
@@ -512,8 +512,8 @@ def _cmd_excite(args: argparse.Namespace) -> int:
           f"velocity {design.peak_velocity.max():.3g} rad/s, peak torque "
           f"{design.peak_torque.max():.3g} N m")
     if args.simulate:
-        from .model import DeltaModel
-        from .parameters import DeltaParameters
+        from .robot.model import DeltaModel
+        from .robot.parameters import DeltaParameters
 
         if args.model in ("distributed", "lumped"):
             plant = DeltaModel.from_parameters(
@@ -535,7 +535,7 @@ def _cmd_excite(args: argparse.Namespace) -> int:
 def _cmd_identify(args: argparse.Namespace) -> int:
     from .identification.fit import IdentificationSettings, identify
     from .identification.outputs import write_identification
-    from .logs import read_log
+    from .io.logs import read_log
 
     out = _folder("--out", args.out)
     model, friction = _identification_model(args.model)
@@ -602,7 +602,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 def _cmd_urdf(args: argparse.Namespace) -> int:
-    from .urdf_writer import stale_urdfs, write_urdfs
+    from .robot.urdf_writer import stale_urdfs, write_urdfs
 
     _folder("--out", args.out)
     if args.check:
@@ -664,10 +664,10 @@ def _add_gain_options(p: argparse.ArgumentParser) -> None:
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``delta-pin``."""
     from . import __version__
-    from .reproduction import MIN_DURATION_S
-    from .simulation.simulator import SCHEMES
+    from .analysis.validation import TIME_UNITS
+    from .reproduction.scenario import MIN_DURATION_S
+    from .simulation.settings import SCHEMES
     from .study.runner import CONFIRM_ABOVE
-    from .validation import TIME_UNITS
 
     parser = _Parser(
         prog="delta-pin", formatter_class=_Help,

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .exceptions import DeltaPinError, ParameterError, TrajectoryError
-from .kinematics import DeltaGeometry
+from .robot.kinematics import DeltaGeometry
 
 
 class CartesianTrajectory(ABC):

@@ -6,7 +6,7 @@ Usage: python studies/serial_arm.py [--out DIR] [--duration S] [--arms ur5,panda
 import argparse
 import dataclasses
 
-from delta_pin.serial_study import SerialStudySettings, run_serial_study, write_serial_report
+from delta_pin.study.serial_arms import SerialStudySettings, run_serial_study, write_serial_report
 
 
 def main(argv=None):

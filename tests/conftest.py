@@ -37,6 +37,6 @@ def rng():
 
 @pytest.fixture(scope="session")
 def sample_states(distributed):
-    from delta_pin.model_check import random_states
+    from delta_pin.robot.model_check import random_states
 
     return random_states(distributed.geometry, 25, np.random.default_rng(7))

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 import umsgpack
 
-from delta_pin.animation import AnimationSettings, animation_html
-from delta_pin.browser import find_chromium, screenshot
 from delta_pin.cli import main
 from delta_pin.exceptions import ParameterError
+from delta_pin.io.browser import find_chromium, screenshot
+from delta_pin.reports.animation import AnimationSettings, animation_html
 from delta_pin.reproduction import run_reproduction
 
 #: The visuals' placements come from Pinocchio's kinematics at the assembled configuration,

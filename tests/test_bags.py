@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from delta_pin.bags import read_bag, write_bag
 from delta_pin.cli import main
 from delta_pin.exceptions import LogError
+from delta_pin.io.bags import read_bag, write_bag
 from delta_pin.reproduction import run_reproduction
 
 #: The bag and the CSV hold the same float64 values; only t goes through integer
@@ -192,7 +192,7 @@ def test_bad_bags_fail_in_one_line_and_write_nothing(run, tmp_path, capsys, case
 def test_the_validator_reads_a_bag_path_itself(run, tmp_path, distributed):
     """validate() given a bag's path (no CLI in between) reads it with the model's joint
     names, and gives the CSV's figures."""
-    from delta_pin.validation import validate
+    from delta_pin.analysis.validation import validate
 
     bag = run.write_joint_bag(tmp_path / "log.mcap", NAMES)
     log_csv = _csv_without_accelerations(run, tmp_path / "log.csv")
@@ -214,8 +214,8 @@ def test_a_model_without_joint_names_reads_a_bags_three_joints_in_order(run, tmp
     ``actuated_names`` reads a bag of exactly three joints in the messages' order (it used
     to pick none of them), and gives the named model's figures; a bag of four joints is
     refused, naming what it found."""
+    from delta_pin.analysis.validation import validate
     from delta_pin.exceptions import LogError
-    from delta_pin.validation import validate
 
     class Bare:  # the protocol and nothing else
         known_inertia = distributed.known_inertia
@@ -238,8 +238,8 @@ def test_the_validator_picks_the_models_joints_out_of_a_bag_with_more(run, tmp_p
     """A bag with a gripper joint before the three motors, the motors out of order: the
     model's joint names pick its three, in its order, and the figures are those of the bag
     that holds only them."""
-    from delta_pin.bags import write_bag
-    from delta_pin.validation import validate
+    from delta_pin.analysis.validation import validate
+    from delta_pin.io.bags import write_bag
 
     order = [2, 0, 1]  # the bag's motor columns: motor_3, motor_1, motor_2
 

@@ -74,7 +74,8 @@ def test_a_mujoco_run_records_mujocos_integrator(distributed):
     import dataclasses
 
     from delta_pin.controllers import PDController
-    from delta_pin.simulation.simulator import SimulationSettings, simulate
+    from delta_pin.simulation.settings import SimulationSettings
+    from delta_pin.simulation.simulator import simulate
 
     settings = dataclasses.replace(SimulationSettings(duration=0.05), closure_bound=0.1)
     r = simulate(distributed, PDController(), None, settings,
@@ -191,7 +192,8 @@ def test_drake_follows_the_exact_plant_open_loop_and_holds_its_closures():
     1e-8 m; the reference has Drake's own transmissions' reflected inertia."""
     from delta_pin.bench.crosscheck import TorqueReplay, replay_torques
     from delta_pin.bench.drake_plant import DrakePlant
-    from delta_pin.simulation.simulator import SimulationSettings, simulate
+    from delta_pin.simulation.settings import SimulationSettings
+    from delta_pin.simulation.simulator import simulate
 
     model, friction = DeltaModel.from_parameters(), FrictionParameters()
     torques = replay_torques(model, 1.0)
@@ -259,7 +261,8 @@ def test_the_engine_clock_counts_the_plants_own_time_and_nothing_else(distribute
 
     from delta_pin.bench import precision
     from delta_pin.simulation.native import NativePlant
-    from delta_pin.simulation.simulator import SimulationSettings, simulate
+    from delta_pin.simulation.settings import SimulationSettings
+    from delta_pin.simulation.simulator import simulate
 
     if os.environ.get("DELTA_PIN_NO_NATIVE"):
         pytest.skip("compiled kernel disabled by DELTA_PIN_NO_NATIVE")

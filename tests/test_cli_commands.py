@@ -6,8 +6,8 @@ import shutil
 
 import pytest
 
-from delta_pin.browser import find_chromium
 from delta_pin.cli import main
+from delta_pin.io.browser import find_chromium
 
 TINY = ("[study]\nname = 'tiny'\nduration = 0.3\nreplicates = 1\ncontrollers = ['pd_only']\n"
         "[[sweep]]\nkind = 'payload'\nlevels = [0.0]\n")

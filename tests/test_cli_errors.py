@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from delta_pin.cli import main
-from delta_pin.logs import write_log
-from delta_pin.urdf_writer import urdf_text
+from delta_pin.io.logs import write_log
+from delta_pin.robot.urdf_writer import urdf_text
 
 QUICK = str(Path(__file__).resolve().parents[1] / "studies" / "quick.toml")
 
@@ -147,7 +147,7 @@ def test_bad_invocation_is_one_line_with_status_2(index, files, capsys, monkeypa
 def test_a_tree_urdf_is_not_a_delta():
     from delta_pin import DeltaModel
     from delta_pin.exceptions import ModelError
-    from delta_pin.serial import EXAMPLE_ARMS, example_robot_data_dir
+    from delta_pin.robot.serial import EXAMPLE_ARMS, example_robot_data_dir
 
     with pytest.raises(ModelError, match="no <loop_joint> closures: not a Delta"):
         DeltaModel.from_urdf(example_robot_data_dir() / EXAMPLE_ARMS["ur5"])

@@ -7,7 +7,9 @@ import pytest
 
 from delta_pin import ParameterError
 from delta_pin.controllers import CompensatedPD, VirtualSensorController
-from delta_pin.controllers.base import DirtyDerivative, PDGains
+from delta_pin.controllers.base import DirtyDerivative
+from delta_pin.controllers.pd import PDGains
+from delta_pin.observers import Estimator
 from delta_pin.observers.adaptive_gain import AdaptiveGain
 from delta_pin.observers.super_twisting import ObserverGains, SuperTwistingObserver
 
@@ -64,7 +66,8 @@ def test_computed_torque_with_the_exact_model_gives_the_pd_poles():
     the one used (twice I: 34.7 /s, where ignoring it gives 28.2)."""
     from delta_pin import DeltaModel, FrictionParameters
     from delta_pin.controllers.computed_torque import ComputedTorqueController
-    from delta_pin.simulation.simulator import SimulationSettings, simulate
+    from delta_pin.simulation.settings import SimulationSettings
+    from delta_pin.simulation.simulator import simulate
     from delta_pin.trajectories import JointReference
 
     model = DeltaModel.from_parameters()
@@ -92,25 +95,26 @@ def test_computed_torque_with_the_exact_model_gives_the_pd_poles():
         assert rate == pytest.approx(expected, rel=0.08), (known, rate, expected)
 
 
-class _Known:
+class _Known(Estimator):
     """An estimator that returns a fixed zeta_hat and records what it is told."""
 
     name = "known"
-    inertia = np.array([1e-3, 2e-3, 3e-3])
 
     def __init__(self, zeta_hat):
+        super().__init__(np.array([1e-3, 2e-3, 3e-3]))
         self.zeta_hat = np.asarray(zeta_hat, dtype=float)
         self.x1_hat = np.array([0.1, 0.2, 0.3])
         self.propagated = []
 
-    def reset(self):
+    def reset(self, sample_period):
+        self.start(sample_period)
         self.propagated = []
 
     def estimate(self, theta):
         return self.zeta_hat.copy()
 
-    def propagate(self, tau, period):
-        self.propagated.append((tau.copy(), period))
+    def propagate(self, tau):
+        self.propagated.append((tau.copy(), self.sample_period))
         self.x1_hat = self.x1_hat + 1.0  # moves, so the telemetry must be taken before
 
 
@@ -119,7 +123,7 @@ def test_the_compensated_pd_subtracts_k_times_zeta_hat(sign, factor):
     """tau = tau_PD - k zeta_hat (the sign corrected; + as printed), k of Eq. (18) at
     e = theta - theta_d: with kt = 0.2 and e_max = 1 rad, errors of 0.25, -0.5 and 2 rad give
     k = 0.8, 0.6 and 0.2. The PD part is what the same controller gives with no estimate."""
-    from delta_pin.controllers.virtual_sensor import CompensatedPD
+    from delta_pin.controllers.compensated import CompensatedPD
     from delta_pin.observers.adaptive_gain import AdaptiveGain
 
     theta, theta_d = np.array([0.25, -0.5, 1.0]), np.array([0.0, 0.0, -1.0])
@@ -150,13 +154,24 @@ def test_the_compensated_pd_subtracts_k_times_zeta_hat(sign, factor):
         CompensatedPD(_Known(np.zeros(3)), compensation_sign="minus")
     assert CompensatedPD(_Known(np.zeros(3))).name == "pd_known"
 
-    class Unnamed:  # an estimator with no name of its own
-        inertia = _Known.inertia
-        reset, estimate, propagate = _Known.reset, _Known.estimate, _Known.propagate
+    class Unnamed(_Known):  # an estimator with no name of its own
+        name = Estimator.name
 
-    anonymous = CompensatedPD(Unnamed())
+    anonymous = CompensatedPD(Unnamed(np.zeros(3)))
     assert anonymous.name == "pd_estimator"
-    assert anonymous.describe()["estimator"]["name"] == "Unnamed"
+    assert anonymous.describe()["estimator"]["name"] == "estimator"
+
+    class DuckTyped:  # the methods without the contract: refused in one line
+        def reset(self):
+            pass
+
+        def estimate(self, theta):
+            return np.zeros(3)
+
+    with pytest.raises(ParameterError, match=r"^estimator='DuckTyped' is invalid: expected a "
+                                             r"delta_pin.observers.Estimator .*; it lacks "
+                                             r"propagate$"):
+        CompensatedPD(DuckTyped())
 
 
 def test_the_virtual_sensor_uses_the_gains_it_is_given():
@@ -176,7 +191,7 @@ def test_the_virtual_sensor_uses_the_gains_it_is_given():
 def test_computed_torque_records_the_model_it_uses(tmp_path):
     from delta_pin import DeltaModel, DeltaParameters, FrictionParameters
     from delta_pin.controllers.computed_torque import ComputedTorqueController
-    from delta_pin.urdf_writer import urdf_text
+    from delta_pin.robot.urdf_writer import urdf_text
 
     generated = ComputedTorqueController(DeltaModel.from_parameters(
         DeltaParameters(platform_mass=0.3)), FrictionParameters())

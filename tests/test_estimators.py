@@ -17,7 +17,7 @@ def _double_integrator(estimator, seconds=2.0):
     """I theta_ddot = tau + zeta, stepped exactly under a zero-order hold of tau."""
     theta = HOLD.copy()
     rate = np.zeros(3)
-    estimator.reset()
+    estimator.reset(PERIOD)
     out = []
     for k in range(int(seconds / PERIOD)):
         zeta_hat = estimator.estimate(theta.copy())
@@ -25,7 +25,7 @@ def _double_integrator(estimator, seconds=2.0):
         # joints stay near HOLD, plus a sine to excite them.
         tau = (0.05 * np.sin(2 * np.pi * 1.5 * k * PERIOD + np.arange(3))
                - INERTIA * (900.0 * (theta - HOLD) + 60.0 * rate))
-        estimator.propagate(tau, PERIOD)
+        estimator.propagate(tau)
         acc = (tau + ZETA) / INERTIA
         theta = theta + PERIOD * rate + 0.5 * PERIOD**2 * acc
         rate = rate + PERIOD * acc
@@ -109,11 +109,12 @@ def test_the_filtered_sto_low_pass_is_the_sampled_first_order_lag(bandwidth, mon
     """1 / (s / w + 1) under a constant input u: y(t) = u (1 - exp(-w t)), exactly at the
     samples for the exact discretisation. The observer itself is held still, so z2 is the
     filter's constant input."""
-    monkeypatch.setattr(SuperTwistingObserver, "propagate", lambda self, tau, period: None)
+    monkeypatch.setattr(SuperTwistingObserver, "propagate", lambda self, tau: None)
     est = ESTIMATORS["sto_filtered"](np.diag(INERTIA), EstimatorTuning(bandwidth=bandwidth))
+    est.reset(PERIOD)
     est.z2 = np.array([1.0, -2.0, 0.5])
     for k in range(1, 41):
-        est.propagate(np.zeros(3), PERIOD)
+        est.propagate(np.zeros(3))
         np.testing.assert_allclose(est.filtered,
                                    est.z2 * (1 - np.exp(-bandwidth * k * PERIOD)),
                                    rtol=1e-12, atol=0)
@@ -134,11 +135,11 @@ def test_the_third_order_observer_steps_levants_differentiator():
     for _ in range(20):
         x1, x2, x3 = rng.normal(size=(3, 3)) * [[0.1], [2.0], [50.0]]
         theta, tau = rng.normal(size=3) * 0.1, rng.normal(size=3)
-        est.reset()
+        est.reset(PERIOD)
         est.estimate(x1)  # the first measurement sets x1_hat
         est.x2_hat, est.x3_hat = x2.copy(), x3.copy()
         est.estimate(theta)
-        est.propagate(tau, PERIOD)
+        est.propagate(tau)
         e = x1 - theta
         f1 = x2 - 3.0 * np.cbrt(lip) * np.abs(e) ** (2 / 3) * np.sign(e)
         f2 = tau / INERTIA + x3 - 1.5 * np.cbrt(lip) ** 2 * np.cbrt(np.abs(e)) * np.sign(e)
@@ -161,8 +162,9 @@ def test_the_eso_error_has_a_triple_pole_at_exp_minus_w_t(bandwidth):
     far more than the bound.
     """
     est = ESTIMATORS["linear_eso"](np.diag(INERTIA), EstimatorTuning(bandwidth=bandwidth))
+    est.reset(PERIOD)
     est.estimate(np.zeros(3))
-    est.propagate(np.zeros(3), PERIOD)
+    est.propagate(np.zeros(3))
     error_map = est._phi - np.outer(est._gain, [1.0, 0.0, 0.0])
     beta = np.exp(-bandwidth * PERIOD)
     np.testing.assert_allclose(np.poly(error_map), [1.0, -3 * beta, 3 * beta**2, -beta**3],
@@ -174,8 +176,9 @@ def test_the_tde_filter_has_a_double_pole_at_exp_minus_w_t(bandwidth):
     """Its critically damped low-pass w^2 / (s + w)^2, sampled exactly: (z - exp(-w T))^2,
     and unit gain at zero frequency (a constant disturbance passes unchanged)."""
     est = ESTIMATORS["time_delay"](np.diag(INERTIA), EstimatorTuning(bandwidth=bandwidth))
+    est.reset(PERIOD)
     est.estimate(np.zeros(3))
-    est.propagate(np.zeros(3), PERIOD)
+    est.propagate(np.zeros(3))
     beta = np.exp(-bandwidth * PERIOD)
     np.testing.assert_allclose(np.poly(est._phi), [1.0, -2 * beta, beta**2], rtol=0,
                                atol=POLE_COEFFICIENT_TOL)

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from delta_pin import DeltaModel, DeltaParameters, FrictionParameters
+from delta_pin.analysis.validation import validate
 from delta_pin.cli import main
 from delta_pin.identification import ClosedChainRegressor, FrictionShape
 from delta_pin.identification.excitation import (
@@ -21,10 +22,9 @@ from delta_pin.identification.fit import (
     identify,
     structure,
 )
-from delta_pin.logs import JointLog
-from delta_pin.model_check import random_states
+from delta_pin.io.logs import JointLog
+from delta_pin.robot.model_check import random_states
 from delta_pin.trajectories import Circle, joint_reference
-from delta_pin.validation import validate
 
 #: W pi against M theta_ddot + C theta_dot + G + tau_F from DeltaModel.dynamics (CRBA and
 #: RNEA on the projected tree: another path through Pinocchio).
@@ -217,7 +217,7 @@ def test_bad_logs_are_refused_and_nothing_is_fitted(noiseless_run, nominal, base
 
 
 def test_the_cli_excites_simulates_identifies_and_refuses_bad_input(tmp_path, capsys):
-    from delta_pin.serial import EXAMPLE_ARMS, example_robot_data_dir
+    from delta_pin.robot.serial import EXAMPLE_ARMS, example_robot_data_dir
 
     traj, log = tmp_path / "exc.csv", tmp_path / "log.csv"
     assert main(["excite", "--out", str(traj), "--iterations", "20", "--duration", "4",

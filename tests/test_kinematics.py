@@ -11,8 +11,8 @@ from delta_pin import (
     SingularConfigurationError,
     UnreachableError,
 )
-from delta_pin.kinematics import SINGULARITY_CONDITION_BOUND
-from delta_pin.model import DeltaModel
+from delta_pin.robot.kinematics import SINGULARITY_CONDITION_BOUND
+from delta_pin.robot.model import DeltaModel
 from delta_pin.trajectories import Circle, joint_reference
 
 ROUND_TRIP_RAD = 1e-12
@@ -110,7 +110,7 @@ def test_non_finite_angles_are_refused(geom):
             geom.forward_kinematics(np.array(bad))
         assert info.value.quantity == "theta"
         assert str(info.value) == f"theta is not finite for theta={np.array(bad)}"
-    from delta_pin.kinematics import _check_theta
+    from delta_pin.robot.kinematics import _check_theta
 
     huge = [1e308, 1e308, -1e308]
     assert not math.isfinite(sum(huge))
@@ -213,7 +213,7 @@ def test_the_conditioning_screen_passes_only_matrices_the_singular_values_pass()
     matrices from well to badly conditioned and of any scale (the answer is scale-free, as
     cond is), and at the Delta's A on the paper's circle, which it passes (so the guard's
     SVD is not run)."""
-    from delta_pin.kinematics import _surely_conditioned
+    from delta_pin.robot.kinematics import _surely_conditioned
 
     rng = np.random.default_rng(3)
     passed = 0

@@ -208,7 +208,7 @@ def test_potential_energy_is_m_g_z_summed_over_the_bodies(params):
 @pytest.mark.parametrize("given", [0.004, (0.004, 0.005, 0.006), np.diag([0.004, 0.005, 0.006])],
                          ids=["scalar", "three_values", "diagonal_matrix"])
 def test_the_known_inertia_may_be_given_three_ways(given, params):
-    from delta_pin.urdf_writer import urdf_text
+    from delta_pin.robot.urdf_writer import urdf_text
 
     model = DeltaModel(urdf_text(params), known_inertia=given)
     expected = np.diag(np.broadcast_to(np.diag(given) if np.ndim(given) == 2 else given, (3,)))
@@ -224,7 +224,7 @@ def test_a_known_inertia_that_is_not_a_positive_diagonal_is_refused(bad, params)
     """Refused with the value given: a matrix must be (3, 3), so a 1 x 1 or 1 x 3 one is not
     read as a scalar or as three values."""
     from delta_pin import ParameterError
-    from delta_pin.urdf_writer import urdf_text
+    from delta_pin.robot.urdf_writer import urdf_text
 
     with pytest.raises(ParameterError, match=r"(?s)known_inertia=.*(0\.004|1\.).* is invalid.*"
                                              r"positive scalar, 3 values or "
@@ -233,7 +233,7 @@ def test_a_known_inertia_that_is_not_a_positive_diagonal_is_refused(bad, params)
 
 
 def test_a_known_inertia_given_in_integers_is_kept_in_floats(params):
-    from delta_pin.urdf_writer import urdf_text
+    from delta_pin.robot.urdf_writer import urdf_text
 
     model = DeltaModel(urdf_text(params), known_inertia=(1, 2, 3))
     assert model.known_inertia.dtype == np.float64
@@ -246,7 +246,7 @@ def test_the_velocity_map_takes_the_given_configuration_and_names_a_singular_blo
     that q (every joint has one dof, so dq = v dt). An elbow swung by 90 degrees puts its
     rod on its hinge axis, so the hinge moves nothing: the passive block is singular, and
     the error names theta, the condition number and the bound."""
-    from delta_pin.kinematics import SINGULARITY_CONDITION_BOUND
+    from delta_pin.robot.kinematics import SINGULARITY_CONDITION_BOUND
 
     theta = np.array([0.1, 0.2, -0.1])
     q = distributed.solve_configuration(theta).copy()
@@ -289,7 +289,7 @@ def test_newton_names_a_stall_and_a_singular_guess(params):
     loops in its iterations names the residual it stalled at, and the warm start that
     stalls falls back to the cold solve; a guess at a singular passive block (elbow 1 swung
     by 90 degrees) is named with its theta."""
-    from delta_pin.kinematics import SINGULARITY_CONDITION_BOUND
+    from delta_pin.robot.kinematics import SINGULARITY_CONDITION_BOUND
 
     model = DeltaModel.from_parameters(params)  # its own: the test rewrites its warm start
     theta = np.array([0.1, 0.2, -0.1])
@@ -318,8 +318,8 @@ def test_a_tree_with_one_massless_degree_of_freedom_is_not_regular():
     """Arm 1's rod a point mass on its elbow hinge's axis (0.05 m along it, no rotational
     inertia): the hinge then moves no mass, so the tree's mass matrix has exactly one zero
     eigenvalue (the next is 1e-4 kg m^2) and the tree cannot be a constraintDynamics plant."""
-    from delta_pin.model import tree_is_regular
-    from delta_pin.urdf_writer import urdf_text
+    from delta_pin.robot.model import tree_is_regular
+    from delta_pin.robot.urdf_writer import urdf_text
 
     old = ('<link name="lower_arm_1">\n    <inertial>\n      <origin xyz="0 0 -0.2175" '
            'rpy="0 0 0"/>\n      <mass value="0.055"/>\n      <inertia ixx="0.00086728125" '

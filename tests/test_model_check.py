@@ -2,8 +2,8 @@ import json
 
 import pytest
 
-from delta_pin import model_check
 from delta_pin.cli import main
+from delta_pin.robot import model_check
 
 
 def test_model_check_passes_on_a_small_sample():

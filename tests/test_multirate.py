@@ -11,7 +11,8 @@ from delta_pin import FrictionParameters, ParameterError
 from delta_pin.controllers import PDController
 from delta_pin.simulation.multirate import ASSEMBLY_TOLERANCE
 from delta_pin.simulation.plant import ClosedChainPlant
-from delta_pin.simulation.simulator import SimulationSettings, simulate
+from delta_pin.simulation.settings import SimulationSettings
+from delta_pin.simulation.simulator import simulate
 
 LINEARITY = 1e-12  # K from the factorisation against differences of constraintDynamics
 ONE_PERIOD_RAD = 1e-9  # one period against RK4 at 2 us steps, theta

@@ -9,12 +9,8 @@ import pytest
 
 from delta_pin.controllers import PDController
 from delta_pin.simulation.plant import ClosedChainPlant
-from delta_pin.simulation.simulator import (
-    SCHEMES,
-    SimulationSettings,
-    schemes_markdown,
-    simulate,
-)
+from delta_pin.simulation.settings import SimulationSettings
+from delta_pin.simulation.simulator import simulate
 
 KERNEL_AGREES = 1e-13  # compiled kernel against the Python reference, relative to the
 # largest entry (accelerations of 1e3 rad/s^2 differ by 1e-11 in round-off)
@@ -127,15 +123,6 @@ def test_a_pd_run_converges_at_second_order_and_a_smooth_replay_as_the_three_nod
         errors.append(float(np.max(np.abs(run.theta - ref.theta))))
     assert errors[0] < 1e-6, errors
     assert errors[0] / errors[1] > 3 and errors[1] / errors[2] > 3, errors
-
-
-def test_the_readme_table_of_schemes_is_generated():
-    import textwrap
-    from pathlib import Path
-
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
-    assert textwrap.indent(schemes_markdown(), "  ") in readme  # in the plant's bullet
-    assert SCHEMES == ("multirate", "multistep", "rk4")
 
 
 #: How far the multistep interval's passive guess may sit from the assembled passive joints

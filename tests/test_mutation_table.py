@@ -16,34 +16,34 @@ def _module():
 def test_the_table_counts_per_module_and_shares_of_the_checked():
     m = _module()
     statuses = {
-        "delta_pin.metrics.x__rms__mutmut_1": "killed",
-        "delta_pin.metrics.x__rms__mutmut_2": "survived",
-        "delta_pin.metrics.x_compute_metrics__mutmut_1": "not checked",
+        "delta_pin.analysis.metrics.x__rms__mutmut_1": "killed",
+        "delta_pin.analysis.metrics.x__rms__mutmut_2": "survived",
+        "delta_pin.analysis.metrics.x_compute_metrics__mutmut_1": "not checked",
         "delta_pin.simulation.plant.xǁRK4Plantǁstep__mutmut_1": "killed",
         "delta_pin.simulation.plant.xǁRK4Plantǁstep__mutmut_2": "timeout",
         "delta_pin.simulation.plant.xǁRK4Plantǁstep__mutmut_3": "no tests",
     }
     rows = m.table(statuses)
     assert rows == [
-        ["metrics.py", "3", "2", "1", "1", "0", "0", "50.0%"],
+        ["analysis/metrics.py", "3", "2", "1", "1", "0", "0", "50.0%"],
         ["simulation/plant.py", "3", "3", "1", "0", "1", "1", "0.0%"],
         ["**all**", "6", "5", "2", "1", "1", "1", "20.0%"],
     ]
     text = m.markdown(rows)
     assert text.splitlines()[0].startswith("| module | mutants | checked |")
-    assert m.table({"delta_pin.metrics.x__rms__mutmut_1": "not checked"}) == [
-        ["metrics.py", "1", "0", "0", "0", "0", "0", "-"]]
+    assert m.table({"delta_pin.analysis.metrics.x__rms__mutmut_1": "not checked"}) == [
+        ["analysis/metrics.py", "1", "0", "0", "0", "0", "0", "-"]]
 
 
 def test_excluded_mutants_count_as_survivors_in_the_last_column():
     m = _module()
-    statuses = {"delta_pin.metrics.x__rms__mutmut_1": "killed",
-                "delta_pin.metrics.x__rms__mutmut_2": "survived",
-                "delta_pin.model.x_f__mutmut_1": "killed"}
-    rows = m.table(statuses, {"metrics.py": 2, "kinematics.py": 5})
+    statuses = {"delta_pin.analysis.metrics.x__rms__mutmut_1": "killed",
+                "delta_pin.analysis.metrics.x__rms__mutmut_2": "survived",
+                "delta_pin.robot.model.x_f__mutmut_1": "killed"}
+    rows = m.table(statuses, {"analysis/metrics.py": 2, "robot/kinematics.py": 5})
     assert rows == [
-        ["metrics.py", "2", "2", "1", "1", "0", "0", "50.0%", "2", "75.0%"],
-        ["model.py", "1", "1", "1", "0", "0", "0", "0.0%", "0", "0.0%"],
+        ["analysis/metrics.py", "2", "2", "1", "1", "0", "0", "50.0%", "2", "75.0%"],
+        ["robot/model.py", "1", "1", "1", "0", "0", "0", "0.0%", "0", "0.0%"],
         ["**all**", "3", "3", "2", "1", "0", "0", "33.3%", "2", "60.0%"],
     ]
     assert "| excluded (no mutate) | survivors and excluded |" in m.markdown(rows)

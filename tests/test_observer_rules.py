@@ -74,12 +74,13 @@ def test_the_esos_estimation_error_obeys_its_triple_pole():
     inertia = np.full(3, 5e-3)
     period, bandwidth = 1e-3, 236.4
     est = ESTIMATORS["linear_eso"](np.diag(inertia), EstimatorTuning(bandwidth=bandwidth))
+    est.reset(period)
     accel = 2.0  # the true zeta / I [rad/s^2]; the ESO starts at 0
     theta, rate, errors, position = np.zeros(3), np.zeros(3), [], []
     for _ in range(40):
         errors.append(est.estimate(theta.copy()) / inertia - accel)
         position.append(est.z[0] - theta)  # the estimate of theta before this sample's
-        est.propagate(np.zeros(3), period)
+        est.propagate(np.zeros(3))
         theta, rate = theta + period * rate + 0.5 * period**2 * accel, rate + period * accel
     beta = math.exp(-bandwidth * period)
     for e in (np.array(errors)[:, 0], np.array(position)[1:, 0]):
@@ -96,6 +97,7 @@ def test_an_eso_started_on_the_true_state_stays_on_it():
     zeta = np.array([0.3, -0.2, 0.1])
     period = 1e-3
     est = ESTIMATORS["linear_eso"](np.diag(inertia), EstimatorTuning())
+    est.reset(period)
     theta, rate = np.array([0.4, -0.3, 0.6]), np.array([1.0, -2.0, 0.5])
     est.estimate(theta.copy())
     est.z = np.vstack([theta, rate, zeta / inertia])
@@ -103,7 +105,7 @@ def test_an_eso_started_on_the_true_state_stays_on_it():
     for k in range(300):
         worst = max(worst, float(np.max(np.abs(est.estimate(theta.copy()) - zeta))))
         tau = 0.2 * np.sin(0.05 * k + np.arange(3))
-        est.propagate(tau, period)
+        est.propagate(tau)
         acc = (tau + zeta) / inertia
         theta, rate = theta + period * rate + 0.5 * period**2 * acc, rate + period * acc
     assert worst < 1e-12
@@ -174,7 +176,7 @@ def test_the_gain_assessment_refuses_a_bad_value(field):
 
 
 def test_the_inertia_helper_names_what_it_refuses():
-    from delta_pin.observers.super_twisting import diagonal_inertia
+    from delta_pin.observers.base import diagonal_inertia
 
     assert diagonal_inertia([1, 2, 3]).dtype == float
     for bad, expected in (
@@ -239,9 +241,10 @@ def test_a_reset_observer_shows_float_zeros_and_refuses_the_wrong_number_of_join
     from delta_pin.observers import SuperTwistingObserver
 
     obs = SuperTwistingObserver(np.full(3, 4e-3), ObserverGains(x1_hat0=0.25, x2_hat0=-1.0))
+    obs.reset(1e-3)
     obs.estimate(np.array([0.3, 0.1, 0.2]))
-    obs.propagate(np.ones(3), 1e-3)
-    obs.reset()
+    obs.propagate(np.ones(3))
+    obs.reset(1e-3)
     assert np.array_equal(obs.z1, np.zeros(3)) and np.array_equal(obs.z2, np.zeros(3))
     assert obs.x1_hat.tolist() == [0.25] * 3 and obs.x2_hat.tolist() == [-1.0] * 3
     obs.x1_hat = np.array([1, 2, 3])
@@ -257,7 +260,7 @@ def test_a_reset_observer_shows_float_zeros_and_refuses_the_wrong_number_of_join
     obs.estimate(np.zeros(3))
     for bad in (np.zeros(2), np.zeros(4)):
         with pytest.raises(ValueError):
-            obs.propagate(bad, 1e-3)
+            obs.propagate(bad)
     ctl = VirtualSensorController(np.full(3, 4e-3))
     ctl.reset(1e-3)
     for theta, theta_d in ((np.zeros(2), np.zeros(3)), (np.zeros(3), np.zeros(2))):

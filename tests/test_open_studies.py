@@ -13,7 +13,6 @@ from delta_pin.cli import main
 from delta_pin.controllers import PDController
 from delta_pin.exceptions import ConfigError
 from delta_pin.study import count_tasks, expand, load_config, parse_config, run_study
-from delta_pin.study.kinds import KINDS, parameters_markdown
 
 ROOT = Path(__file__).resolve().parents[1]
 STUDIES = ROOT / "studies"
@@ -90,7 +89,7 @@ def test_editing_a_controller_redoes_its_runs(tmp_path):
 
 
 def test_another_delta_keeps_its_closures_and_model_identities(tmp_path):
-    from delta_pin.model_check import run_model_check
+    from delta_pin.robot.model_check import run_model_check
 
     robot = {"parameters": {"upper_arm_length": 0.25, "lower_arm_length": 0.6,
                             "base_radius": 0.15, "platform_radius": 0.05,
@@ -110,7 +109,7 @@ def test_another_delta_keeps_its_closures_and_model_identities(tmp_path):
 
 
 def test_a_robot_from_a_urdf(tmp_path):
-    from delta_pin.urdf_writer import urdf_text
+    from delta_pin.robot.urdf_writer import urdf_text
 
     params = DeltaParameters(lower_arm_length=0.5)
     (tmp_path / "mine.urdf").write_text(urdf_text(params))
@@ -151,7 +150,7 @@ class NotAController:
 
 
 def make_pd(context, kp=25.0):
-    assert context.sample_period > 0 and context.known_inertia.shape == (3, 3)
+    assert context.known_inertia.shape == (3, 3)
     assert context.model.known_inertia.shape == (3, 3)
     return PDController()
 
@@ -207,7 +206,7 @@ def test_bad_study_keys_are_named(mutate, key, expected):
 
 
 def test_a_urdf_without_closures_is_not_a_delta(tmp_path):
-    from delta_pin.serial import EXAMPLE_ARMS, example_robot_data_dir
+    from delta_pin.robot.serial import EXAMPLE_ARMS, example_robot_data_dir
 
     ur5 = example_robot_data_dir() / EXAMPLE_ARMS["ur5"]
     with pytest.raises(ConfigError, match="not a Delta") as info:
@@ -239,7 +238,7 @@ def _factory_study(tmp_path: Path) -> Path:
         "from delta_pin.controllers import CompensatedPD\n"
         "from delta_pin.observers import AdaptiveGain\n"
         "from delta_pin.observers.estimators import LinearESO, EstimatorTuning\n"
-        "from delta_pin.study.kinds import param\n\n"
+        "from delta_pin.controllers import param\n\n"
         "@dataclass(frozen=True)\n"
         "class P:\n"
         "    bandwidth: float = param(150.0, 'rad/s', (1.0, 1e4), 'bandwidth')\n\n"
@@ -310,13 +309,6 @@ def test_every_example_study_runs_on_a_short_horizon(path, tmp_path):
     errors = [r["error"] for r in records if r["error"]]
     assert records and all(e.startswith("SimulationError") for e in errors), errors
     assert len(errors) < len(records) / 4
-
-
-def test_the_readme_table_of_controller_kinds_is_generated():
-    readme = (ROOT / "README.md").read_text()
-    assert parameters_markdown() in readme
-    assert set(KINDS) == {"pd", "computed_torque", "virtual_sensor", "sto_filtered",
-                          "levant_third_order", "linear_eso", "time_delay"}
 
 
 def test_predefined_labels_equal_their_tables(tmp_path):

@@ -149,7 +149,7 @@ def test_uniform_friction_gives_every_joint_the_same_law():
 ])
 def test_the_differentiator_refuses_windows_and_orders_by_name(window, order, field,
                                                                 expected):
-    from delta_pin.differentiation import SavitzkyGolay
+    from delta_pin.analysis.differentiation import SavitzkyGolay
 
     bad = window if field == "window" else order
     with pytest.raises(ParameterError, match=rf"^{field}={bad!r} is invalid: expected "
@@ -158,7 +158,7 @@ def test_the_differentiator_refuses_windows_and_orders_by_name(window, order, fi
 
 
 def test_the_differentiators_boundaries_are_accepted():
-    from delta_pin.differentiation import SavitzkyGolay
+    from delta_pin.analysis.differentiation import SavitzkyGolay
 
     assert SavitzkyGolay(window=3, order=2).window == 3  # the shortest window
     assert SavitzkyGolay(window=5, order=4).order == 4  # the highest order it allows
@@ -173,7 +173,7 @@ def test_the_differentiators_boundaries_are_accepted():
     ("time_unit", "fortnights", r"one of \['ms', 'ns', 's', 'us'\]"),
 ])
 def test_the_validator_settings_refuse_bad_values_by_name(field, bad, expected):
-    from delta_pin.validation import ValidationSettings
+    from delta_pin.analysis.validation import ValidationSettings
 
     with pytest.raises(ParameterError, match=rf"^{field}={bad!r} is invalid: expected "
                                              rf"{expected}"):

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from delta_pin import FrictionParameters, SerialModel, validate
-from delta_pin.serial import SerialPlant
-from delta_pin.serial_study import SerialStudySettings, run_serial_study, write_serial_report
+from delta_pin.simulation.serial_plant import SerialPlant
+from delta_pin.study.serial_arms import SerialStudySettings, run_serial_study, write_serial_report
 
 FD_REL = 1e-6
 
@@ -30,7 +30,7 @@ def test_serial_plant_zeta_is_consistent_with_rnea(ur5):
     r = study["ur5"]["virtual_sensor"]["result"]
     assert r.config["plant_backend"] == "python"
     friction = FrictionParameters.uniform(6, 0.5, 50.0, 0.5)
-    from delta_pin.validation import ValidationSettings
+    from delta_pin.analysis.validation import ValidationSettings
 
     res = validate(_log(r), ur5, friction, ValidationSettings(after=0.1))
     assert np.max(np.abs(res.zeta - r.zeta)) < 1e-8 * np.max(np.abs(r.zeta))

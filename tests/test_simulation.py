@@ -5,17 +5,18 @@ import numpy as np
 import pytest
 
 from delta_pin import FrictionParameters, SimulationError, TrajectoryError
+from delta_pin.analysis.metrics import compute_metrics
 from delta_pin.controllers import (
     ComputedTorqueController,
     DirtyDerivative,
     PDController,
     VirtualSensorController,
 )
-from delta_pin.metrics import compute_metrics
 from delta_pin.observers import AdaptiveGain, ObserverGains
 from delta_pin.simulation.plant import ClosedChainPlant
 from delta_pin.simulation.result import SimulationResult
-from delta_pin.simulation.simulator import SimulationSettings, simulate
+from delta_pin.simulation.settings import SimulationSettings
+from delta_pin.simulation.simulator import simulate
 from delta_pin.trajectories import Circle, joint_reference
 
 STEP_HALVING_RAD = 1e-6  # PD run: theta at the end, plant step halved
@@ -259,7 +260,7 @@ def test_the_plants_apply_the_stribeck_term_of_section_6(distributed, backend):
     gamma1 (tanh(gamma2 w) - tanh(gamma3 w)) written here from Section 6.
     """
     from delta_pin import FrictionParameters
-    from delta_pin.simulation.simulator import make_plant
+    from delta_pin.simulation.plants import make_plant
 
     if backend == "native":
         from delta_pin.kernel import kernel_status
@@ -317,7 +318,7 @@ class _Checked:
 @pytest.mark.parametrize("scheme", ["rk4", "multirate"])
 def test_every_period_ends_on_the_closures_with_a_tangent_velocity(distributed, backend,
                                                                    scheme):
-    from delta_pin.simulation.simulator import make_plant
+    from delta_pin.simulation.plants import make_plant
 
     if backend == "native":
         from delta_pin.kernel import kernel_status
@@ -344,7 +345,7 @@ def test_the_multirate_assembly_brings_a_state_off_the_closures_back_onto_them(d
     closures on every passive joint: Newton converges quadratically, so one step leaves
     a residual of order (1e-3)^2 m and it takes two or three to reach round-off. The period
     must end on the closures like any other."""
-    from delta_pin.simulation.simulator import make_plant
+    from delta_pin.simulation.plants import make_plant
 
     if backend == "native":
         from delta_pin.kernel import kernel_status
@@ -467,7 +468,7 @@ def test_a_frictionless_run_is_never_refined(distributed, backend):
     plant and scheme."""
     import os
 
-    from delta_pin.simulation.simulator import make_plant
+    from delta_pin.simulation.plants import make_plant
 
     if backend == "native" and os.environ.get("DELTA_PIN_NO_NATIVE"):
         pytest.skip("compiled kernel disabled by DELTA_PIN_NO_NATIVE")

@@ -59,7 +59,7 @@ def test_the_plant_scheme_reaches_every_run():
     config = parse_config(data)
     task = expand(config)[0]
     assert task.scheme == "rk4" and _tiny().scheme == "multirate"
-    from delta_pin.study.grid import execute
+    from delta_pin.study.execution import execute
 
     record = execute(task)
     assert record["error"] is None and record["task"]["scheme"] == "rk4"
@@ -92,7 +92,7 @@ def test_tiny_study_end_to_end_and_rerun_is_identical(tmp_path):
 
 
 def test_resume_reruns_only_missing_runs(tmp_path, monkeypatch):
-    import delta_pin.study.runner as runner
+    import delta_pin.study.executors as runner
 
     config = _tiny()
     run_study(config, tmp_path, progress=False)
@@ -113,7 +113,7 @@ def test_resume_reruns_only_missing_runs(tmp_path, monkeypatch):
 
 
 def test_failed_run_is_recorded_and_others_go_on(tmp_path, monkeypatch):
-    import delta_pin.study.grid as grid
+    import delta_pin.study.execution as grid
 
     real = grid._context
 

@@ -7,8 +7,8 @@ import pytest
 import yourdfpy
 
 from delta_pin import DeltaModel, DeltaParameters, ModelError
-from delta_pin.urdf_extensions import read_urdf_extensions
-from delta_pin.urdf_writer import URDF_FILE_NAMES, stale_urdfs, urdf_text
+from delta_pin.robot.urdf_extensions import read_urdf_extensions
+from delta_pin.robot.urdf_writer import URDF_FILE_NAMES, stale_urdfs, urdf_text
 
 URDF_DIR = Path(__file__).resolve().parents[1] / "urdf"
 

@@ -6,12 +6,13 @@ import pytest
 import scipy.signal
 
 from delta_pin import CodoureyModel, FrictionParameters, ParameterError, SerialModel, validate
+from delta_pin.analysis.differentiation import SavitzkyGolay
 from delta_pin.cli import main
 from delta_pin.controllers import VirtualSensorController
-from delta_pin.differentiation import SavitzkyGolay
-from delta_pin.logs import LogError, read_log, write_log
+from delta_pin.io.logs import LogError, read_log, write_log
 from delta_pin.observers.gain_conditions import assess_gains, levant_2003_setting
-from delta_pin.simulation.simulator import SimulationSettings, simulate
+from delta_pin.simulation.settings import SimulationSettings
+from delta_pin.simulation.simulator import simulate
 
 ZETA_ROUND_TRIP_NM = 1e-11  # validator against the simulator's own logged zeta
 INDEPENDENT_NM = 1e-10  # validator against a closed-form (Codourey) log with accelerations
@@ -117,7 +118,7 @@ def test_cli_validate_writes_summary(tmp_path, params):
 
 def test_write_validation_makes_nested_folders_and_writes_again_over_its_files(tmp_path, lumped,
                                                                              params):
-    from delta_pin.validation import validate, write_validation
+    from delta_pin.analysis.validation import validate, write_validation
 
     t = np.arange(0, 0.2, 1e-3)
     theta, theta_dot, theta_ddot, tau, _ = _codourey_log(params, t, FrictionParameters())
@@ -417,7 +418,7 @@ def test_a_complete_log_says_its_derivatives_are_its_own(tmp_path, lumped, param
 
 def test_the_validator_reads_a_log_in_the_unit_it_is_told(tmp_path, lumped, params):
     """t written in milliseconds, read with time_unit = "ms": the same dt as in seconds."""
-    from delta_pin.validation import ValidationSettings
+    from delta_pin.analysis.validation import ValidationSettings
 
     t = np.arange(0, 0.2, 1e-3)
     theta, theta_dot, theta_ddot, tau, _ = _codourey_log(params, t, FrictionParameters())
@@ -442,7 +443,7 @@ def test_the_validator_refuses_joint_counts_that_do_not_match(tmp_path, lumped, 
 
 def test_an_error_window_after_the_log_ends_is_refused_with_the_logs_length(tmp_path,
                                                                            lumped, params):
-    from delta_pin.validation import ValidationSettings
+    from delta_pin.analysis.validation import ValidationSettings
 
     t = 0.25 + np.arange(0, 0.2, 1e-3)  # 0.199 s long, from t = 0.25 s
     theta, theta_dot, theta_ddot, tau, zeta = _codourey_log(params, t, FrictionParameters())
@@ -457,7 +458,7 @@ def test_condition_15_is_read_off_eq15_where_the_conditions_disagree(lumped, par
     at the log's own rho: with l1 = sqrt(rho)/2, l2 = 10 rho, Eq. (15) asks l2 > rho +
     2 rho^2 / l1^2 = 9 rho (holds); Levant 1998 asks l1^2 = rho/4 >= 4 rho 11/9 (fails);
     Davila 2005 asks l1 > 11 rho sqrt(2/(9 rho)) = 5.2 sqrt(rho) (fails)."""
-    from delta_pin.validation import ValidationSettings
+    from delta_pin.analysis.validation import ValidationSettings
 
     t = np.arange(0, 0.6, 1e-3)
     theta, theta_dot, theta_ddot, tau, _ = _codourey_log(params, t, FrictionParameters())

@@ -13,9 +13,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..controllers.base import Controller
-from ..model import DeltaModel
-from ..parameters import FrictionParameters
-from ..simulation.simulator import SimulationSettings, simulate
+from ..robot.model import DeltaModel
+from ..robot.parameters import FrictionParameters
+from ..simulation.settings import SimulationSettings
+from ..simulation.simulator import simulate
 
 #: Agreement stated for the open-loop replay at MuJoCo's 1 ms step: its soft closures and
 #: its first-order integrator leave it within this of the exact plant over 1 s [rad]

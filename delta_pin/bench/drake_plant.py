@@ -17,8 +17,8 @@ import re
 import numpy as np
 
 from ..exceptions import ModelError, NonFiniteError
-from ..model import DeltaModel
-from ..parameters import FrictionParameters
+from ..robot.model import DeltaModel
+from ..robot.parameters import FrictionParameters
 from ..simulation.outcome import PeriodOutcome
 
 #: Where the friction law is evaluated (a compiled Drake system would need Drake's C++ SDK).

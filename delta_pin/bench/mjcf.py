@@ -1,6 +1,6 @@
 """An MJCF of the same Delta, generated from the same :class:`DeltaParameters`.
 
-The tree mirrors the URDF's (``delta_pin.urdf_writer``): motors, universal elbows, one
+The tree mirrors the URDF's (``delta_pin.robot.urdf_writer``): motors, universal elbows, one
 equivalent rod per parallelogram, a platform on three slides, and the three ball joints
 as ``<equality><connect site1 site2>`` constraints, which MuJoCo enforces softly. Two
 departures MuJoCo imposes: moving bodies must have mass and inertia, so the massless
@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 
-from ..parameters import ARM_ANGLES, DeltaParameters
+from ..robot.parameters import ARM_ANGLES, DeltaParameters
 
 #: Mass given to MuJoCo's otherwise massless intermediate bodies [kg].
 TINY_MASS = 1e-6

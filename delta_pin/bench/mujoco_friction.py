@@ -30,7 +30,7 @@ import numpy as np
 from ..console import note
 from ..exceptions import KernelUnavailable, ModelError
 from ..kernel.build import cache_dir, open_library
-from ..parameters import FrictionParameters
+from ..robot.parameters import FrictionParameters
 
 SOURCE = Path(__file__).with_name("_mujoco_friction.c")
 _FLAGS = ["-O2", "-shared", "-fPIC"]

@@ -14,8 +14,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..exceptions import ModelError, NonFiniteError, ParameterError
-from ..model import DeltaModel
-from ..parameters import DeltaParameters, FrictionParameters
+from ..robot.model import DeltaModel
+from ..robot.parameters import DeltaParameters, FrictionParameters
 from ..simulation.plant import PeriodOutcome, sharp_rates
 from .mjcf import mjcf_text
 from .mujoco_friction import CompiledFriction, library_error, load_library

@@ -39,9 +39,12 @@ import numpy as np
 from ..console import note
 from ..controllers.pd import PDController
 from ..exceptions import DeltaPinError
-from ..model import DeltaModel
-from ..parameters import FrictionParameters
-from ..simulation.simulator import SimulationSettings, make_plant, period_call, simulate
+from ..reports.figure import subplots
+from ..robot.model import DeltaModel
+from ..robot.parameters import FrictionParameters
+from ..simulation.plants import make_plant, period_call
+from ..simulation.settings import SimulationSettings
+from ..simulation.simulator import simulate
 from ..trajectories import Circle, joint_reference
 from .crosscheck import TorqueReplay, replay_torques
 
@@ -361,12 +364,7 @@ def comparison_rows(points: list[dict]) -> list[list[str]]:
 
 def plot_precision(result: dict, path) -> object:
     """Error against cost, log-log, one line per engine and integrator, a panel per case."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, len(CASES), figsize=(13, 5.5))
+    fig, axes = subplots(1, len(CASES), figsize=(13, 5.5))
     for ax, case in zip(np.atleast_1d(axes), CASES, strict=True):
         groups: dict[str, list[dict]] = {}
         for p in result["points"]:
@@ -391,7 +389,6 @@ def plot_precision(result: dict, path) -> object:
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     fig.savefig(str(path).rsplit(".", 1)[0] + ".pdf")
-    plt.close(fig)
     return path
 
 

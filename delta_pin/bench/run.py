@@ -22,10 +22,12 @@ import pinocchio as pin
 
 from ..console import Progress, note
 from ..controllers import ComputedTorqueController, VirtualSensorController
-from ..model import DeltaModel
-from ..model_check import random_states
-from ..parameters import FrictionParameters
-from ..simulation.simulator import SimulationSettings, make_plant, simulate
+from ..robot.model import DeltaModel
+from ..robot.model_check import random_states
+from ..robot.parameters import FrictionParameters
+from ..simulation.plants import make_plant
+from ..simulation.settings import SimulationSettings
+from ..simulation.simulator import simulate
 from ..trajectories import Circle, joint_reference
 
 

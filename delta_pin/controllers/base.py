@@ -1,4 +1,4 @@
-"""The controller interface, the PD gains of Eq. (19) and its filtered derivative.
+"""The controller interface and the filtered derivative of Eq. (19).
 
 A controller is constructed with whatever model knowledge it is allowed (the virtual
 sensor only I; computed torque a whole ``DeltaModel``), and at each sample it is handed
@@ -8,61 +8,14 @@ passes in, so no controller can read the true state.
 
 from __future__ import annotations
 
-import math
 from abc import ABC, abstractmethod
-from dataclasses import asdict, dataclass
+from dataclasses import asdict
 
 import numpy as np
 
 from ..exceptions import ParameterError
 
 DISCRETISATIONS = ("backward_euler", "forward_euler", "tustin")
-
-
-@dataclass(frozen=True)
-class PDGains:
-    """PD(s) = k_p + k_d N s / (s + N) of Eq. (19), acting on the joint error.
-
-    Attributes:
-        kp: proportional gain [N m/rad] (torque units: docs/reading-the-paper.md, "PD units");
-            one value for every joint or a tuple with one per joint.
-        kd: derivative gain [N m s/rad], likewise.
-        n: derivative filter bandwidth N [rad/s].
-        discretisation: how N s / (s + N) is sampled: ``backward_euler`` (default; stable
-            for any N T), ``forward_euler`` (Simulink's default, needs N T < 2) or ``tustin``.
-
-    """
-
-    kp: float | tuple[float, ...] = 25.0
-    kd: float | tuple[float, ...] = 1.0
-    n: float = 100.0
-    discretisation: str = "backward_euler"
-
-    def __post_init__(self) -> None:
-        for name in ("kp", "kd", "n"):
-            value = getattr(self, name)
-            if isinstance(value, list | tuple | np.ndarray):
-                value = tuple(float(x) for x in value)
-                object.__setattr__(self, name, value)
-            if not all(math.isfinite(x) and x >= 0 for x in np.atleast_1d(value)):
-                raise ParameterError(name, value, "non-negative finite gains")
-        if isinstance(self.n, tuple):
-            raise ParameterError("n", self.n, "one filter bandwidth for every joint")
-        if self.discretisation not in DISCRETISATIONS:
-            raise ParameterError("discretisation", self.discretisation,
-                                 f"one of {DISCRETISATIONS}")
-
-    @classmethod
-    def for_poles(cls, inertia: np.ndarray, natural_frequency: float, damping: float,
-                  n: float = 100.0) -> PDGains:
-        """Per-joint gains for the poles of I s^2 + kd s + kp.
-
-        kp = I w^2 and kd = 2 zeta I w for natural frequency w [rad/s] and damping ratio
-        zeta (the paper's gains give w = 79 rad/s, zeta = 1.58 with I = 4.0258e-3 kg m^2).
-        """
-        diag = np.diag(inertia) if np.ndim(inertia) == 2 else np.atleast_1d(inertia)
-        return cls(kp=tuple(diag * natural_frequency**2),
-                   kd=tuple(2 * damping * diag * natural_frequency), n=n)
 
 
 class DirtyDerivative:

@@ -11,13 +11,20 @@ and K_d = k_d / I.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from ..exceptions import ModelError
-from ..model import DeltaModel
-from ..observers.super_twisting import diagonal_inertia
-from ..parameters import FrictionParameters
-from .base import Controller, DirtyDerivative, PDGains, gains_dict
+from ..declarations import param
+from ..exceptions import KernelUnavailable, ModelError
+from ..kernel import ReducedTerms
+from ..observers.base import diagonal_inertia
+from ..robot.model import DeltaModel
+from ..robot.parameters import FrictionParameters
+from .base import Controller, DirtyDerivative, gains_dict
+from .context import ControllerContext
+from .pd import PDGains
+from .registry import ControllerKind, register_kind
 
 
 def _compiled_terms(model: DeltaModel):
@@ -26,9 +33,6 @@ def _compiled_terms(model: DeltaModel):
     None for a serial arm, without the kernel (or with ``DELTA_PIN_NO_NATIVE``), and for a
     tree with massless links (the lumped model), which ``ReducedTerms`` refuses.
     """
-    from ..exceptions import KernelUnavailable
-    from ..kernel import ReducedTerms
-
     if not isinstance(model, DeltaModel):
         return None
     try:
@@ -57,7 +61,7 @@ class ComputedTorqueController(Controller):
         super().__init__()
         self.model = model
         self.friction = friction
-        self.pd = pd or PDGains()
+        self.pd = (pd or PDGains()).pd_gains()
         diag = diagonal_inertia(model.known_inertia if known_inertia is None else known_inertia)
         self.kp = np.asarray(self.pd.kp) / diag
         self.kd = np.asarray(self.pd.kd) / diag
@@ -93,3 +97,34 @@ class ComputedTorqueController(Controller):
                           else self.model.parameters.as_dict()},
                 "friction": None if self.friction is None else self.friction.as_dict(),
                 "kp_per_s2": self.kp.tolist(), "kd_per_s": self.kd.tolist()}
+
+
+@dataclass(frozen=True)
+class ComputedTorqueParameters(PDGains):
+    """Computed torque: the PD's poles in acceleration units, through a model."""
+
+    model: str = param("belief", "-", ("exact", "belief", "lumped"),
+                       "the model it knows: the plant's own, the controller's belief "
+                       "(sweeps make it wrong), or the paper's lumped model of the belief")
+    friction: str = param("belief", "-", ("exact", "belief", "none"),
+                          "the friction it compensates: the plant's, the robot's declared "
+                          "one (sweeps do not change it), or none")
+
+
+#: What each ``model`` choice gives the controller.
+_MODELS = {"exact": lambda ctx: ctx.plant_model, "belief": lambda ctx: ctx.model,
+           "lumped": lambda ctx: ctx.belief_model("lumped")}
+#: What each ``friction`` choice gives the controller.
+_FRICTIONS = {"exact": lambda ctx: ctx.plant_friction, "belief": lambda ctx: ctx.friction,
+              "none": lambda ctx: None}
+
+
+def _build(context: ControllerContext, p: ComputedTorqueParameters) -> Controller:
+    return ComputedTorqueController(_MODELS[p.model](context), _FRICTIONS[p.friction](context),
+                                    pd=p)
+
+
+# Computed torque's outer loop has K_p = k_p / I and K_d = k_d / I: tuning k_p and k_d on a
+# log scale searches its natural frequency sqrt(K_p) and damping K_d / (2 sqrt(K_p)).
+register_kind(ControllerKind("computed_torque", "feedback linearisation with a model, exact "
+                             "or wrong", ComputedTorqueParameters, _build, ("kp", "kd")))

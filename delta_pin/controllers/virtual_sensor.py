@@ -1,83 +1,41 @@
-"""PD plus a disturbance estimate through a gain (Fig. 3, Section 5), for any estimator.
+"""The paper's controller: PD minus k zeta_hat from the super-twisting observer (Fig. 3).
 
-tau = tau_PD - k zeta_hat. zeta_hat estimates zeta in I theta_ddot = tau + zeta, so
-cancelling it takes the minus sign (docs/reading-the-paper.md, errata "control law"); the
-printed tau_PD + k zeta_hat is kept as ``compensation_sign="as_printed"``. k is the
-adaptive gain of Eq. (18), or 1.
+Its parameters are the compensated PD's (Section 5) and the observer's of Eqs. (5)-(6)
+(Section 6 values); :class:`VirtualSensorController` runs the compensated PD's update on the
+:class:`~delta_pin.observers.SuperTwistingObserver`, computed joint by joint.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
-from ..exceptions import ParameterError
+from ..declarations import declared
 from ..observers.adaptive_gain import AdaptiveGain
 from ..observers.super_twisting import ObserverGains, SuperTwistingObserver
-from .base import Controller, DirtyDerivative, PDGains, gains_dict
-from .pd import PDLaw
+from .base import Controller, DirtyDerivative
+from .compensated import CompensatedPD, CompensationParameters
+from .context import ControllerContext
+from .pd import PDGains
+from .registry import ControllerKind, register_kind
 
-COMPENSATION_SIGNS = ("corrected", "as_printed")
 
+@dataclass(frozen=True)
+class VirtualSensorParameters(CompensationParameters):
+    """The paper's virtual sensor: the super-twisting observer of Eqs. (5)-(6), (16)."""
 
-class CompensatedPD(Controller):
-    """PD of Eq. (19) minus k times an estimator's zeta_hat.
+    lambda1: float = declared(ObserverGains, "lambda1")
+    lambda2: float = declared(ObserverGains, "lambda2")
+    rho: float = declared(ObserverGains, "rho")
+    z2_form: str = declared(ObserverGains, "z2_form")
+    x1_hat0: float = declared(ObserverGains, "x1_hat0")
 
-    Args:
-        estimator: anything with ``reset()``, ``estimate(theta) -> zeta_hat`` and
-            ``propagate(tau, period)`` (see :mod:`delta_pin.observers.estimators`).
-        pd: PD gains of Eq. (19).
-        adaptive: the gain of Eq. (18); ``AdaptiveGain(enabled=False)`` gives k = 1.
-        compensation_sign: ``corrected`` (default) or ``as_printed``.
-        name: the controller's name in records.
-
-    """
-
-    def __init__(self, estimator: object, pd: PDGains | None = None,
-                 adaptive: AdaptiveGain | None = None, compensation_sign: str = "corrected",
-                 name: str | None = None) -> None:
-        super().__init__()
-        if compensation_sign not in COMPENSATION_SIGNS:
-            raise ParameterError("compensation_sign", compensation_sign,
-                                 f"one of {COMPENSATION_SIGNS}")
-        self.pd = PDLaw(pd or PDGains())
-        self.estimator = estimator
-        self.adaptive = adaptive or AdaptiveGain()
-        self.sign = -1.0 if compensation_sign == "corrected" else 1.0
-        self.compensation_sign = compensation_sign
-        self.name = name or f"pd_{getattr(estimator, 'name', 'estimator')}"
-
-    def reset(self, sample_period: float) -> None:
-        self.pd.reset(sample_period)
-        self.estimator.reset()
-        self._period = sample_period
-
-    def update(self, t: float, theta: np.ndarray, theta_d: np.ndarray,
-               theta_dot_d: np.ndarray, theta_ddot_d: np.ndarray) -> np.ndarray:
-        est = self.estimator
-        before = {}
-        for key in ("x1_hat", "x2_hat"):
-            value = getattr(est, key, None)
-            if value is not None:
-                before[key] = value.copy()
-        zeta_hat = est.estimate(theta)  # Eq. (16) for the virtual sensor
-        k = self.adaptive(theta - theta_d)  # Eq. (18), e = x1 - x1d
-        tau = self.pd(theta, theta_d) + self.sign * k * zeta_hat  # Section 5 (errata: sign)
-        est.propagate(tau, self._period)  # Eq. (5) for the virtual sensor
-        self.telemetry = {"zeta_hat": zeta_hat, "gain": k, **before}
-        return tau
-
-    def describe(self) -> dict[str, object]:
-        est = self.estimator
-        info: dict[str, object] = {"name": getattr(est, "name", type(est).__name__)}
-        for attr in ("gains", "tuning"):
-            if hasattr(est, attr):
-                info[attr] = gains_dict(getattr(est, attr))
-        return {"name": self.name, "pd": gains_dict(self.pd.gains), "estimator": info,
-                "observer": info.get("gains"), "adaptive_gain": gains_dict(self.adaptive),
-                "compensation_sign": self.compensation_sign,
-                "known_inertia_kg_m2": np.asarray(est.inertia).tolist()}
+    def observer_gains(self) -> ObserverGains:
+        """The observer's gains and start."""
+        return ObserverGains(lambda1=self.lambda1, lambda2=self.lambda2, rho=self.rho,
+                             z2_form=self.z2_form, x1_hat0=self.x1_hat0)
 
 
 class VirtualSensorController(CompensatedPD):
@@ -159,3 +117,15 @@ class VirtualSensorController(CompensatedPD):
         self.telemetry = {"zeta_hat": np.array(zeta), "gain": np.array(gain),
                           "x1_hat": np.array(x1_hat), "x2_hat": np.array(x2_hat)}
         return np.array(tau)
+
+
+def _build(context: ControllerContext, p: VirtualSensorParameters) -> Controller:
+    return VirtualSensorController(context.known_inertia, pd=p, observer=p.observer_gains(),
+                                   adaptive=p.adaptive_gain(),
+                                   compensation_sign=p.compensation_sign)
+
+
+register_kind(ControllerKind("virtual_sensor", "the paper's virtual sensor: PD minus k "
+                             "zeta_hat from the super-twisting observer",
+                             VirtualSensorParameters, _build,
+                             ("kp", "kd", "lambda1", "lambda2", "kt")))

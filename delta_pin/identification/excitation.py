@@ -21,8 +21,8 @@ import numpy as np
 import scipy.optimize
 
 from ..exceptions import DeltaPinError, ParameterError
-from ..parameters import FrictionParameters
-from ..simulation.simulator import SimulationSettings
+from ..robot.parameters import FrictionParameters
+from ..simulation.settings import SimulationSettings
 from .base import BaseParameters
 from .regressor import ClosedChainRegressor
 

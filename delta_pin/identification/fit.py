@@ -24,10 +24,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.optimize
 
-from ..differentiation import SavitzkyGolay
+from ..analysis.differentiation import SavitzkyGolay
 from ..exceptions import IdentificationError, ParameterError
-from ..logs import JointLog
-from ..parameters import FrictionParameters
+from ..io.logs import JointLog
+from ..robot.parameters import FrictionParameters
 from .base import BaseParameters, base_parameters
 from .regressor import ClosedChainRegressor, FrictionShape
 
@@ -207,7 +207,7 @@ def _away_from_coulomb(theta_dot: np.ndarray, shape: FrictionShape,
 
 def structure(regressor: ClosedChainRegressor, seed: int = 0) -> BaseParameters:
     """The base parameters of ``regressor``'s model, from random reachable states."""
-    from ..model_check import random_states
+    from ..robot.model_check import random_states
 
     rng = np.random.default_rng(seed)
     states = random_states(regressor.model.geometry, STRUCTURE_SAMPLES, rng)

@@ -19,7 +19,8 @@ from pathlib import Path
 import numpy as np
 
 from ..exceptions import IdentificationError
-from ..report_document import write_markdown_and_html
+from ..reports.document import write_markdown_and_html
+from ..reports.figure import subplots
 from .fit import IdentificationResult
 from .regressor import INERTIAL_NAMES
 
@@ -113,12 +114,8 @@ def _robot_toml(urdf_name: str, result: IdentificationResult, command: str) -> s
 
 
 def _residual_figure(result: IdentificationResult, path: Path) -> Path:
-    import matplotlib
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
+    fig, axes = subplots(3, 1, figsize=(10, 8), sharex=True)
     for j, ax in enumerate(axes):
         ax.plot(result.t_fit, result.tau_fit[:, j], lw=0.8, label="log (filtered)")
         ax.plot(result.t_fit, result.tau_model_fit[:, j], lw=0.8, ls="--",
@@ -137,7 +134,6 @@ def _residual_figure(result: IdentificationResult, path: Path) -> Path:
                  f"[{rms}] N·m)")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
-    plt.close(fig)
     return path
 
 

@@ -25,7 +25,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..exceptions import ParameterError
-from ..parameters import FrictionParameters
+from ..robot.parameters import FrictionParameters
 
 #: Pinocchio's order of a body's ten inertial parameters (about the joint frame).
 INERTIAL_NAMES = ("m", "mx", "my", "mz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")

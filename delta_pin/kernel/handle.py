@@ -13,8 +13,8 @@ import numpy as np
 import pinocchio as pin
 
 from ..exceptions import KernelUnavailable
-from ..model import DeltaModel, require_regular_tree
-from ..parameters import FrictionParameters
+from ..robot.model import DeltaModel, require_regular_tree
+from ..robot.parameters import FrictionParameters
 from .build import kernel_error, load_kernel
 
 _JOINT_TYPES = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2, "JointModelPX": 3,

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..exceptions import NonFiniteError
-from ..model import DeltaModel
-from ..parameters import FrictionParameters
+from ..robot.model import DeltaModel
+from ..robot.parameters import FrictionParameters
 from .handle import KernelModel, pointer
 
 

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..declarations import param
 from ..exceptions import ParameterError
 
 
@@ -23,9 +24,10 @@ class AdaptiveGain:
 
     """
 
-    kt: float = 0.1
-    e_max: float = 1.0
-    enabled: bool = True
+    kt: float = param(0.1, "-", (1e-6, 0.999999), "kt of Eq. (18)", "linear",
+                      (0.01, 0.99))  # Section 6
+    e_max: float = param(1.0, "rad", (1e-6, 10.0), "e_max of Eq. (18)")  # Section 6
+    enabled: bool = param(True, "-", (False, True), "the adaptive gain of Eq. (18) (else k = 1)")
 
     def __post_init__(self) -> None:
         if not (0.0 < self.kt < 1.0):

@@ -16,8 +16,10 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
+from ..declarations import param
 from ..exceptions import ParameterError
-from .super_twisting import ObserverGains, SuperTwistingObserver, diagonal_inertia
+from .base import Estimator
+from .super_twisting import ObserverGains, SuperTwistingObserver
 
 
 @dataclass(frozen=True)
@@ -32,8 +34,10 @@ class EstimatorTuning:
 
     """
 
-    bandwidth: float = 3.0 * math.sqrt(25.0 / 4.02576e-3)
-    rho: float = 5000.0
+    bandwidth: float = param(3.0 * math.sqrt(25.0 / 4.02576e-3), "rad/s", (1.0, 1e5),
+                             "the estimator's bandwidth w_o", "log", (30.0, 2000.0))
+    rho: float = param(5000.0, "rad/s^2", (1e-3, 1e9), "design bound on |zeta / I| (the "
+                       "sliding-mode gains follow)", "log", (100.0, 1e5))
 
     def __post_init__(self) -> None:
         for name in ("bandwidth", "rho"):
@@ -52,6 +56,10 @@ class FilteredSuperTwisting(SuperTwistingObserver):
     """
 
     name = "sto_filtered"
+    parameters = EstimatorTuning
+    summary = ("standard super-twisting observer, low-pass equivalent injection "
+               "(Davila et al. 2005)")
+    tunable = ("bandwidth", "rho")
 
     def __init__(self, known_inertia: np.ndarray, tuning: EstimatorTuning | None = None
                  ) -> None:
@@ -60,24 +68,24 @@ class FilteredSuperTwisting(SuperTwistingObserver):
         gains = ObserverGains(lambda1=1.5 * math.sqrt(rho), lambda2=1.1 * rho, rho=rho,
                               z2_form="standard", x1_hat0=0.0)
         super().__init__(known_inertia, gains)
-
-    def reset(self) -> None:
-        super().reset()
         self.filtered = np.zeros(len(self.inertia))
-        self._alpha = None
+
+    def reset(self, sample_period: float) -> None:
+        super().reset(sample_period)
+        self.filtered = np.zeros(len(self.inertia))
+        # The exact discretisation of 1 / (s / w_o + 1) at this run's period.
+        self._alpha = 1.0 - math.exp(-self.tuning.bandwidth * sample_period)
 
     def estimate(self, theta: np.ndarray) -> np.ndarray:
         super().estimate(theta)
         return self.inertia * self.filtered
 
-    def propagate(self, tau: np.ndarray, sample_period: float) -> None:
-        if self._alpha is None:  # exact discretisation of 1 / (s / w_o + 1)
-            self._alpha = 1.0 - math.exp(-self.tuning.bandwidth * sample_period)
+    def propagate(self, tau: np.ndarray) -> None:
         self.filtered = self.filtered + self._alpha * (self.z2 - self.filtered)
-        super().propagate(tau, sample_period)
+        super().propagate(tau)
 
 
-class LevantDifferentiatorObserver:
+class LevantDifferentiatorObserver(Estimator):
     """Third-order sliding-mode observer: Levant's robust exact differentiator form.
 
     With e = x1_hat - theta:
@@ -94,15 +102,19 @@ class LevantDifferentiatorObserver:
     """
 
     name = "levant_third_order"
+    parameters = EstimatorTuning
+    summary = "third-order sliding-mode observer (Levant 2003)"
+    tunable = ("bandwidth", "rho")
 
     def __init__(self, known_inertia: np.ndarray, tuning: EstimatorTuning | None = None
                  ) -> None:
-        self.inertia = diagonal_inertia(known_inertia)
+        super().__init__(known_inertia)
         self.tuning = tuning or EstimatorTuning()
         self.lipschitz = self.tuning.rho * self.tuning.bandwidth / 100.0
-        self.reset()
+        self.x1_hat = None
 
-    def reset(self) -> None:
+    def reset(self, sample_period: float) -> None:
+        self.start(sample_period)
         n = len(self.inertia)
         self.x1_hat = None
         self.x2_hat = np.zeros(n)
@@ -114,7 +126,8 @@ class LevantDifferentiatorObserver:
         self._e = self.x1_hat - theta
         return self.inertia * self.x3_hat
 
-    def propagate(self, tau: np.ndarray, sample_period: float) -> None:
+    def propagate(self, tau: np.ndarray) -> None:
+        sample_period = self.sample_period
         el, e = self.lipschitz, self._e
         s = np.sign(e)
         a = np.abs(e)
@@ -125,18 +138,32 @@ class LevantDifferentiatorObserver:
         self.x3_hat = x3 - sample_period * 1.1 * el * s
 
 
-class _LinearEstimator:
-    """Shared by the estimators built from linear filters discretised by zero-order hold."""
+class _LinearEstimator(Estimator):
+    """Shared by the estimators built from linear filters discretised by zero-order hold.
+
+    :meth:`reset` makes the discretisation anew for the run's period, then the state
+    (:meth:`_clear`): a run at another period never keeps an old period's matrices.
+    """
+
+    parameters = EstimatorTuning
 
     def __init__(self, known_inertia: np.ndarray, tuning: EstimatorTuning | None = None
                  ) -> None:
-        self.inertia = diagonal_inertia(known_inertia)
+        super().__init__(known_inertia)
         self.tuning = tuning or EstimatorTuning()
-        self._phi = None
-        self.reset()
 
-    def reset(self) -> None:
-        """Back to the start (the first measurement initialises the filter)."""
+    def reset(self, sample_period: float) -> None:
+        """Back to the start for a run sampled every ``sample_period`` [s]."""
+        self.start(sample_period)
+        self._matrices(sample_period)
+        self._clear()
+
+    def _matrices(self, sample_period: float) -> None:
+        """The filter's matrices at this period."""
+        raise NotImplementedError
+
+    def _clear(self) -> None:
+        """The state at the start (the first measurement initialises the filter)."""
         raise NotImplementedError
 
     def _discretise(self, a: np.ndarray, b: np.ndarray, sample_period: float) -> None:
@@ -160,8 +187,10 @@ class LinearESO(_LinearEstimator):
     """
 
     name = "linear_eso"
+    summary = "linear extended-state observer (ADRC, Gao)"
+    tunable = ("bandwidth",)
 
-    def reset(self) -> None:
+    def _clear(self) -> None:
         self.z = None  # the first measurement initialises it (and _theta)
 
     def _matrices(self, sample_period: float) -> None:
@@ -182,9 +211,7 @@ class LinearESO(_LinearEstimator):
         self._theta = theta
         return self.inertia * self.z[2]
 
-    def propagate(self, tau: np.ndarray, sample_period: float) -> None:
-        if self._phi is None:
-            self._matrices(sample_period)
+    def propagate(self, tau: np.ndarray) -> None:
         innovation = self._theta - self.z[0]
         self.z = (self._phi @ self.z + np.outer(self._gamma, tau / self.inertia)
                   + np.outer(self._gain, innovation))
@@ -203,8 +230,10 @@ class TimeDelayEstimator(_LinearEstimator):
     """
 
     name = "time_delay"
+    summary = "time-delay estimation (Hsia; Youcef-Toumi and Ito)"
+    tunable = ("bandwidth",)
 
-    def reset(self) -> None:
+    def _clear(self) -> None:
         self._angles: list[np.ndarray] = []
         self._torques: list[np.ndarray] = []
         self.filter_state = None
@@ -220,9 +249,8 @@ class TimeDelayEstimator(_LinearEstimator):
         self._angles = (self._angles + [theta.copy()])[-3:]
         return self._estimate.copy()
 
-    def propagate(self, tau: np.ndarray, sample_period: float) -> None:
-        if self._phi is None:
-            self._matrices(sample_period)
+    def propagate(self, tau: np.ndarray) -> None:
+        sample_period = self.sample_period
         if len(self._torques) == 2:  # then three angles are in (one more each sample)
             t0, t1, t2 = self._angles
             raw = (self.inertia * (t2 - 2 * t1 + t0) / sample_period**2
@@ -234,5 +262,7 @@ class TimeDelayEstimator(_LinearEstimator):
         self._torques = (self._torques + [np.array(tau)])[-2:]
 
 
-ESTIMATORS = {cls.name: cls for cls in (FilteredSuperTwisting, LevantDifferentiatorObserver,
-                                        LinearESO, TimeDelayEstimator)}
+#: The built-in estimators by name; each becomes a controller kind (PD + the estimator) in
+#: :mod:`delta_pin.controllers.compensated`.
+ESTIMATORS: dict[str, type[Estimator]] = {cls.name: cls for cls in (
+    FilteredSuperTwisting, LevantDifferentiatorObserver, LinearESO, TimeDelayEstimator)}

@@ -20,7 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..declarations import param
 from ..exceptions import ParameterError
+from .base import Estimator
 
 Z2_FORMS = ("standard", "as_printed")
 
@@ -39,12 +41,14 @@ class ObserverGains:
 
     """
 
-    lambda1: float = 50.0
-    lambda2: float = 5000.0
-    rho: float = 100.0
-    z2_form: str = "as_printed"
-    x1_hat0: float = 0.5
-    x2_hat0: float = 0.0
+    lambda1: float = param(50.0, "rad^(1/2)/s", (1e-6, 1e6), "observer gain lambda_1", "log",
+                           (5.0, 500.0))  # Section 6
+    lambda2: float = param(5000.0, "rad/s^2", (1e-6, 1e9), "observer gain lambda_2 "
+                           "(rad^(1/2)/s^2 as printed)", "log", (100.0, 1e5))  # Section 6
+    rho: float = param(100.0, "rad/s^2", (1e-6, 1e9), "the assumed bound of Eq. (8)", "log")
+    z2_form: str = param("as_printed", "-", Z2_FORMS, "z2 of Eq. (6): as printed or standard")
+    x1_hat0: float = param(0.5, "rad", (-3.2, 3.2), "initial position estimate")
+    x2_hat0: float = param(0.0, "rad/s", (-1e3, 1e3), "initial rate estimate")
 
     def __post_init__(self) -> None:
         for name in ("lambda1", "lambda2", "rho"):
@@ -62,28 +66,6 @@ class ObserverGains:
         """
         rho = self.rho if rho is None else rho
         return self.lambda2 > (rho * self.lambda1**2 + 2 * rho**2) / self.lambda1**2
-
-
-def diagonal_inertia(known_inertia) -> np.ndarray:
-    """The known I as one value per joint [kg m^2].
-
-    From an (n, n) diagonal matrix, n values, or a scalar for three equal joints.
-
-    Raises:
-        ParameterError: for a matrix that is not diagonal, or a value that is not positive.
-
-    """
-    inertia = np.asarray(known_inertia, dtype=float)
-    if inertia.ndim == 2:
-        if inertia.shape[0] != inertia.shape[1] or np.any(inertia != np.diag(np.diag(inertia))):
-            raise ParameterError("known_inertia", inertia.tolist(), "a diagonal matrix")
-        inertia = np.diag(inertia)
-    elif inertia.ndim == 0:
-        inertia = np.full(3, float(inertia))
-    if inertia.ndim != 1 or not np.all(np.isfinite(inertia) & (inertia > 0)):
-        raise ParameterError("known_inertia", inertia.tolist(),
-                             "positive inertias: a scalar, one per joint, or a diagonal matrix")
-    return inertia.copy()
 
 
 def _floats(value) -> list[float]:
@@ -105,7 +87,7 @@ class _FloatState:
         setattr(obj, self.attr, _floats(value))
 
 
-class SuperTwistingObserver:
+class SuperTwistingObserver(Estimator):
     """Eqs. (5)-(6) for three decoupled joints, explicit Euler at the sample period.
 
     Args:
@@ -115,11 +97,13 @@ class SuperTwistingObserver:
 
     """
 
+    name = "super_twisting"
+
     def __init__(self, known_inertia: np.ndarray, gains: ObserverGains | None = None) -> None:
-        self.inertia = diagonal_inertia(known_inertia)
+        super().__init__(known_inertia)
         self.gains = gains or ObserverGains()
         self._inertia = self.inertia.tolist()
-        self.reset()
+        self._set_start()
 
     # The observer runs once a sample on three joints, where a numpy operation costs ten
     # times the arithmetic it does, so its state is kept as Python floats, one per joint
@@ -129,8 +113,12 @@ class SuperTwistingObserver:
     z1 = _FloatState("_z1", "The first injection z1 of the last estimate (n,) [rad/s].")
     z2 = _FloatState("_z2", "The second injection z2 of the last estimate (n,) [rad/s^2].")
 
-    def reset(self) -> None:
-        """Back to the initial estimates."""
+    def reset(self, sample_period: float) -> None:
+        """Back to the initial estimates, for a run sampled every ``sample_period`` [s]."""
+        self.start(sample_period)
+        self._set_start()
+
+    def _set_start(self) -> None:
         g = self.gains
         n = len(self._inertia)
         self._x1 = [float(g.x1_hat0)] * n
@@ -156,8 +144,9 @@ class SuperTwistingObserver:
         self._z1, self._z2 = z1, z2
         return np.array(zeta)
 
-    def propagate(self, tau: np.ndarray, sample_period: float) -> None:
+    def propagate(self, tau: np.ndarray) -> None:
         """Advance Eq. (5) one sample with the applied torque ``tau`` [N m]."""
+        sample_period = self.sample_period
         x1_next, x2_next = [], []
         for t, x1, x2, inertia, z1, z2 in zip(tau.tolist(), self._x1, self._x2, self._inertia,
                                                self._z1, self._z2, strict=True):

@@ -1,1 +1,1 @@
-"""Closed-loop simulation: the exact plant, references, the sampled loop and its results."""
+"""The sampled closed loop and the plants it advances: settings, plants, the loop, results."""

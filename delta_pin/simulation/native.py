@@ -19,8 +19,8 @@ import numpy as np
 from ..exceptions import NonFiniteError, ParameterError
 from ..kernel.handle import KernelModel
 from ..kernel.handle import pointer as _ptr
-from ..model import DeltaModel
-from ..parameters import FrictionParameters
+from ..robot.model import DeltaModel
+from ..robot.parameters import FrictionParameters
 from .multirate import FRICTION_BAND, FRICTION_REFINE, FRICTION_RESOLUTION, FRICTION_STEPS
 from .outcome import PeriodOutcome
 

@@ -26,8 +26,8 @@ import numpy as np
 import pinocchio as pin
 
 from ..exceptions import NonFiniteError
-from ..model import DeltaModel, require_regular_tree, tree_is_regular
-from ..parameters import FrictionParameters
+from ..robot.model import DeltaModel, require_regular_tree, tree_is_regular
+from ..robot.parameters import FrictionParameters
 from .multirate import FRICTION_BAND, MultirateScheme
 from .outcome import PeriodOutcome
 

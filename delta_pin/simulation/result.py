@@ -110,7 +110,7 @@ class SimulationResult:
         zeta_hat. With ``measured``: t, the measured (noisy) theta and tau only, what a
         robot's own log would hold.
         """
-        from ..logs import write_log
+        from ..io.logs import write_log
 
         if measured:
             return write_log(path, self.t, theta=self.theta_measured, tau=self.tau)
@@ -124,7 +124,7 @@ class SimulationResult:
         JointState on /joint_states (theta, theta_dot, tau) and, where there is one,
         zeta_hat on /zeta_hat.
         """
-        from ..bags import write_bag
+        from ..io.bags import write_bag
 
         return write_bag(path, self.t, self.theta, self.theta_dot, self.tau, joint_names,
                          self.zeta_hat if self.has_estimate else None)
@@ -138,8 +138,8 @@ class SimulationResult:
 
         """
         from ..exceptions import ParameterError
-        from ..model import DeltaModel
-        from ..parameters import DeltaParameters
+        from ..robot.model import DeltaModel
+        from ..robot.parameters import DeltaParameters
 
         plant = self.config.get("plant") or {}
         source = str(plant.get("source", ""))

@@ -13,7 +13,8 @@ from pathlib import Path
 
 from ..exceptions import DeltaPinError, ParameterError
 from .config import StudyConfig, parse_config
-from .grid import find_task, simulate_task
+from .execution import simulate_task
+from .tasks import find_task
 
 
 def stored_study(folder: str | Path) -> StudyConfig:

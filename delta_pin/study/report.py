@@ -12,11 +12,13 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+import matplotlib
 import numpy as np
 
-from ..report_document import plant_backend_text, write_markdown_and_html
+from ..reports.document import plant_backend_text, write_markdown_and_html
+from ..reports.figure import subplots
 from .config import StudyConfig
-from .grid import describe_task
+from .tasks import describe_task
 
 HEADLINE = "ee_error_rms_last_second_mm"
 # Two-sided 95 % quantiles of Student's t for 1..30 degrees of freedom; 1.96 beyond.
@@ -94,7 +96,7 @@ def write_results_csv(records: list[dict], path: Path) -> Path:
 
     No timings, so a rerun with the same seeds writes the same file.
     """
-    from .grid import RunTask
+    from .tasks import RunTask
 
     rows = []
     for r in records:
@@ -123,25 +125,21 @@ def controller_colours(controllers: tuple[str, ...]) -> dict[str, tuple]:
     tab10's ten colours first, then tab20's light shades only beyond ten: tab20 alone
     pairs each colour with a lighter twin (dark and light orange), which read as one.
     """
-    import matplotlib.pyplot as plt
-
-    strong = plt.get_cmap("tab10").colors
-    light = plt.get_cmap("tab20").colors[1::2]
+    strong = matplotlib.colormaps["tab10"].colors
+    light = matplotlib.colormaps["tab20"].colors[1::2]
     palette = list(strong) + list(light)
     return {c: palette[i % len(palette)] for i, c in enumerate(controllers)}
 
 
 def _figures(all_cells: list[Cell], config: StudyConfig, out: Path) -> list[tuple[str, str]]:
-    import matplotlib.pyplot as plt
 
-    from .. import plotting  # noqa: F401  (file backend)
 
     figures = []
     colour = controller_colours(config.controllers)
     for sweep in config.sweeps:
         if not any(c.kind == sweep.kind for c in all_cells):
             continue  # no run of this sweep has finished yet
-        fig, ax = plt.subplots(figsize=(9, 5.5))
+        fig, ax = subplots(figsize=(9, 5.5))
         categorical = bool(sweep.labels)  # trajectories and grid cells: one tick each
         for controller in config.controllers:
             cs = sorted((c for c in all_cells if c.kind == sweep.kind
@@ -174,7 +172,6 @@ def _figures(all_cells: list[Cell], config: StudyConfig, out: Path) -> list[tupl
         fig.tight_layout()
         name = f"error_{sweep.kind}.png"
         fig.savefig(out / name, dpi=110)
-        plt.close(fig)
         figures.append((name, f"Error against {sweep.kind}"))
 
     columns = [(s.kind, i, s.label(i)) for s in config.sweeps for i in range(len(s.levels))]
@@ -184,7 +181,7 @@ def _figures(all_cells: list[Cell], config: StudyConfig, out: Path) -> list[tupl
         for j, (kind, li, _) in enumerate(columns):
             cell = by.get((controller, kind, li))
             grid[i, j] = np.nan if cell is None else cell.within
-    fig, ax = plt.subplots(figsize=(max(8, 0.55 * len(columns) + 3),
+    fig, ax = subplots(figsize=(max(8, 0.55 * len(columns) + 3),
                                     0.45 * len(config.controllers) + 2))
     im = ax.imshow(grid, cmap="RdYlGn", vmin=0, vmax=1, aspect="auto")
     ax.set_yticks(range(len(config.controllers)))
@@ -199,10 +196,9 @@ def _figures(all_cells: list[Cell], config: StudyConfig, out: Path) -> list[tupl
     ax.set_title("Where each controller stays within tolerance", fontsize=10)
     fig.tight_layout()
     fig.savefig(out / "heatmap.png", dpi=110)
-    plt.close(fig)
     figures.append(("heatmap.png", "Within-tolerance heat map"))
 
-    fig, ax = plt.subplots(figsize=(9, 5.5))
+    fig, ax = subplots(figsize=(9, 5.5))
     for k, controller in enumerate(config.controllers):
         cs = [c for c in all_cells if c.controller == controller and np.isfinite(c.torque_rms)]
         if not cs:
@@ -221,7 +217,6 @@ def _figures(all_cells: list[Cell], config: StudyConfig, out: Path) -> list[tupl
     ax.set_title("What each controller costs in torque and chattering", fontsize=10)
     fig.tight_layout()
     fig.savefig(out / "cost.png", dpi=110)
-    plt.close(fig)
     figures.append(("cost.png", "Torque and chattering cost"))
     return figures
 

@@ -1,9 +1,8 @@
 """Run a study's grid: local processes or a Dask cluster, resumable, failures recorded.
 
-Each run's record is written to ``OUT/runs/<run_id>.json`` as soon as it finishes, so an
-interrupted study resumes where it stopped (records whose task is unchanged are kept; a
-damaged record is redone), and a run that fails is recorded with its error while the
-others go on.
+Each run's record is stored as soon as it finishes (:mod:`.records`), so an interrupted
+study resumes where it stopped, and a run that fails is recorded with its error while the
+others go on; the runs execute here, in a local pool or on Dask (:mod:`.executors`).
 
 What protects the folder and the user's time:
 
@@ -25,287 +24,27 @@ What protects the folder and the user's time:
 from __future__ import annotations
 
 import contextlib
-import ctypes
-import fcntl
-import json
-import logging
-import multiprocessing
-import os
 import signal
 import sys
-import time
-from collections.abc import Callable, Iterable, Iterator
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..console import Progress, note
-from ..exceptions import DeltaPinError, FolderBusy, ParameterError, StudyInterrupted
-from .config import DEFAULT_SETUP, StudyConfig
-from .grid import (
-    RunTask,
-    check_controllers,
-    count_tasks,
-    execute,
-    iter_tasks,
-    run_spec,
-    task_dict,
-)
-from .kinds import callable_name
+from ..console import Progress
+from ..exceptions import ParameterError, StudyInterrupted
+from ..kernel import load_kernel
+from .config import StudyConfig
+from .execution import check_controllers
+from .executors import ClusterLost, Signalled, connect_dask, run_dask, run_local, signals_raise
+from .records import check_folder_study, folder_lock, read_record, record_path, store, study_json
+from .tasks import count_tasks, iter_tasks
 
 #: Plans with more runs than this need an explicit confirmation (``--yes``).
 CONFIRM_ABOVE = 10_000
-#: Seconds a Dask scheduler has to answer before the study gives up.
-DASK_CONNECT_TIMEOUT_S = 5.0
-#: Seconds between reminders while a Dask cluster has no workers.
-DASK_WORKER_REMINDER_S = 30.0
-#: Tasks kept in flight per worker (enough to keep each busy, few enough to stay small).
-IN_FLIGHT_PER_WORKER = 2
 #: A guess of the plant's real-time factor before any run of the study has finished:
 #: the compiled kernel runs the paper's scenario at about 15-20x real time, the Python
 #: plant at about 4x (``delta-pin bench``).
 GUESSED_REAL_TIME_FACTOR = {"native": 15.0, "python": 3.5}
-LOCK_NAME = ".lock"
-
-
-def _record_path(out: Path, task: RunTask) -> Path:
-    return out / "runs" / f"{task.run_id}.json"
-
-
-def read_record(path: Path, task: RunTask, setup=DEFAULT_SETUP) -> tuple[dict | None, str]:
-    """The record at ``path`` if it is whole and was made by ``task`` and ``setup``; else why.
-
-    Returns (record, "") or (None, reason): "missing", "damaged" (cut short, not JSON, not
-    a record) or "changed" (made by another task, controller, robot or path). A record
-    written before records kept their spec (0.3) was made with the default setup.
-    """
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        return None, "missing"
-    except (OSError, UnicodeDecodeError):
-        return None, "damaged"
-    try:
-        record = json.loads(text)
-    except json.JSONDecodeError:
-        return None, "damaged"
-    if not isinstance(record, dict) or not {"run_id", "task", "metrics", "error"} <= set(record):
-        return None, "damaged"
-    if record.get("task") != task_dict(task):
-        return None, "changed"
-    try:
-        expected = run_spec(task, setup)
-        made = record["spec"] if "spec" in record else run_spec(task, DEFAULT_SETUP)
-    except (DeltaPinError, KeyError):
-        return None, "changed"
-    if made != json.loads(json.dumps(expected)):
-        return None, "changed"
-    return record, ""
-
-
-def existing_records(out: Path, tasks: Iterable[RunTask], setup=DEFAULT_SETUP
-                     ) -> dict[str, dict]:
-    """Records already in ``out`` whose task is the same as now (the rest are redone)."""
-    done = {}
-    for task in tasks:
-        record, _ = read_record(_record_path(out, task), task, setup)
-        if record is not None:
-            done[task.run_id] = record
-    return done
-
-
-def _store(out: Path, record: dict) -> None:
-    path = out / "runs" / f"{record['run_id']}.json"
-    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")  # one writer's own temporary
-    tmp.write_text(json.dumps(record, indent=1) + "\n")
-    os.replace(tmp, path)  # a record is either whole or absent
-
-
-@contextlib.contextmanager
-def folder_lock(out: Path) -> Iterator[None]:
-    """Hold ``out``'s writer lock, or raise :class:`FolderBusy` naming the holder."""
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / LOCK_NAME
-    fh = open(path, "a+")  # noqa: SIM115 (held for the block)
-    try:
-        try:
-            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            fh.seek(0)
-            holder = fh.read().strip() or "unknown"
-            raise FolderBusy(f"{out} is in use by another delta-pin process (pid {holder}); "
-                             "wait for it to finish, or use another --out") from None
-        fh.seek(0)
-        fh.truncate()
-        fh.write(f"{os.getpid()}\n")
-        fh.flush()
-        yield
-    finally:
-        fh.close()
-
-
-def _context() -> multiprocessing.context.BaseContext:
-    """Fork on Linux, where it is safe and cheap; spawn elsewhere.
-
-    Forked workers start in milliseconds with Pinocchio and the package already imported.
-    Spawning costs about two seconds each, a tenth of the quick study's work.
-    """
-    if sys.platform.startswith("linux"):
-        return multiprocessing.get_context("fork")
-    return multiprocessing.get_context("spawn")
-
-
-_PR_SET_PDEATHSIG = 1
-
-
-def prepare_worker(parent: int) -> None:
-    """Set up a local worker: the parent handles SIGINT; the worker dies with the parent."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    if sys.platform.startswith("linux"):
-        with contextlib.suppress(OSError, AttributeError):
-            libc = ctypes.CDLL(None, use_errno=True)
-            libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
-    if os.getppid() != parent:  # the parent died before the signal was armed
-        os._exit(1)
-
-
-class _Signalled(BaseException):
-    """Raised in the parent by SIGINT or SIGTERM (not an Exception: nothing swallows it)."""
-
-    def __init__(self, signum: int) -> None:
-        super().__init__(signum)
-        self.signum = signum
-
-
-@contextlib.contextmanager
-def _signals_raise() -> Iterator[None]:
-    """Within the block, SIGINT and SIGTERM raise :class:`_Signalled` (main thread only)."""
-    import threading
-
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def handler(signum: int, frame: object) -> None:
-        raise _Signalled(signum)
-
-    previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield
-    finally:
-        for s, h in previous.items():
-            signal.signal(s, h)
-
-
-def _bounded(submit: Callable[[RunTask], Future], tasks: Iterator[RunTask], window: int,
-             done_of: Callable[[set], tuple[set, set]]) -> Iterator[Future]:
-    """Submit ``tasks`` keeping at most ``window`` in flight; yield futures as they finish."""
-    pending: set = set()
-    for task in tasks:
-        pending.add(submit(task))
-        if len(pending) >= window:
-            finished, pending = done_of(pending)
-            yield from finished
-    while pending:
-        finished, pending = done_of(pending)
-        yield from finished
-
-
-def _local(tasks: Iterator[RunTask], setup, workers: int, cleanup: list) -> Iterator[dict]:
-    if workers <= 1:
-        for task in tasks:
-            yield execute(task, setup)
-        return
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=_context(),
-                               initializer=prepare_worker, initargs=(os.getpid(),))
-
-    def stop() -> None:
-        processes = list((getattr(pool, "_processes", None) or {}).values())
-        pool.shutdown(wait=False, cancel_futures=True)
-        for proc in processes:
-            with contextlib.suppress(Exception):
-                proc.kill()
-        for proc in processes:
-            with contextlib.suppress(Exception):
-                proc.join(5)
-
-    cleanup.append(stop)
-    for future in _bounded(lambda t: pool.submit(execute, t, setup), tasks,
-                           IN_FLIGHT_PER_WORKER * workers,
-                           lambda pending: wait(pending, return_when=FIRST_COMPLETED)):
-        yield future.result()
-    pool.shutdown(wait=True)
-    cleanup.remove(stop)
-
-
-def connect_dask(address: str):
-    """A Dask client on ``address``, or a one-line error within a few seconds."""
-    try:
-        from dask.distributed import Client
-    except ImportError as exc:  # pragma: no cover - depends on the extra
-        raise ParameterError("--scheduler", address, "the dask extra installed: pip install "
-                                                     "'delta-pin[dask]'") from exc
-    # The client logs its reconnection attempts as errors; the study says what happened.
-    logging.getLogger("distributed.client").setLevel(logging.CRITICAL)
-    try:
-        return Client(address, timeout=DASK_CONNECT_TIMEOUT_S)
-    except (OSError, TimeoutError, ValueError, TypeError) as exc:
-        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise ParameterError("--scheduler", address,
-                             f"the address of a running Dask scheduler; none answered within "
-                             f"{DASK_CONNECT_TIMEOUT_S:g} s ({reason[:160]})") from None
-
-
-def _wait_for_dask_workers(client, address: str) -> None:
-    start = time.perf_counter()
-    while not client.scheduler_info().get("workers"):
-        note(f"waiting for Dask workers to join the scheduler at {address} "
-             f"({time.perf_counter() - start:.0f} s so far; start one with "
-             f"`dask worker {address}`)", once=False)
-        try:
-            client.wait_for_workers(1, timeout=DASK_WORKER_REMINDER_S)
-        except (TimeoutError, OSError):
-            continue
-
-
-def _ship_user_modules(setup) -> None:
-    """Let users' controller modules travel by value: Dask workers need not import them."""
-    import cloudpickle
-
-    for spec in setup.controllers:
-        module = getattr(spec.factory, "__module__", None)
-        if module and module != "__main__" and not module.startswith("delta_pin") \
-                and module in sys.modules:
-            cloudpickle.register_pickle_by_value(sys.modules[module])
-
-
-def _dask(tasks: Iterator[RunTask], setup, client, address: str, cleanup: list
-          ) -> Iterator[dict]:
-    from dask.distributed import wait as dask_wait
-
-    cleanup.append(client.close)
-    _ship_user_modules(setup)
-    _wait_for_dask_workers(client, address)
-    window = IN_FLIGHT_PER_WORKER * max(len(client.scheduler_info()["workers"]), 1)
-    try:
-        for future in _bounded(lambda t: client.submit(execute, t, setup, pure=False), tasks,
-                               window, lambda pending: dask_wait(
-                                   pending, return_when="FIRST_COMPLETED")):
-            yield future.result()
-    except (_Signalled, GeneratorExit):
-        raise
-    except BaseException as exc:  # the cluster, not a run: execute() records run failures
-        raise _ClusterLost(f"{type(exc).__name__}: {exc}".strip()) from exc
-    finally:
-        with contextlib.suppress(Exception):
-            client.close()
-        if client.close in cleanup:
-            cleanup.remove(client.close)
-
-
-class _ClusterLost(Exception):
-    """The Dask scheduler or its connection went away."""
 
 
 @dataclass(frozen=True)
@@ -363,7 +102,7 @@ def plan_study(config: StudyConfig, out: Path, workers: int, backend: str, where
     damaged = changed = 0
     elapsed = []
     for task in iter_tasks(config):
-        record, why = read_record(_record_path(out, task), task, config.setup)
+        record, why = read_record(record_path(out, task), task, config.setup)
         if record is not None:
             records[task.run_id] = record
             if isinstance(record.get("elapsed_s"), float):
@@ -380,53 +119,6 @@ def plan_study(config: StudyConfig, out: Path, workers: int, backend: str, where
     plan = Plan(count_tasks(config), len(records), damaged, changed, each, source, workers,
                 where)
     return plan, records
-
-
-def _json_default(value: object) -> object:
-    """A callable in a study built in Python (a factory) as its ``module:name``."""
-    if callable(value):
-        return callable_name(value)
-    raise TypeError(f"{type(value).__name__} is not JSON serializable")
-
-
-def _study_json(config: StudyConfig, total: int) -> str:
-    return json.dumps({"config": config.raw, "source": config.source, "runs": total},
-                      indent=2, default=_json_default) + "\n"
-
-
-def check_folder_study(config: StudyConfig, out: Path, overwrite: bool = False) -> None:
-    """Refuse ``out`` when it holds another study's records (read only; nothing written).
-
-    A folder belongs to the study named in its ``study.json``. The same study with an edited
-    file resumes (records of changed tasks are redone, and the plan says how many); a study
-    of another name is refused unless ``overwrite`` is True.
-
-    Raises:
-        ParameterError: naming both studies and the way on.
-
-    """
-    path = out / "study.json"
-    if overwrite or not path.is_file():
-        return
-    try:
-        stored = json.loads(path.read_text())
-        other = stored["config"]["study"].get("name") or Path(stored.get("source", "")).stem
-        other_source = stored.get("source", "?")
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError, KeyError, TypeError,
-            AttributeError):
-        raise ParameterError("--out", str(out), "a folder whose study.json is readable (it is "
-                             "damaged); use another --out, or --overwrite") from None
-    if other != config.name:
-        records = len(list((out / "runs").glob("*.json"))) if (out / "runs").is_dir() else 0
-        raise ParameterError("--out", str(out),
-                             f"a folder of study {config.name!r} ({config.source}); it holds "
-                             f"study {other!r} ({other_source}, {records} records). Use "
-                             "another --out, or --overwrite to replace that study's records")
-
-
-def stored_records(config: StudyConfig, out: str | Path) -> list[dict]:
-    """The records already stored in ``out`` for this study, in grid order (no runs)."""
-    return list(existing_records(Path(out), iter_tasks(config), config.setup).values())
 
 
 def run_study(config: StudyConfig, out: str | Path, workers: int = 1,
@@ -454,8 +146,6 @@ def run_study(config: StudyConfig, out: str | Path, workers: int = 1,
             every finished record is stored and the message says how to resume.
 
     """
-    from ..kernel import load_kernel
-
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ParameterError("--workers", workers, "an integer >= 1")
     out = Path(out)
@@ -491,20 +181,21 @@ def _run_locked(config: StudyConfig, out: Path, workers: int, scheduler: str | N
             config, out, max(dask_workers, 1) if client else workers, backend,
             f"on the Dask cluster at {scheduler} ({dask_workers} workers now)" if client else "")
         say(plan.describe())
-        (out / "study.json").write_text(_study_json(config, total))
+        (out / "study.json").write_text(study_json(config, total))
         todo = (t for t in iter_tasks(config) if t.run_id not in records)
         cleanup: list[Callable[[], None]] = []
         stored_now = 0
-        with Progress("runs", plan.to_run, progress, unit="run") as bar, _signals_raise():
+        with Progress("runs", plan.to_run, progress, unit="run") as bar, signals_raise():
             try:
-                stream = (_dask(todo, config.setup, client, scheduler, cleanup)
-                          if client is not None else _local(todo, config.setup, workers, cleanup))
+                stream = (run_dask(todo, config.setup, client, scheduler, cleanup)
+                          if client is not None
+                          else run_local(todo, config.setup, workers, cleanup))
                 for record in stream:
-                    _store(out, record)
+                    store(out, record)
                     stored_now += 1
                     records[record["run_id"]] = record
                     bar.advance(failed=record["error"] is not None)
-            except _Signalled as sig:
+            except Signalled as sig:
                 for stop in reversed(cleanup):
                     stop()
                 name = signal.Signals(sig.signum).name
@@ -512,7 +203,7 @@ def _run_locked(config: StudyConfig, out: Path, workers: int, scheduler: str | N
                     f"stopped by {name}: {len(records)} of {total} runs are stored in {out} "
                     f"({stored_now} in this session); run the same command again to resume",
                     128 + sig.signum, len(records)) from None
-            except _ClusterLost as exc:
+            except ClusterLost as exc:
                 for stop in reversed(cleanup):
                     stop()
                 reason = " ".join(str(exc).split())[:160]

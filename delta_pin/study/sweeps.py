@@ -1,10 +1,16 @@
 """The factors a study can vary, each declared once with its meaning, range and effect.
 
+A factor is a key of ``[[sweep]] kind`` and of ``[[grid]]``; a factor that is a setting of
+the run (:class:`~delta_pin.simulation.settings.SimulationSettings`: the noise, the period,
+the scheme, the sensor and actuator chain) is also a key of ``[nominal]``, and takes its
+meaning, unit, range and default from that setting's declaration. The loader, the error
+messages, the report's axis labels and the nominal task all derive from :data:`SWEEPS`; a
+new factor is one :func:`register_sweep`.
+
 A factor's ``apply(base, level, target, draws, names)`` writes its effect into the plain
 values a task is made of (``base``): ``draws`` are the cell's random mismatch jitters
-(common to every controller of the cell), ``names`` the study's trajectory names and
-``target`` the ``label.parameter`` of a gain axis. The loader, the error messages and the
-report's axis labels derive from :data:`SWEEPS`; a new factor is one :func:`register_sweep`.
+(common to every controller of the cell), ``names`` the choices of a categorical factor
+and ``target`` the ``label.parameter`` of a gain axis.
 """
 
 from __future__ import annotations
@@ -13,6 +19,11 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+
+from ..declarations import field_of
+from ..simulation.settings import SimulationSettings
+
+Apply = Callable[[dict, float, str, "Draws", tuple[str, ...]], None]
 
 
 @dataclass(frozen=True)
@@ -30,11 +41,17 @@ class SweepKind:
     Attributes:
         name: its key in ``[[sweep]] kind`` and in ``[[grid]]``.
         meaning: what a level means, with its unit (the report's axis label).
-        lo, hi: the valid range of a level.
-        integer: levels are whole numbers.
+        lo, hi: the valid range of a level (an index, for a categorical factor).
         apply: writes a level's effect into a task's values.
+        integer: levels are whole numbers.
         needs_robot_parameters: the factor changes masses, so the robot must be given by
             parameters (not a URDF).
+        nominal: its key in ``[nominal]`` and the task's field it sets, or None.
+        nominal_default: the value of that field when ``[nominal]`` does not give it.
+        setting: the field is a :class:`SimulationSettings` field, which a run takes from
+            its task.
+        choices: for a categorical factor, its choices given the study's trajectory names
+            (a level may then be a name; it is kept as the name's index).
 
     """
 
@@ -42,9 +59,13 @@ class SweepKind:
     meaning: str
     lo: float
     hi: float
-    apply: Callable[[dict, float, str, Draws, tuple[str, ...]], None]
+    apply: Apply
     integer: bool = False
     needs_robot_parameters: bool = False
+    nominal: str | None = None
+    nominal_default: object = None
+    setting: bool = False
+    choices: Callable[[tuple[str, ...]], tuple[str, ...]] | None = None
 
 
 SWEEPS: dict[str, SweepKind] = {}
@@ -58,11 +79,43 @@ def register_sweep(kind: SweepKind) -> SweepKind:
     return kind
 
 
-def _set(key: str) -> Callable[[dict, float, str, Draws, tuple[str, ...]], None]:
+def nominal_factors() -> tuple[SweepKind, ...]:
+    """The factors with a ``[nominal]`` key, in declaration order."""
+    return tuple(k for k in SWEEPS.values() if k.nominal is not None)
+
+
+def task_settings() -> tuple[str, ...]:
+    """The :class:`SimulationSettings` fields a task carries (its factors' settings)."""
+    return tuple(k.nominal for k in SWEEPS.values() if k.setting)
+
+
+def _set(key: str, integer: bool = False) -> Apply:
     def apply(base: dict, level: float, target: str, draws: Draws, names: tuple) -> None:
-        base[key] = level
+        base[key] = int(level) if integer else level
 
     return apply
+
+
+def _choose(key: str) -> Apply:
+    def apply(base: dict, level: float, target: str, draws: Draws, names: tuple) -> None:
+        base[key] = names[int(level)]
+
+    return apply
+
+
+def setting_sweep(name: str, setting: str, integer: bool = False, **kwargs: object
+                  ) -> SweepKind:
+    """The factor that sets ``SimulationSettings.<setting>``, declared by that field."""
+    f = field_of(SimulationSettings, setting)
+    unit = f.metadata["unit"]
+    meaning = f.metadata["doc"] + ("" if unit == "-" else f" [{unit}]")
+    valid = f.metadata["valid"]
+    declared = {"nominal": setting, "nominal_default": f.default, "setting": True}
+    if isinstance(f.default, str):  # a choice: its levels are indices into the choices
+        return SweepKind(name, meaning, 0, len(valid) - 1, _choose(setting), True,
+                         choices=lambda names: valid, **declared, **kwargs)
+    return SweepKind(name, meaning, valid[0], valid[1], _set(setting, integer), integer,
+                     **declared, **kwargs)
 
 
 def _masses(base: dict, level: float, target: str, draws: Draws, names: tuple) -> None:
@@ -71,10 +124,6 @@ def _masses(base: dict, level: float, target: str, draws: Draws, names: tuple) -
 
 def _inertias(base: dict, level: float, target: str, draws: Draws, names: tuple) -> None:
     base["inertia_factors"] = tuple(float(x) for x in (1 + level) * (1 + draws.inertias))
-
-
-def _trajectory(base: dict, level: float, target: str, draws: Draws, names: tuple) -> None:
-    base["trajectory"] = names[int(level)]
 
 
 def _gain(base: dict, level: float, target: str, draws: Draws, names: tuple) -> None:
@@ -91,11 +140,15 @@ register_sweep(SweepKind("friction", "factor on the plant's friction [-]", 0, 10
                          _set("friction_factor")))
 register_sweep(SweepKind("inertia", "relative error of the known inertia I the estimators "
                          "use [-]", -0.9, 3, _inertias))
-register_sweep(SweepKind("noise", "variance of the angle noise [rad^2]", 0, 1e-2,
-                         _set("noise_variance")))
-register_sweep(SweepKind("sample_period", "control period [s]", 1e-4, 2e-2,
-                         _set("sample_period")))
+register_sweep(setting_sweep("noise", "noise_variance"))
+register_sweep(setting_sweep("sample_period", "sample_period"))
 register_sweep(SweepKind("trajectory", "the reference path (an index into the study's "
-                         "trajectories, or its name)", 0, 10_000, _trajectory, integer=True))
+                         "trajectories, or its name)", 0, 10_000, _choose("trajectory"),
+                         integer=True, nominal="trajectory", nominal_default="circle",
+                         choices=lambda names: names))
 register_sweep(SweepKind("gain", "one parameter of one controller (the others unchanged)",
                          -1e12, 1e12, _gain))
+register_sweep(setting_sweep("scheme", "scheme"))
+
+__all__ = ["SWEEPS", "Draws", "SweepKind", "nominal_factors", "register_sweep",
+           "setting_sweep", "task_settings"]

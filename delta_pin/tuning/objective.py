@@ -17,10 +17,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..controllers.registry import ControllerSpec
 from ..exceptions import ParameterError
 from ..study.config import StudyConfig
-from ..study.grid import RunTask, execute
-from ..study.kinds import ControllerSpec
+from ..study.execution import execute
+from ..study.tasks import nominal_task
 
 #: The objectives a tuning can minimise, and their units.
 OBJECTIVES = {"error": "mm", "torque": "N m", "chattering": "N m"}
@@ -63,16 +64,6 @@ class TrialOutcome:
         return self.values[0]
 
 
-def nominal_task(config: StudyConfig, label: str, seed: int) -> RunTask:
-    """The study's nominal point for ``label``, with noise seed ``seed``."""
-    return RunTask(run_id=f"tune-{label}-{seed}", kind="nominal", level_index=0, level=0.0,
-                   replicate=0, controller=label, seed=seed, duration=config.duration,
-                   noise_variance=config.noise_variance, sample_period=config.sample_period,
-                   trajectory=config.trajectory, payload=0.0, friction_factor=1.0,
-                   mass_factors=(1.0, 1.0, 1.0, 1.0), inertia_factors=(1.0, 1.0, 1.0),
-                   scheme=config.scheme)
-
-
 def evaluate(config: StudyConfig, spec: ControllerSpec, seeds: tuple[int, ...],
              objectives: tuple[str, ...], limit: np.ndarray) -> TrialOutcome:
     """Run ``spec`` at the nominal point once per seed; the trial's objectives."""
@@ -80,7 +71,8 @@ def evaluate(config: StudyConfig, spec: ControllerSpec, seeds: tuple[int, ...],
         s for s in config.setup.controllers if s.label != spec.label) + (spec,))
     errors, torques, chatter, failure = [], [], [], None
     for seed in seeds:
-        record = execute(nominal_task(config, spec.label, seed), setup)
+        record = execute(nominal_task(config, spec.label, seed,
+                                      f"tune-{spec.label}-{seed}"), setup)
         metrics = record["metrics"]
         if record["error"] is not None or metrics is None:
             failure = f"seed {seed}: {record['error'] or 'no metrics'}"

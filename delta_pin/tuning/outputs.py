@@ -14,7 +14,8 @@ import math
 import warnings
 from pathlib import Path
 
-from ..report_document import write_markdown_and_html
+from ..reports.document import write_markdown_and_html
+from ..reports.figure import subplots
 from .tuner import TuningResult
 
 #: TOML can hold these as they are.
@@ -83,30 +84,25 @@ def write_trials_csv(result: TuningResult, path: Path) -> Path:
 def _save(fig, ax, out: Path, name: str, caption: str, title: str, legend: bool = True
           ) -> tuple[str, str]:
     """Finish a figure (grid, legend, title), write it as PNG, close it."""
-    import matplotlib.pyplot as plt
-
     ax.grid(alpha=0.3, which="both")
     if legend:
         ax.legend(fontsize=8)
     ax.set_title(title, fontsize=10)
     fig.tight_layout()
     fig.savefig(out / name, dpi=110)
-    plt.close(fig)
     return name, caption
 
 
 def _figures(result: TuningResult, out: Path) -> list[tuple[str, str]]:
-    import matplotlib.pyplot as plt
     import numpy as np
 
-    from .. import plotting  # noqa: F401  (file backend)
 
     plan = result.plan
     figures = []
     numbers = np.array([t.number for t in result.trials])
     errors = np.array([t.values[0] if t.values else np.nan for t in result.trials])
     failed = np.array([bool(t.user_attrs.get("failure")) for t in result.trials])
-    fig, ax = plt.subplots(figsize=(8, 4.5))
+    fig, ax = subplots(figsize=(8, 4.5))
     ax.semilogy(numbers[~failed], errors[~failed], "o", ms=4, label="trial")
     if failed.any():
         ax.semilogy(numbers[failed], errors[failed], "x", color="tab:red",
@@ -130,7 +126,7 @@ def _figures(result: TuningResult, out: Path) -> list[tuple[str, str]]:
             importance = optuna.importance.get_param_importances(
                 study, evaluator=optuna.importance.PedAnovaImportanceEvaluator(),
                 target=lambda t: t.values[0])
-        fig, ax = plt.subplots(figsize=(7, 0.5 * len(importance) + 1.5))
+        fig, ax = subplots(figsize=(7, 0.5 * len(importance) + 1.5))
         names = list(importance)
         ax.barh(names[::-1], [importance[n] for n in names][::-1], color="tab:blue")
         ax.set_xlabel("importance for the error (PED-ANOVA, normalised) [-]")
@@ -139,7 +135,7 @@ def _figures(result: TuningResult, out: Path) -> list[tuple[str, str]]:
 
     if len(plan.objectives) == 2:
         ok = [t for t in result.trials if t.values and not t.user_attrs.get("failure")]
-        fig, ax = plt.subplots(figsize=(7, 5))
+        fig, ax = subplots(figsize=(7, 5))
         ax.scatter([t.values[0] for t in ok], [t.values[1] for t in ok], s=14, color="0.6",
                    label="trial")
         front = sorted(result.best, key=lambda t: t.values[0])

@@ -28,9 +28,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..console import Progress, note
+from ..controllers.registry import ControllerSpec
 from ..exceptions import DeltaPinError, ParameterError
 from ..study.config import StudyConfig
-from ..study.kinds import ControllerSpec
 from .objective import evaluate, mean_ci95, parse_objectives, torque_limit, tuning_seeds
 
 #: Seconds a database server has to answer before the tuning gives up.
@@ -196,7 +196,7 @@ def _work(plan: TuningPlan, worker: int, progress: bool) -> None:
 
 def _worker_main(plan: TuningPlan, worker: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    from ..study.runner import prepare_worker
+    from ..study.executors import prepare_worker
 
     prepare_worker(os.getppid())
     try:

@@ -22,35 +22,35 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import expm
 
-from delta_pin.controllers import CompensatedPD, PDGains
-from delta_pin.observers import AdaptiveGain
-from delta_pin.study.kinds import param
+from delta_pin.controllers import CompensatedPD, PDGains, param
+from delta_pin.observers import AdaptiveGain, Estimator
 
 
-class DisturbanceObserver:
-    """zeta_hat = Q(s)(I s^2 theta - tau) with Q(s) = w^2 / (s + w)^2, per joint."""
+class DisturbanceObserver(Estimator):
+    """zeta_hat = Q(s)(I s^2 theta - tau) with Q(s) = w^2 / (s + w)^2, per joint.
+
+    An :class:`~delta_pin.observers.Estimator`: the run calls :meth:`reset` with its sample
+    period (the filters are discretised there, so a reused observer never keeps another
+    period's matrices), then :meth:`estimate` and :meth:`propagate` at every sample.
+    """
 
     name = "dob"
 
     def __init__(self, known_inertia: np.ndarray, bandwidth: float) -> None:
-        inertia = np.asarray(known_inertia, dtype=float)
-        self.inertia = np.diag(inertia) if inertia.ndim == 2 else inertia
+        super().__init__(known_inertia)  # I as one value per joint, checked
         self.bandwidth = bandwidth
-        self._phi = None
-        self.reset()
 
-    def reset(self) -> None:
-        self._angle = None  # filter of theta: (x, x') per joint
-        self._torque = np.zeros((2, len(self.inertia)))
-        self._theta = None
-
-    def _discretise(self, period: float) -> None:
+    def reset(self, sample_period: float) -> None:
+        self.start(sample_period)  # checks and keeps T
         w = self.bandwidth
         a = np.array([[0.0, 1.0], [-w * w, -2.0 * w]])
         big = np.zeros((3, 3))
-        big[:2, :2], big[:2, 2] = a * period, np.array([0.0, w * w]) * period
+        big[:2, :2], big[:2, 2] = a * sample_period, np.array([0.0, w * w]) * sample_period
         m = expm(big)
         self._phi, self._gamma = m[:2, :2], m[:2, 2]
+        self._angle = None  # filter of theta: (x, x') per joint
+        self._torque = np.zeros((2, len(self.inertia)))
+        self._theta = None
 
     def estimate(self, theta: np.ndarray) -> np.ndarray:
         if self._angle is None:  # start at rest on the first measurement
@@ -61,26 +61,23 @@ class DisturbanceObserver:
         accel = w * w * (theta - x) - 2.0 * w * v  # s^2 Q(s) theta at this sample
         return self.inertia * accel - self._torque[0]
 
-    def propagate(self, tau: np.ndarray, period: float) -> None:
-        if self._phi is None:
-            self._discretise(period)
+    def propagate(self, tau: np.ndarray) -> None:
         self._angle = self._phi @ self._angle + np.outer(self._gamma, self._theta)
         self._torque = self._phi @ self._torque + np.outer(self._gamma, tau)
 
 
 @dataclass(frozen=True)
-class DOBParameters:
-    """What a study may set (units and ranges, checked on load)."""
+class DOBParameters(PDGains):
+    """What a study may set: the PD's gains (declared by PDGains) and the Q filter's."""
 
-    bandwidth: float = param(200.0, "rad/s", (1.0, 5000.0), "the Q filter's bandwidth w", "log")
-    kp: float = param(25.0, "N m/rad", (0.0, 1e4), "the PD's k_p", "log")
-    kd: float = param(1.0, "N m s/rad", (0.0, 1e3), "the PD's k_d", "log")
+    bandwidth: float = param(200.0, "rad/s", (1.0, 5000.0), "the Q filter's bandwidth w", "log",
+                             (20.0, 2000.0))
 
 
-def make(context, bandwidth: float, kp: float, kd: float):
-    """The controller for one run: ``context`` says what it may know (delta_pin.study)."""
+def make(context, bandwidth: float, **pd: object):
+    """The controller for one run: ``context`` says what it may know (ControllerContext)."""
     observer = DisturbanceObserver(context.known_inertia, bandwidth)
-    return CompensatedPD(observer, pd=PDGains(kp=kp, kd=kd), adaptive=AdaptiveGain(enabled=False),
+    return CompensatedPD(observer, pd=PDGains(**pd), adaptive=AdaptiveGain(enabled=False),
                          name="dob")
 
 

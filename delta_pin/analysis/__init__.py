@@ -1,0 +1,1 @@
+"""What is measured on runs and logs: metrics, the ground-truth zeta validator, derivatives."""

@@ -1,5 +1,0 @@
-"""Figures. Plotting only reads results; it never computes dynamics."""
-
-import matplotlib
-
-matplotlib.use("Agg")  # no display needed; figures are written to files

@@ -1,0 +1,1 @@
+"""Documents and figures: they only read results, never compute dynamics."""

@@ -1,0 +1,145 @@
+"""Figs. 4-9 of the paper, redrawn from the reproduction's runs (read-only)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from ..controllers.catalogue import HIGH_KT
+from ..reports.figure import subplots
+
+JOINT_COLOURS = ("tab:blue", "tab:orange", "tab:green")
+
+
+def _save(fig: Figure, out: Path, name: str) -> list[Path]:
+    fig.tight_layout()
+    paths = [out / f"{name}.png", out / f"{name}.pdf"]
+    fig.savefig(paths[0], dpi=120)
+    fig.savefig(paths[1])
+    return paths
+
+
+#: Window of the moving average that makes Fig. 4 readable [samples at 1 ms: 20 ms].
+FIG4_WINDOW = 20
+
+
+def _fig4(rep, out: Path) -> list[Path]:
+    fig, axes = subplots(3, 1, figsize=(9, 7.5), sharex=True)
+    kernel = np.ones(FIG4_WINDOW) / FIG4_WINDOW
+    for name, label, style, width in (
+            ("virtual_sensor_standard_noiseless", "standard z2, no noise", "-", 0.7),
+            ("virtual_sensor", "z2 as printed, noise on", ":", 0.9),
+            ("virtual_sensor_noiseless", "z2 as printed, no noise", "-", 1.4)):
+        rec = rep.runs.get(name)
+        if rec is None:
+            continue
+        r = rec.result
+        for i, ax in enumerate(axes):
+            err = np.convolve(r.zeta_hat[:, i] - r.zeta[:, i], kernel, mode="same")
+            ax.plot(r.t, err, style, lw=width, label=label)
+    for i, ax in enumerate(axes):
+        ax.set_ylabel(f"ζ̂{i + 1} − ζ{i + 1} [N·m]")
+        ax.grid(alpha=0.3)
+        ax.set_ylim(-1.5, 1.5)
+    axes[0].legend(loc="upper right", fontsize=8)
+    axes[-1].set_xlabel("time [s]")
+    fig.suptitle(f"Fig. 4: disturbance estimation error ζ̂ − ζ ({FIG4_WINDOW} ms moving average)\n"
+                 "true ζ from the exact plant; raw RMS in the report; y clipped to ±1.5 N·m",
+                 fontsize=10)
+    return _save(fig, out, "fig4")
+
+
+def _fig5(rep, out: Path) -> list[Path]:
+    fig, ax = subplots(figsize=(6.5, 5.5))
+    for name, label in (("virtual_sensor_noiseless", "z2 as printed, no noise"),
+                        ("virtual_sensor_standard_noiseless", "standard z2, no noise"),
+                        ("virtual_sensor", "z2 as printed, noise on")):
+        rec = rep.runs.get(name)
+        if rec is None:
+            continue
+        r = rec.result
+        ax.plot(r.theta[:, 0] - r.x1_hat[:, 0], r.theta_dot[:, 0] - r.x2_hat[:, 0], lw=0.7,
+                label=label)
+    ax.plot([-0.5], [0.0], "ko", label="start (x̃1 = −0.5 rad)")
+    ax.set_xlabel("x̃1 = θ1 − x̂1 [rad]")
+    ax.set_ylabel("x̃2 = θ̇1 − x̂2 [rad/s]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title("Fig. 5: observer phase portrait, joint 1", fontsize=10)
+    return _save(fig, out, "fig5")
+
+
+def _tracking(rep, out: Path, run: str, name: str, title: str) -> list[Path]:
+    rec = rep.runs.get(run)
+    fig, (ax_xy, ax_e) = subplots(1, 2, figsize=(12, 5))
+    if rec is not None:
+        r = rec.result
+        ax_xy.plot(r.platform_ref[:, 0] * 1e3, r.platform_ref[:, 1] * 1e3, "k--", lw=1,
+                   label="reference")
+        ax_xy.plot(r.platform[:, 0] * 1e3, r.platform[:, 1] * 1e3, lw=0.8, label="platform")
+        ax_xy.plot([r.platform[0, 0] * 1e3], [r.platform[0, 1] * 1e3], "ko", label="start")
+        err = r.theta - r.theta_ref
+        for i in range(3):
+            ax_e.plot(r.t, err[:, i], lw=0.7, color=JOINT_COLOURS[i], label=f"e{i + 1}")
+        ee = np.linalg.norm(r.platform - r.platform_ref, axis=1) * 1e3
+        twin = ax_e.twinx()
+        twin.plot(r.t, ee, color="0.5", lw=0.6, label="|p − p_d|")
+        twin.set_ylabel("platform error |p − p_d| [mm]")
+        twin.legend(loc="upper center", fontsize=8)
+        if rec.error:
+            ax_e.set_title(f"stopped: {rec.error[:60]}", fontsize=8, color="red")
+    ax_xy.set_xlabel("x [mm]")
+    ax_xy.set_ylabel("y [mm]")
+    ax_xy.set_aspect("equal")
+    ax_xy.grid(alpha=0.3)
+    # Below the axes: inside, the legend covers the start of the path (at the origin).
+    ax_xy.legend(fontsize=8, ncol=3, loc="upper center", bbox_to_anchor=(0.5, -0.13),
+                 frameon=False)
+    ax_e.set_xlabel("time [s]")
+    ax_e.set_ylabel("joint error e = θ − θd [rad]")
+    ax_e.grid(alpha=0.3)
+    ax_e.legend(loc="upper right", fontsize=8)
+    fig.suptitle(title, fontsize=10)
+    return _save(fig, out, name)
+
+
+def _fig8(rep, out: Path) -> list[Path]:
+    # One panel per kt: on shared axes the kt = 0.9 gains (>= 0.9 by Eq. (18)'s clip) hide
+    # under the kt = 0.1 ones, which stay in 0.77-1 under the paper's noise. Each panel's
+    # y axis fits its data.
+    runs = [(run, label) for run, label in (("virtual_sensor", "kt = 0.1"),
+                                            ("virtual_sensor_high_kt", f"kt = {HIGH_KT:g}"))
+            if run in rep.runs]
+    fig, axes = subplots(max(len(runs), 1), 1, figsize=(8, 2.6 * max(len(runs), 1) + 0.6),
+                             sharex=True, squeeze=False)
+    for ax, (run, label) in zip(axes[:, 0], runs, strict=False):
+        result = rep.runs[run].result
+        for i in range(3):
+            ax.plot(result.t, result.gain[:, i], color=JOINT_COLOURS[i], lw=0.8,
+                    label=f"k{i + 1}")
+        lo = float(np.nanmin(result.gain)) if result.n else 0.0
+        pad = max(0.05 * (1.0 - lo), 0.005)
+        ax.set_ylim(lo - pad, 1.0 + pad)
+        ax.set_ylabel("k_i [-]")
+        ax.set_title(f"{label} (min {lo:.3f})", fontsize=9, loc="left")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, ncol=3, loc="lower right")
+    axes[-1, 0].set_xlabel("time [s]")
+    fig.suptitle("Fig. 8: tuning gains of Eq. (18), e_max = 1 rad (noise on)", fontsize=10)
+    return _save(fig, out, "fig8")
+
+
+def write_paper_figures(rep, out: Path) -> list[Path]:
+    """Write fig4 ... fig9 as PNG and PDF into ``out``."""
+    paths = _fig4(rep, out) + _fig5(rep, out)
+    paths += _tracking(rep, out, "pd_only", "fig6",
+                       "Fig. 6: tracking without compensation (PD alone, noise on)")
+    paths += _tracking(rep, out, "virtual_sensor", "fig7",
+                       "Fig. 7: tracking with compensation (virtual sensor as printed, "
+                       "kt = 0.1, noise on)")
+    paths += _fig8(rep, out)
+    paths += _tracking(rep, out, "virtual_sensor_high_kt", "fig9",
+                       "Fig. 9: compensation with high kt = 0.9 (noise on)")
+    return paths

@@ -1,0 +1,134 @@
+"""How one task runs: its controller, context and plant, and the record it leaves."""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from functools import lru_cache
+
+import numpy as np
+
+from ..analysis.metrics import compute_metrics
+from ..controllers import ControllerContext, ControllerSpec
+from ..exceptions import ConfigError, DeltaPinError
+from ..robot.parameters import FrictionParameters
+from ..robot.robot_file import RobotSpec
+from ..simulation.settings import SimulationSettings
+from ..simulation.simulator import simulate
+from ..trajectories import CartesianTrajectory, joint_reference
+from .config import DEFAULT_SETUP, StudyConfig, StudySetup
+from .sweeps import task_settings
+from .tasks import RunTask, iter_tasks, task_dict
+
+
+@lru_cache(maxsize=16)
+def _reference(trajectory: CartesianTrajectory, robot: RobotSpec, duration: float,
+               sample_period: float):
+    """The joint reference of a trajectory on a robot (cached).
+
+    It depends only on the geometry, which no sweep changes, and is computed in closed
+    form, so caching it cannot change a result.
+    """
+    settings = SimulationSettings(duration=duration, sample_period=sample_period)
+    return joint_reference(trajectory, robot.geometry, settings.times())
+
+
+def task_simulation_settings(task: RunTask) -> SimulationSettings:
+    """The run's settings: the task's duration and seed, and every setting it carries."""
+    return SimulationSettings(duration=task.duration, seed=task.seed,
+                              **{name: getattr(task, name) for name in task_settings()})
+
+
+def controller_spec(task: RunTask, setup: StudySetup) -> ControllerSpec:
+    """The controller of ``task``: its study spec with the task's gains applied."""
+    spec = setup.controller(task.controller)
+    for _, parameter, value in task.gains:
+        spec = spec.with_parameter(parameter, value)
+    return spec
+
+
+def run_spec(task: RunTask, setup: StudySetup) -> dict:
+    """What besides the task decides a run: the controller, the robot and the path."""
+    return {"controller": controller_spec(task, setup).describe(),
+            "robot": setup.robot.describe(),
+            "trajectory": setup.trajectory(task.trajectory).describe()}
+
+
+def _context(task: RunTask, setup: StudySetup, plant, plant_friction: FrictionParameters
+             ) -> ControllerContext:
+    robot = setup.robot
+    belief = robot.belief(task.mass_factors)
+    known = (belief.known_inertia if belief is not None
+             else np.diag(robot.known_inertia)) * np.array(task.inertia_factors)
+    return ControllerContext(known_inertia=np.diag(known),
+                             belief_parameters=belief, friction=robot.friction_parameters,
+                             plant_model=plant, plant_friction=plant_friction,
+                             belief_urdf=robot.urdf)
+
+
+def check_controllers(config: StudyConfig) -> None:
+    """Build every controller of the study once, at its nominal point, before any run.
+
+    Raises:
+        ConfigError: naming the controller's key, when a factory fails or returns something
+            that is not a Controller.
+
+    """
+    setup = config.setup
+    plant = setup.robot.nominal_model
+    nominal = next(iter_tasks(config))
+    for label in config.controllers:
+        task = dataclasses.replace(nominal, controller=label, gains=())
+        spec = setup.controller(label)
+        try:
+            spec.build(_context(task, setup, plant, setup.robot.friction_parameters))
+        except ConfigError:
+            raise
+        except Exception as exc:  # the user's factory, whatever it raises
+            raise ConfigError(f"controllers.{label}", f"{spec.kind} failed to build "
+                                                      f"({type(exc).__name__}: {exc})") from None
+
+
+def simulate_task(task: RunTask, setup: StudySetup | None = None):
+    """Run one task's simulation; return ``(result, plant model)``.
+
+    Raises:
+        DeltaPinError: when the run stops early; its ``partial`` holds what it had logged.
+
+    """
+    setup = setup or DEFAULT_SETUP
+    # Fresh models for every run: a model's warm-start state must not carry from one run
+    # to the next, or results would depend on which worker ran what before.
+    plant = setup.robot.plant_model(task.payload)
+    friction = setup.robot.friction_parameters.scaled(task.friction_factor)
+    settings = task_simulation_settings(task)
+    reference = _reference(setup.trajectory(task.trajectory), setup.robot, task.duration,
+                           task.sample_period)
+    controller = controller_spec(task, setup).build(_context(task, setup, plant, friction))
+    result = simulate(plant, controller, reference, settings, friction,
+                      known_inertia=setup.robot.known_inertia, label=task.run_id)
+    return result, plant
+
+
+def execute(task: RunTask, setup: StudySetup | None = None) -> dict:
+    """Run one task; return its record (metrics, or the error that stopped it)."""
+    setup = setup or DEFAULT_SETUP
+    start = time.perf_counter()
+    record = {"run_id": task.run_id, "task": task_dict(task), "metrics": None, "error": None}
+    try:
+        record["spec"] = run_spec(task, setup)
+        try:
+            result, _ = simulate_task(task, setup)
+            record["plant_backend"] = result.config["plant_backend"]
+            record["metrics"] = compute_metrics(result).to_dict()
+        except DeltaPinError as exc:
+            partial = getattr(exc, "partial", None)
+            record["error"] = f"{type(exc).__name__}: {exc}"
+            if partial is not None and partial.n:
+                record["failed_at_s"] = float(partial.t[-1])
+    except Exception as exc:  # a broken run is recorded, the study goes on
+        record["error"] = f"{type(exc).__name__}: {exc}"
+    record["elapsed_s"] = time.perf_counter() - start
+    return record
+
+
