@@ -80,6 +80,7 @@ def test_bad_settings_are_refused():
         AnimationSettings(fps=0.0)
 
 
+@pytest.mark.slow
 def test_animate_writes_a_page_for_a_saved_run_and_for_a_study_record(run, tmp_path, capsys):
     run.save(tmp_path / "runs" / "vs")
     assert main(["animate", str(tmp_path / "runs" / "vs.npz"),

@@ -49,6 +49,7 @@ def _close(a, b) -> bool:
     return a == b
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("suffix", [".mcap", ".db3"])
 def test_a_bag_validates_to_the_same_figures_as_the_csv(run, tmp_path, suffix):
     bag = run.write_joint_bag(tmp_path / f"log{suffix}", NAMES)
@@ -189,6 +190,7 @@ def test_bad_bags_fail_in_one_line_and_write_nothing(run, tmp_path, capsys, case
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_the_validator_reads_a_bag_path_itself(run, tmp_path, distributed):
     """validate() given a bag's path (no CLI in between) reads it with the model's joint
     names, and gives the CSV's figures."""
@@ -208,6 +210,7 @@ def test_the_validator_reads_a_bag_path_itself(run, tmp_path, distributed):
                     for s in (from_bag, from_csv)))
 
 
+@pytest.mark.slow
 def test_a_model_without_joint_names_reads_a_bags_three_joints_in_order(run, tmp_path,
                                                                         distributed):
     """validate() takes any model with dynamics() and known_inertia. One without
@@ -233,6 +236,7 @@ def test_a_model_without_joint_names_reads_a_bags_three_joints_in_order(run, tmp
         validate(four, Bare())
 
 
+@pytest.mark.slow
 def test_the_validator_picks_the_models_joints_out_of_a_bag_with_more(run, tmp_path,
                                                                       distributed):
     """A bag with a gripper joint before the three motors, the motors out of order: the

@@ -48,6 +48,7 @@ def test_timestep_must_divide_the_period(distributed):
         plant.advance(state.q, state.v, np.zeros(3), 1e-3)
 
 
+@pytest.mark.slow
 def test_bench_reports_the_required_keys(tmp_path):
     from delta_pin.cli import main
 
@@ -185,6 +186,7 @@ needs_drake = pytest.mark.skipif(__import__("importlib").util.find_spec("pydrake
                                  reason="Drake is not installed (pip install 'delta-pin[drake]')")
 
 
+@pytest.mark.slow
 @needs_drake
 def test_drake_follows_the_exact_plant_open_loop_and_holds_its_closures():
     """The same torques for 1 s: at 0.25 ms Drake's SAP stays within 1e-4 rad of the exact
@@ -210,6 +212,7 @@ def test_drake_follows_the_exact_plant_open_loop_and_holds_its_closures():
     assert np.max(run.closure_residual) < 1e-8
 
 
+@pytest.mark.slow
 @needs_drake
 def test_the_precision_bench_records_points_and_diverged_runs(monkeypatch, tmp_path):
     import json
@@ -236,6 +239,7 @@ def test_the_precision_bench_records_points_and_diverged_runs(monkeypatch, tmp_p
     assert all(p.exists() for p in paths)
 
 
+@pytest.mark.slow
 def test_a_missing_engine_is_named_and_the_rest_runs(monkeypatch, capsys):
     import importlib.util
 
@@ -279,6 +283,7 @@ def test_the_engine_clock_counts_the_plants_own_time_and_nothing_else(distribute
     assert 0 < plant.kernel_seconds <= clock.seconds < wall
 
 
+@pytest.mark.slow
 def test_the_memory_figure_is_the_childs_own_not_its_parents():
     """Linux's ru_maxrss survives execve: a child of a 400 MB process would say 400 MB.
     The figure must not move with the parent's size (it did, by the parent's whole size)."""

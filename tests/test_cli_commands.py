@@ -1,7 +1,6 @@
 """The subcommands' good paths not run elsewhere: urdf, kernel, gains, tune, animate's
 screenshot, bench's precision guard."""
 
-import json
 import shutil
 
 import pytest
@@ -48,6 +47,7 @@ def test_gains_measures_rho_on_a_log_and_on_a_simulation(tmp_path, capsys):
     assert "paper_eq15" in text and "davila_2005" in text
 
 
+@pytest.mark.slow
 def test_tune_from_the_command_line(tmp_path, capsys):
     study = tmp_path / "study.toml"
     study.write_text(TINY)
@@ -77,6 +77,7 @@ def test_precision_needs_a_json_file(capsys):
     assert "--json FILE for the points" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_a_payload_needs_a_robot_given_by_parameters(tmp_path, capsys):
     urdf = tmp_path / "delta.urdf"
     assert main(["urdf", "--out", str(tmp_path)]) == 0
@@ -86,7 +87,6 @@ def test_a_payload_needs_a_robot_given_by_parameters(tmp_path, capsys):
                  "--payload", "0.2"]) == 2
     assert "--payload=0.2 is invalid: expected a model given by parameters" in \
         capsys.readouterr().err
-    assert not (tmp_path / "log.csv").exists()
-    info = json.loads((tmp_path / "e.json").read_text())  # the design itself was written
-    assert info["base_parameters"] == 48
+    # Refused before the design is computed: nothing is written, no work is lost.
+    assert not (tmp_path / "log.csv").exists() and not (tmp_path / "e.json").exists()
     shutil.rmtree(tmp_path)

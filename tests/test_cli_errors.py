@@ -127,6 +127,7 @@ def test_table_covers_the_battery(files):
     assert len(_cases(files)) >= 25
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("index", range(N_CASES))
 def test_bad_invocation_is_one_line_with_status_2(index, files, capsys, monkeypatch):
     monkeypatch.setattr(sys, "argv", ["unrelated", "argv"])
@@ -153,6 +154,7 @@ def test_a_tree_urdf_is_not_a_delta():
         DeltaModel.from_urdf(example_robot_data_dir() / EXAMPLE_ARMS["ur5"])
 
 
+@pytest.mark.slow
 def test_a_log_in_milliseconds_is_read_with_its_unit(files, tmp_path):
     """Refused without the unit; with --time-unit ms, the same figures as in seconds."""
     import json
@@ -176,12 +178,16 @@ def test_version_and_defaults_in_help(capsys):
 
 
 def test_keyboard_interrupt_is_one_line(monkeypatch, capsys):
-    import delta_pin.cli as cli
+    import dataclasses
+
+    import delta_pin.cli.app as app
 
     def interrupted(args):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(cli, "_cmd_urdf", interrupted)
+    monkeypatch.setattr(app, "COMMANDS", tuple(
+        dataclasses.replace(c, run=interrupted) if c.name == "urdf" else c
+        for c in app.COMMANDS))
     assert main(["urdf", "--check"]) == 130
     err = capsys.readouterr().err
     assert err.strip() == "delta-pin: interrupted" and "Traceback" not in err

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from delta_pin import DeltaModel, FrictionParameters, ParameterError
+from delta_pin.cli import reference
 from delta_pin.controllers import KINDS, NAMED, ControllerContext, ControllerSpec
 from delta_pin.declarations import declared_fields, field_of
 from delta_pin.exceptions import ConfigError
-from delta_pin.reports import reference
 from delta_pin.robot.contract import check_robot_model
 from delta_pin.simulation.settings import SimulationSettings
 from delta_pin.simulation.simulator import simulate

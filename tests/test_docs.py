@@ -33,6 +33,7 @@ def test_tables_parse(path):
     assert_tables_parse(path.read_text())
 
 
+@pytest.mark.slow
 def test_nothing_points_outside_the_repository():
     needle = "../" + "shared"  # split, so this file does not match itself
     hits = [str(p.relative_to(ROOT)) for p in ROOT.rglob("*")

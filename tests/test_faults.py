@@ -56,6 +56,7 @@ def _truncated_library() -> bytes:
     return lib.read_bytes()[:100_000]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("damage", ["truncated", "random_bytes", "checksum_of_garbage"])
 def test_a_damaged_cached_kernel_is_refused_not_loaded(damage, tmp_path):
     env = _child_env(DELTA_PIN_CACHE=str(tmp_path), CXX="/bin/false")
@@ -116,6 +117,7 @@ def _gone(processes: list) -> bool:
     return not alive
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("signum, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_a_signal_stops_a_study_cleanly(signum, status, tmp_path):
     """The parent alone gets the signal, as from `timeout` or a job scheduler. The runs are
@@ -147,10 +149,14 @@ def test_a_signal_stops_a_study_cleanly(signum, status, tmp_path):
     assert "1. " in resumed.stdout and "report.md" in resumed.stdout
 
 
+@pytest.mark.slow
 def test_workers_die_with_a_killed_parent(tmp_path):
     out = tmp_path / "out"
     proc = _start_study(_study_file(tmp_path), out)
     workers = _wait_for_records(out, proc)
+    # Two local workers (the study asks for two): with none found the test would check
+    # nothing, so their absence is a failure, not a pass.
+    assert len(workers) >= 2 and all(w.ppid() == proc.pid for w in workers), workers
     proc.kill()
     proc.wait(timeout=30)  # not communicate(): a surviving worker would hold the pipes open
     alive = _gone(workers)

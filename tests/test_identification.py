@@ -101,6 +101,7 @@ def test_base_parameters_reproduce_the_torques_and_name_the_rest(regressor, base
     assert not any(n.startswith("stribeck") for n in regressor.names)
 
 
+@pytest.mark.slow
 def test_the_excitation_is_better_conditioned_than_the_papers_circle(design, regressor, base):
     t = np.arange(60) * 2.0 / 60
     circle = joint_reference(Circle(), regressor.model.geometry, t)
@@ -120,6 +121,7 @@ def noiseless_run(design, truth):
     return simulate_excitation(design.trajectory, model, friction, 6.0, 0.0, 0)
 
 
+@pytest.mark.slow
 def test_a_noiseless_log_gives_the_base_parameters_and_the_payload(noiseless_run, nominal,
                                                                     base, truth):
     r = noiseless_run
@@ -164,6 +166,7 @@ def test_a_noisy_log_gives_the_payload_friction_and_a_better_zeta(design, nomina
     assert errors["identified"] <= 0.1 * errors["nominal"], errors
 
 
+@pytest.mark.slow
 def test_bounded_least_squares_keeps_single_masses_and_levels_non_negative(noiseless_run,
                                                                          nominal, base):
     """With the true rates the unbounded fit is exact and already feasible, so the bounds
@@ -190,6 +193,7 @@ def test_bounded_least_squares_keeps_single_masses_and_levels_non_negative(noise
     assert np.all(held.estimate[single] >= 0)
 
 
+@pytest.mark.slow
 def test_bad_logs_are_refused_and_nothing_is_fitted(noiseless_run, nominal, base):
     r = noiseless_run
     short = JointLog(r.t[:400], r.theta[:400], r.tau[:400])  # 0.4 s, filtered rates
@@ -216,6 +220,7 @@ def test_bad_logs_are_refused_and_nothing_is_fitted(noiseless_run, nominal, base
                  nominal[1], base=base)
 
 
+@pytest.mark.slow
 def test_the_cli_excites_simulates_identifies_and_refuses_bad_input(tmp_path, capsys):
     from delta_pin.robot.serial import EXAMPLE_ARMS, example_robot_data_dir
 

@@ -15,6 +15,7 @@ def test_model_check_passes_on_a_small_sample():
     assert not c_m.required and c_m.value > 1e-3  # the lumped model is a real model error
 
 
+@pytest.mark.slow
 def test_cli_writes_json_and_figures(tmp_path):
     assert main(["model-check", "-n", "8", "--out", str(tmp_path)]) == 0
     data = json.loads((tmp_path / "model_check.json").read_text())

@@ -3,6 +3,8 @@
 import importlib.util
 from pathlib import Path
 
+import pytest
+
 SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "mutation.py"
 
 
@@ -49,6 +51,7 @@ def test_excluded_mutants_count_as_survivors_in_the_last_column():
     assert "| excluded (no mutate) | survivors and excluded |" in m.markdown(rows)
 
 
+@pytest.mark.slow
 def test_every_no_mutate_line_gives_its_reason_and_suppresses_mutants():
     """A line is kept from mutmut only with a reason in parentheses, and each such file's
     count of suppressed mutants (mutmut's generator with and without the pragmas) is

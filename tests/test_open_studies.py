@@ -50,6 +50,7 @@ def test_a_grid_of_3_by_3_levels_makes_9_cells():
     assert (t.payload, t.noise_variance) == (0.4, 1e-3)
 
 
+@pytest.mark.slow
 def test_a_gain_axis_changes_one_controller_only(tmp_path):
     data = _study(study={"controllers": ["pd_only", "linear_eso"]},
                   sweep=[{"kind": "gain", "controller": "linear_eso", "parameter": "bandwidth",
@@ -88,6 +89,7 @@ def test_editing_a_controller_redoes_its_runs(tmp_path):
     assert "1 records of a changed task redone" in said[0]
 
 
+@pytest.mark.slow
 def test_another_delta_keeps_its_closures_and_model_identities(tmp_path):
     from delta_pin.robot.model_check import run_model_check
 
@@ -254,6 +256,7 @@ def _factory_study(tmp_path: Path) -> Path:
     return study
 
 
+@pytest.mark.slow
 def test_a_user_controller_gives_the_same_records_on_1_and_2_workers_and_dask(tmp_path):
     distributed = pytest.importorskip("dask.distributed")
     study = _factory_study(tmp_path)
@@ -291,6 +294,7 @@ def test_a_study_built_in_python_with_a_factory_from_the_script(tmp_path):
 @pytest.mark.parametrize("path", ["custom_controller/study.toml", "gain_sweep.toml",
                                   "industrial_delta.toml", "quick.toml", "mismatch.toml",
                                   "pick_and_place.toml", "tuned_mismatch.toml"])
+@pytest.mark.slow
 def test_every_example_study_runs_on_a_short_horizon(path, tmp_path):
     """Each example with 0.2 s runs, one draw, and the first cell of each axis."""
     file = STUDIES / path
@@ -324,6 +328,7 @@ def test_predefined_labels_equal_their_tables(tmp_path):
         json.dumps(table[0]["spec"]["controller"]["params"])
 
 
+@pytest.mark.slow
 def test_the_readme_example_study_runs(tmp_path):
     import shutil
 

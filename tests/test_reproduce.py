@@ -2,6 +2,7 @@ import json
 import re
 import sys
 
+import pytest
 from _markdown import assert_tables_parse, links
 
 from delta_pin.cli import main
@@ -11,6 +12,7 @@ REQUIRED_KEYS = ("joint_error_rms", "joint_error_rms_last_second", "ee_error_rms
                  "torque_rms", "zeta_error_rms", "config")
 
 
+@pytest.mark.slow
 def test_reproduce_writes_figures_metrics_and_reports(tmp_path, monkeypatch):
     monkeypatch.setattr(sys, "argv", ["someone-else", "--their", "args"])
     assert main(["reproduce", "--duration", "0.4", "--out", str(tmp_path), "--quiet"]) == 0
@@ -62,6 +64,7 @@ COMPENSATION_GAIN_NOISELESS = 0.2
 COMPENSATION_GAIN_NOISY = 0.6
 
 
+@pytest.mark.slow
 def test_compensation_beats_pd_alone():
     """The paper's central claim, as a bar: the virtual sensor tracks, PD alone does not."""
     from delta_pin.reproduction import run_reproduction

@@ -25,6 +25,7 @@ def test_serial_dynamics_identities(ur5, rng):
     assert np.all(np.diag(ur5.known_inertia) > 0)
 
 
+@pytest.mark.slow
 def test_serial_plant_zeta_is_consistent_with_rnea(ur5):
     study = run_serial_study(SerialStudySettings(arms=("ur5",), duration=0.3))
     r = study["ur5"]["virtual_sensor"]["result"]
@@ -43,6 +44,7 @@ def _log(r):
     return r.write_joint_log(Path(tempfile.mkdtemp()) / "log.npz")
 
 
+@pytest.mark.slow
 def test_serial_study_report(tmp_path):
     settings = SerialStudySettings(arms=("panda",), duration=0.2)
     study = run_serial_study(settings)

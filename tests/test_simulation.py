@@ -26,6 +26,7 @@ BACKENDS_AGREE_RAD = 1e-12  # compiled kernel against the Python plant over a ru
 SHORT = SimulationSettings(duration=0.3)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scheme", ["multirate", "rk4"])
 @pytest.mark.parametrize("noise", [1e-3, 0.0])
 def test_step_halving_converges(distributed, noise, scheme):
@@ -40,6 +41,7 @@ def test_step_halving_converges(distributed, noise, scheme):
     assert np.max(a.closure_residual) < CLOSURE_M
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scheme", ["multirate", "rk4"])
 def test_coarse_step_without_refinement_does_not_converge_with_noise(distributed, scheme):
     """Why the refinement exists: without it the noisy run is off by more than 1e-6 rad."""
@@ -52,6 +54,7 @@ def test_coarse_step_without_refinement_does_not_converge_with_noise(distributed
     assert np.max(np.abs(a.theta[-1] - b.theta[-1])) > 10 * STEP_HALVING_RAD
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scheme", ["multirate", "rk4"])
 def test_frictionless_swing_under_gravity_keeps_its_energy(distributed, scheme):
     """Swing about the pose held by a constant torque: E = T + U - tau0 . theta is conserved.
@@ -135,6 +138,7 @@ def test_computed_torque_with_exact_model_beats_pd_without_noise(distributed):
     assert ct.ee_error_rms_last_second_mm < 0.2 * pd.ee_error_rms_last_second_mm
 
 
+@pytest.mark.slow
 def test_unstable_run_stops_with_partial_result(distributed):
     class Shove(PDController):  # drives arm 1 up until it leaves the workspace
         def update(self, t, theta, *ref):
@@ -211,6 +215,7 @@ def test_native_kernel_matches_python_plant(distributed):
     assert 0 < b.rcond <= 1
 
 
+@pytest.mark.slow
 def test_backends_agree_over_a_run(distributed):
     _require_kernel()
     settings = SimulationSettings(duration=0.5)
@@ -314,6 +319,7 @@ class _Checked:
         return self._check(self.plant.advance(*args, **kwargs))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("backend", ["python", "native"])
 @pytest.mark.parametrize("scheme", ["rk4", "multirate"])
 def test_every_period_ends_on_the_closures_with_a_tangent_velocity(distributed, backend,

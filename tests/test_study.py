@@ -75,6 +75,7 @@ def test_common_random_numbers_across_controllers():
     assert len({next(iter(s)) for s in by_cell.values()}) == len(by_cell)
 
 
+@pytest.mark.slow
 def test_tiny_study_end_to_end_and_rerun_is_identical(tmp_path):
     config = _tiny()
     a = run_study(config, tmp_path / "a", progress=False)
@@ -164,6 +165,7 @@ def test_cli_compare(tmp_path, capsys):
     assert main(["compare", "--config", str(study), "--out", str(tmp_path / "p")]) == 2
 
 
+@pytest.mark.slow
 def test_report_only_from_a_partial_study(tmp_path):
     study = tmp_path / "s.toml"
     study.write_text('[study]\nname = "part"\nduration = 0.2\nreplicates = 1\n'

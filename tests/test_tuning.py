@@ -50,6 +50,7 @@ def test_an_unknown_label_lists_the_studys(tmp_path):
         tune(_config(), "mpc", tmp_path, trials=2, seeds=1, progress=False)
 
 
+@pytest.mark.slow
 def test_same_seed_same_trials_and_never_worse_than_the_hand_rule(tmp_path):
     config = _config()
     a = tune(config, "linear_eso", tmp_path / "a", trials=6, seeds=2, params=("bandwidth",),
@@ -67,6 +68,7 @@ def test_same_seed_same_trials_and_never_worse_than_the_hand_rule(tmp_path):
         assert len(t.user_attrs["errors_mm"]) == 2 or t.user_attrs["failure"].startswith("seed")
 
 
+@pytest.mark.slow
 def test_an_interrupted_tuning_resumes_and_trials_count_the_total(tmp_path, monkeypatch):
     import delta_pin.tuning.tuner as tuner
 
@@ -87,6 +89,7 @@ def test_an_interrupted_tuning_resumes_and_trials_count_the_total(tmp_path, monk
         tune(config, "pd_only", tmp_path, trials=5, seeds=2, params=("kp",), progress=False)
 
 
+@pytest.mark.slow
 def test_two_workers_share_one_storage(tmp_path):
     result = tune(_config(), "pd_only", tmp_path, trials=6, seeds=1, params=("kp", "kd"),
                   workers=2, progress=False)
@@ -100,6 +103,7 @@ def test_a_storage_that_cannot_be_reached_is_one_line(tmp_path):
              storage="sqlite:////nonexistent/folder/t.db", progress=False)
 
 
+@pytest.mark.slow
 def test_when_every_trial_fails_the_tuning_stops_and_keeps_its_storage(tmp_path, monkeypatch):
     import delta_pin.tuning.tuner as tuner
 
@@ -110,6 +114,7 @@ def test_when_every_trial_fails_the_tuning_stops_and_keeps_its_storage(tmp_path,
     assert (tmp_path / "tuning.db").stat().st_size > 0
 
 
+@pytest.mark.slow
 def test_two_objectives_give_a_pareto_front(tmp_path):
     result = tune(_config(), "linear_eso", tmp_path, trials=8, seeds=1,
                   params=("bandwidth", "kp"), objective="error,torque", progress=False)
@@ -120,6 +125,7 @@ def test_two_objectives_give_a_pareto_front(tmp_path):
     assert tmp_path / "pareto.png" in paths and tmp_path / "importance.png" in paths
 
 
+@pytest.mark.slow
 def test_the_fragment_is_a_study_table_with_its_provenance(tmp_path):
     config = _config()
     result = tune(config, "linear_eso", tmp_path / "t", trials=4, seeds=2,
@@ -144,6 +150,7 @@ def test_the_fragment_is_a_study_table_with_its_provenance(tmp_path):
     assert eso["tuned"]["source"].startswith("delta-pin tune --controller linear_eso")
 
 
+@pytest.mark.slow
 def test_compare_tune_first_gives_every_controller_the_same_budget(tmp_path, capsys):
     study = tmp_path / "s.toml"
     study.write_text('[study]\nname = "first"\nduration = 0.3\nreplicates = 1\n'

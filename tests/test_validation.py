@@ -54,6 +54,7 @@ def test_simulator_log_reproduces_the_logged_zeta(distributed, tmp_path):
     np.testing.assert_allclose(res.summary["zeta_error_rms"], expected, rtol=1e-9)
 
 
+@pytest.mark.slow
 def test_independent_closed_form_log(lumped, params, tmp_path):
     t = np.arange(0, 1.0, 1e-3)
     friction = FrictionParameters()
@@ -87,6 +88,7 @@ def test_serial_arm_log_against_rnea(tmp_path):
     assert np.max(np.abs(res.zeta - zeta)) < 1e-9
 
 
+@pytest.mark.slow
 def test_cli_validate_writes_summary(tmp_path, params):
     t = np.arange(0, 1.0, 1e-3)
     theta, theta_dot, theta_ddot, tau, zeta = _codourey_log(params, t, FrictionParameters())
@@ -347,6 +349,7 @@ def test_the_differentiator_needs_a_whole_window_of_samples():
         sg.derivative(np.zeros((10, 3)), 1e-3, 1)
 
 
+@pytest.mark.slow
 def test_a_log_with_rates_but_no_accelerations_is_differentiated_once(tmp_path, lumped,
                                                                       params):
     """theta_ddot estimated from the logged theta_dot (one derivative, not two of theta);
@@ -372,6 +375,7 @@ def test_a_log_with_rates_but_no_accelerations_is_differentiated_once(tmp_path, 
     assert max(summary["inverse_dynamics_residual_rms"]) < 1e-4
 
 
+@pytest.mark.slow
 def test_a_log_of_angles_alone_is_differentiated_twice(tmp_path, lumped, params):
     t = np.arange(0, 1.0, 1e-3)
     theta, _, _, tau, zeta = _codourey_log(params, t, FrictionParameters())
@@ -453,6 +457,7 @@ def test_an_error_window_after_the_log_ends_is_refused_with_the_logs_length(tmp_
         validate(log, lumped, FrictionParameters(), ValidationSettings(after=0.5))
 
 
+@pytest.mark.slow
 def test_condition_15_is_read_off_eq15_where_the_conditions_disagree(lumped, params, tmp_path):
     """Gains for which Eq. (15) holds and both literature conditions fail, worked by hand
     at the log's own rho: with l1 = sqrt(rho)/2, l2 = 10 rho, Eq. (15) asks l2 > rho +

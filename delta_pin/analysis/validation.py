@@ -180,3 +180,13 @@ def write_validation(result: ValidationResult, out: str | Path) -> list[Path]:
               residual=result.residual)
     plot_zeta(result, paths[2])
     return paths
+
+
+def measured_rho(log: JointLog | str | Path, model: object,
+                 friction: FrictionParameters) -> float:
+    """Sup |zeta / I| along ``log`` [rad/s^2]: the bound of Eq. (8) the log shows.
+
+    rho needs no convergence window, so a log shorter than :func:`validate`'s default
+    window is fine.
+    """
+    return validate(log, model, friction, ValidationSettings(after=0.0)).summary["rho_measured"]

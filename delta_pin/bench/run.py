@@ -14,6 +14,7 @@ import statistics
 import subprocess
 import sys
 import time
+from dataclasses import dataclass, field
 from datetime import date
 from pathlib import Path
 
@@ -22,13 +23,17 @@ import pinocchio as pin
 
 from ..console import Progress, note
 from ..controllers import ComputedTorqueController, VirtualSensorController
+from ..kernel import ReducedTerms, kernel_status
 from ..robot.model import DeltaModel
 from ..robot.model_check import random_states
 from ..robot.parameters import FrictionParameters
+from ..simulation.native import NativePlant
 from ..simulation.plants import make_plant
 from ..simulation.settings import SimulationSettings
 from ..simulation.simulator import simulate
 from ..trajectories import Circle, joint_reference
+from .crosscheck import cross_check
+from .mujoco_plant import MujocoPlant
 
 
 def _median_spread(values: list[float]) -> dict[str, float]:
@@ -127,152 +132,198 @@ def peak_memory_of_one_run_mb() -> float:
     return int(mem.stdout.split()[-1]) / 1024.0
 
 
-def run_bench(rounds: int = 5, full: bool = False, mujoco: bool = True) -> dict:
-    """Measure everything; ``full`` adds a whole reproduce and the quick study (minutes)."""
-    from ..kernel import kernel_status
-    from ..simulation.native import NativePlant
+#: Every figure a bench round measures, in the order the JSON lists them.
+ROW_KEYS = (
+    "constraint_dynamics_s", "plant_eval_s", "constraint_dynamics_cpp_s", "plant_eval_cpp_s",
+    "multirate_node_cpp_s", "multirate_node_cd_cpp_s", "multirate_assembly_cpp_s",
+    "multirate_fine_pass_16_cpp_s", "plant_period_ours_s", "plant_period_ours_kernel_s",
+    "plant_period_mujoco_s", "mj_step_s", "dynamics_s", "reduced_terms_s", "paper_run_ours_s",
+    "paper_run_ct_s", "paper_run_ours_rk4_s", "paper_run_mujoco_1ms_s",
+    "paper_run_mujoco_05ms_s")
 
+
+@dataclass
+class _Bench:
+    """What every round measures on, made once, and what the rounds collect."""
+
+    mujoco: bool
+    model: DeltaModel = field(default_factory=DeltaModel.from_parameters)
+    friction: FrictionParameters = field(default_factory=FrictionParameters)
+    settings: SimulationSettings = field(default_factory=SimulationSettings)
+    rows: dict[str, list[float]] = field(default_factory=lambda: {k: [] for k in ROW_KEYS})
+    violations: dict[str, float] = field(default_factory=dict)
+    counts: dict[str, dict] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        model = self.model
+        self.states = random_states(model.geometry, 20, np.random.default_rng(0))
+        self.full_states = [model.full_state(t, w) for t, w, _ in self.states]
+        self.native = (NativePlant(model, self.friction) if kernel_status() == "available"
+                       else None)
+        tau_tree = np.zeros(model.model.nv)
+        self.raw = [(model.model, model.constraint_data_tree, s.q, s.v, tau_tree,
+                     model.constraint_models, model.constraint_datas, model.proximal_settings)
+                    for s in self.full_states]
+        self.plant_args = [(s.q, s.v, tau) for s, (_, _, tau) in zip(
+            self.full_states, self.states, strict=True)]
+        self.warm = [(self.states[0][0] + 1e-3 * k, self.states[0][1]) for k in range(20)]
+        self.ref = joint_reference(Circle(), model.geometry, self.settings.times())
+        self.loose = dataclasses.replace(self.settings, closure_bound=0.1)
+        self.rk4 = dataclasses.replace(self.settings, scheme="rk4")
+
+    def time_evaluations(self) -> None:
+        """One plant evaluation against raw constraintDynamics, from Python and in C++."""
+        rows = self.rows
+        rows["constraint_dynamics_s"].append(per_call(pin.constraintDynamics, self.raw, 200))
+        native = self.native
+        if native is None:
+            return
+        rows["plant_eval_s"].append(per_call(native.acceleration, self.plant_args, 200))
+        s0, (_, _, tau0) = self.full_states[0], self.states[0]
+        raw_cpp, plant_cpp = native.time_in_cpp(s0.q, s0.v, tau0)
+        rows["constraint_dynamics_cpp_s"].append(raw_cpp)
+        rows["plant_eval_cpp_s"].append(plant_cpp)
+        parts = native.time_multirate_parts(s0.q, s0.v, tau0)
+        rows["multirate_node_cpp_s"].append(parts["node_s"])
+        rows["multirate_node_cd_cpp_s"].append(parts["node_by_constraint_dynamics_s"])
+        rows["multirate_assembly_cpp_s"].append(parts["assembly_s"])
+        rows["multirate_fine_pass_16_cpp_s"].append(parts["fine_pass_16_steps_s"])
+
+    def time_model_calls(self) -> None:
+        """DeltaModel.dynamics() from Python, and the kernel's reduced terms."""
+        self.rows["dynamics_s"].append(per_call(self.model.dynamics, self.warm, 3))
+        if self.native is not None:
+            self.rows["reduced_terms_s"].append(per_call(ReducedTerms(self.model), self.warm,
+                                                         30))
+
+    def _plant(self, timestep: float | None, settings: SimulationSettings):
+        """MuJoCo's plant at ``timestep``, or ours (made here so its work can be counted)."""
+        if timestep is not None:
+            return MujocoPlant(self.model, self.friction, timestep=timestep)
+        return make_plant(self.model, self.friction, settings.backend)[0]
+
+    def time_paper_runs(self) -> None:
+        """The 5 s paper scenario: computed torque, then ours and MuJoCo back to back."""
+        model, friction, ref = self.model, self.friction, self.ref
+        start = time.perf_counter()  # computed torque with the exact model, on our plant
+        simulate(model, ComputedTorqueController(model, friction), ref, self.settings, friction)
+        self.rows["paper_run_ct_s"].append(time.perf_counter() - start)
+        # Ours and MuJoCo at 1 ms back to back, so that each round's pair sees the same host.
+        for key, timestep, s in (("paper_run_ours_s", None, self.settings),
+                                 ("paper_run_mujoco_1ms_s", 1e-3, self.loose),
+                                 ("paper_run_ours_rk4_s", None, self.rk4),
+                                 ("paper_run_mujoco_05ms_s", 5e-4, self.loose)):
+            if timestep is not None and not self.mujoco:
+                continue
+            plant = self._plant(timestep, s)
+            start = time.perf_counter()
+            r = simulate(model, VirtualSensorController(model.known_inertia), ref, s, friction,
+                         plant=plant)
+            self.rows[key].append(time.perf_counter() - start)
+            self.violations[key] = float(np.max(r.closure_residual))
+            if hasattr(plant, "evaluations"):
+                self.counts[key] = {
+                    "dynamics_evaluations_per_sample": plant.evaluations / r.n,
+                    "fine_steps_per_sample": getattr(plant, "fine_steps", 0) / r.n}
+
+    def time_plants_alone(self) -> None:
+        """The plants alone inside the same closed loop, and MuJoCo's bare engine step."""
+        for key, timestep in (("plant_period_ours_s", None), ("plant_period_mujoco_s", 1e-3)):
+            if timestep is not None and not self.mujoco:
+                continue
+            timed = TimedPlant(self._plant(timestep, self.settings))
+            simulate(self.model, VirtualSensorController(self.model.known_inertia), self.ref,
+                     self.loose, self.friction, plant=timed)
+            self.rows[key].append(timed.per_call)
+            if hasattr(timed.plant, "kernel_seconds"):  # its share inside the C++ call
+                self.rows["plant_period_ours_kernel_s"].append(timed.plant.kernel_seconds
+                                                               / max(timed.calls, 1))
+            if timestep is not None:
+                self.rows["mj_step_s"].append(mj_step_cost(timed.plant))
+
+    def summary(self, rounds: int) -> dict:
+        """The figures' medians and spreads, and the ratios the README quotes."""
+        rows = self.rows
+        out: dict = {"date": date.today().isoformat(), "machine": platform.platform(),
+                     "python": sys.version.split()[0], "pin": pin.__version__,
+                     "kernel": kernel_status(), "rounds": rounds,
+                     "figures": {k: _median_spread(v) for k, v in rows.items() if v}}
+        med = {k: v["median"] for k, v in out["figures"].items()}
+        duration = self.settings.duration
+        # The floor Pinocchio's C++ sets: both timed inside the kernel, side by side.
+        out["plant_eval_over_constraint_dynamics"] = (
+            med["plant_eval_cpp_s"] / med["constraint_dynamics_cpp_s"]
+            if "plant_eval_cpp_s" in med else None)
+        # The same from Python: a ctypes call against a boost-python call.
+        out["plant_eval_over_constraint_dynamics_from_python"] = (
+            med["plant_eval_s"] / med["constraint_dynamics_s"] if "plant_eval_s" in med
+            else None)
+        out["dynamics_over_constraint_dynamics"] = (med["dynamics_s"]
+                                                    / med["constraint_dynamics_s"])
+        if "multirate_node_cpp_s" in med:  # the multirate period's parts, in constraintDynamics
+            for part in ("node", "node_cd", "assembly", "fine_pass_16"):
+                out[f"multirate_{part}_over_constraint_dynamics"] = (
+                    med[f"multirate_{part}_cpp_s"] / med["constraint_dynamics_cpp_s"])
+        out["reduced_terms_over_dynamics"] = (med["reduced_terms_s"] / med["dynamics_s"]
+                                              if "reduced_terms_s" in med else None)
+        out["rtf_computed_torque"] = duration / med["paper_run_ct_s"]
+        out["rtf_ours"] = duration / med["paper_run_ours_s"]
+        out["rtf_ours_rk4"] = duration / med["paper_run_ours_rk4_s"]
+        if rows["constraint_dynamics_cpp_s"]:  # the loop's cost in the host's own unit
+            samples = round(duration / self.settings.sample_period)
+            out["paper_sample_over_constraint_dynamics"] = statistics.median(
+                run / samples / cd for run, cd in zip(rows["paper_run_ours_s"],
+                                                      rows["constraint_dynamics_cpp_s"],
+                                                      strict=True))
+        out["closure_violation_ours_m"] = self.violations["paper_run_ours_s"]
+        out["closure_violation_ours_rk4_m"] = self.violations["paper_run_ours_rk4_s"]
+        out["work_per_sample"] = self.counts
+        if self.mujoco:
+            out.update(self._mujoco_summary(med, duration))
+        return out
+
+    def _mujoco_summary(self, med: dict, duration: float) -> dict:
+        rows = self.rows
+        out = {"rtf_mujoco": duration / med["paper_run_mujoco_1ms_s"],
+               "rtf_mujoco_05ms": duration / med["paper_run_mujoco_05ms_s"],
+               "closure_violation_mujoco_m": self.violations["paper_run_mujoco_1ms_s"]}
+        # The median over rounds of each round's ratio (its two runs back to back), which a
+        # host slowing down for a few seconds moves less than a ratio of medians.
+        out["rtf_ours_over_mujoco"] = statistics.median(
+            m / o for m, o in zip(rows["paper_run_mujoco_1ms_s"], rows["paper_run_ours_s"],
+                                  strict=True))
+        out["rtf_ours_over_mujoco_of_medians"] = (duration / med["paper_run_ours_s"]
+                                                  / out["rtf_mujoco"])
+        # The plants alone, per 1 ms period, and MuJoCo's engine step without its glue.
+        out["plant_period_mujoco_over_ours"] = (med["plant_period_mujoco_s"]
+                                                / med["plant_period_ours_s"])
+        out["mj_step_over_plant_period_ours"] = med["mj_step_s"] / med["plant_period_ours_s"]
+        out["cross_check"] = dataclasses.asdict(cross_check())
+        return out
+
+
+def run_bench(rounds: int = 5, full: bool = False, mujoco: bool = True) -> dict:
+    """Measure everything; ``full`` adds a whole reproduce and the quick study (minutes).
+
+    Each round runs every measurement once, interleaved, so that a host that slows down
+    for a while moves every figure of a round alike.
+    """
     if mujoco and importlib.util.find_spec("mujoco") is None:
         note("MuJoCo is not installed, so its figures are skipped (install it with "
              "pip install 'delta-pin[bench]')")
         mujoco = False
-    model = DeltaModel.from_parameters()
-    friction = FrictionParameters()
-    states = random_states(model.geometry, 20, np.random.default_rng(0))
-    full_states = [model.full_state(t, w) for t, w, _ in states]
-    native = NativePlant(model, friction) if kernel_status() == "available" else None
-    tau_tree = np.zeros(model.model.nv)
-    raw = [(model.model, model.constraint_data_tree, s.q, s.v, tau_tree, model.constraint_models,
-            model.constraint_datas, model.proximal_settings) for s in full_states]
-    plant_args = [(s.q, s.v, tau) for s, (_, _, tau) in zip(full_states, states, strict=True)]
-    warm = [(states[0][0] + 1e-3 * k, states[0][1]) for k in range(20)]
-
-    settings = SimulationSettings()
-    ref = joint_reference(Circle(), model.geometry, settings.times())
-    loose = dataclasses.replace(settings, closure_bound=0.1)
-    rk4 = dataclasses.replace(settings, scheme="rk4")
-    rows: dict[str, list[float]] = {k: [] for k in (
-        "constraint_dynamics_s", "plant_eval_s", "constraint_dynamics_cpp_s", "plant_eval_cpp_s",
-        "multirate_node_cpp_s", "multirate_node_cd_cpp_s", "multirate_assembly_cpp_s",
-        "multirate_fine_pass_16_cpp_s", "plant_period_ours_s", "plant_period_ours_kernel_s",
-        "plant_period_mujoco_s",
-        "mj_step_s",
-        "dynamics_s", "reduced_terms_s", "paper_run_ours_s", "paper_run_ct_s",
-        "paper_run_ours_rk4_s", "paper_run_mujoco_1ms_s", "paper_run_mujoco_05ms_s")}
-    violations, counts = {}, {}
+    bench = _Bench(mujoco)
     note(f"bench: {rounds} interleaved rounds of about 4 s each"
          f"{' with MuJoCo' if mujoco else ''}{'; then --full adds about a minute' if full else ''}")
     progress = Progress("bench rounds", rounds, unit="round", fractions=tuple(
         (k + 1) / rounds for k in range(rounds)))
     for _ in range(rounds):
         progress.advance()
-        rows["constraint_dynamics_s"].append(per_call(pin.constraintDynamics, raw, 200))
-        if native is not None:
-            rows["plant_eval_s"].append(per_call(native.acceleration, plant_args, 200))
-            s0, (_, _, tau0) = full_states[0], states[0]
-            raw_cpp, plant_cpp = native.time_in_cpp(s0.q, s0.v, tau0)
-            rows["constraint_dynamics_cpp_s"].append(raw_cpp)
-            rows["plant_eval_cpp_s"].append(plant_cpp)
-            parts = native.time_multirate_parts(s0.q, s0.v, tau0)
-            rows["multirate_node_cpp_s"].append(parts["node_s"])
-            rows["multirate_node_cd_cpp_s"].append(parts["node_by_constraint_dynamics_s"])
-            rows["multirate_assembly_cpp_s"].append(parts["assembly_s"])
-            rows["multirate_fine_pass_16_cpp_s"].append(parts["fine_pass_16_steps_s"])
-        rows["dynamics_s"].append(per_call(model.dynamics, warm, 3))
-        if native is not None:
-            from ..kernel import ReducedTerms
-
-            rows["reduced_terms_s"].append(per_call(ReducedTerms(model), warm, 30))
-        start = time.perf_counter()  # computed torque with the exact model, on our plant
-        simulate(model, ComputedTorqueController(model, friction), ref, settings, friction)
-        rows["paper_run_ct_s"].append(time.perf_counter() - start)
-        # Ours and MuJoCo at 1 ms back to back, so that each round's pair sees the same host.
-        for key, plant_kw, s in (("paper_run_ours_s", None, settings),
-                                 ("paper_run_mujoco_1ms_s", 1e-3, loose),
-                                 ("paper_run_ours_rk4_s", None, rk4),
-                                 ("paper_run_mujoco_05ms_s", 5e-4, loose)):
-            if plant_kw is not None and not mujoco:
-                continue
-            if plant_kw is not None:
-                from .mujoco_plant import MujocoPlant
-
-                plant = MujocoPlant(model, friction, timestep=plant_kw)
-            else:  # made here so that its evaluations can be counted
-                plant, _ = make_plant(model, friction, s.backend)
-            start = time.perf_counter()
-            r = simulate(model, VirtualSensorController(model.known_inertia), ref, s, friction,
-                         plant=plant)
-            rows[key].append(time.perf_counter() - start)
-            violations[key] = float(np.max(r.closure_residual))
-            if hasattr(plant, "evaluations"):
-                counts[key] = {"dynamics_evaluations_per_sample": plant.evaluations / r.n,
-                               "fine_steps_per_sample": getattr(plant, "fine_steps", 0) / r.n}
-        # The plants alone inside the same closed loop, and MuJoCo's bare engine step.
-        for key, timestep in (("plant_period_ours_s", None), ("plant_period_mujoco_s", 1e-3)):
-            if timestep is not None and not mujoco:
-                continue
-            if timestep is None:
-                timed = TimedPlant(make_plant(model, friction, settings.backend)[0])
-            else:
-                from .mujoco_plant import MujocoPlant
-
-                timed = TimedPlant(MujocoPlant(model, friction, timestep=timestep))
-            simulate(model, VirtualSensorController(model.known_inertia), ref, loose, friction,
-                     plant=timed)
-            rows[key].append(timed.per_call)
-            if hasattr(timed.plant, "kernel_seconds"):  # its share inside the C++ call
-                rows["plant_period_ours_kernel_s"].append(timed.plant.kernel_seconds
-                                                          / max(timed.calls, 1))
-            if timestep is not None:
-                rows["mj_step_s"].append(mj_step_cost(timed.plant))
-    out: dict = {"date": date.today().isoformat(), "machine": platform.platform(),
-                 "python": sys.version.split()[0], "pin": pin.__version__,
-                 "kernel": kernel_status(), "rounds": rounds,
-                 "figures": {k: _median_spread(v) for k, v in rows.items() if v}}
-    med = {k: v["median"] for k, v in out["figures"].items()}
-    duration = settings.duration
-    # The floor Pinocchio's C++ sets: both timed inside the kernel, side by side.
-    out["plant_eval_over_constraint_dynamics"] = (
-        med["plant_eval_cpp_s"] / med["constraint_dynamics_cpp_s"] if "plant_eval_cpp_s" in med
-        else None)
-    # The same from Python: a ctypes call against a boost-python call.
-    out["plant_eval_over_constraint_dynamics_from_python"] = (
-        med["plant_eval_s"] / med["constraint_dynamics_s"] if "plant_eval_s" in med else None)
-    out["dynamics_over_constraint_dynamics"] = med["dynamics_s"] / med["constraint_dynamics_s"]
-    if "multirate_node_cpp_s" in med:  # the multirate period's parts, in constraintDynamics
-        for part in ("node", "node_cd", "assembly", "fine_pass_16"):
-            out[f"multirate_{part}_over_constraint_dynamics"] = (
-                med[f"multirate_{part}_cpp_s"] / med["constraint_dynamics_cpp_s"])
-    out["reduced_terms_over_dynamics"] = (med["reduced_terms_s"] / med["dynamics_s"]
-                                          if "reduced_terms_s" in med else None)
-    out["rtf_computed_torque"] = duration / med["paper_run_ct_s"]
-    out["rtf_ours"] = duration / med["paper_run_ours_s"]
-    out["rtf_ours_rk4"] = duration / med["paper_run_ours_rk4_s"]
-    if rows["constraint_dynamics_cpp_s"]:  # the loop's cost in the host's own unit
-        samples = round(duration / settings.sample_period)
-        out["paper_sample_over_constraint_dynamics"] = statistics.median(
-            run / samples / cd for run, cd in zip(rows["paper_run_ours_s"],
-                                                  rows["constraint_dynamics_cpp_s"], strict=True))
-    out["closure_violation_ours_m"] = violations["paper_run_ours_s"]
-    out["closure_violation_ours_rk4_m"] = violations["paper_run_ours_rk4_s"]
-    out["work_per_sample"] = counts
-    if mujoco:
-        out["rtf_mujoco"] = duration / med["paper_run_mujoco_1ms_s"]
-        out["rtf_mujoco_05ms"] = duration / med["paper_run_mujoco_05ms_s"]
-        out["closure_violation_mujoco_m"] = violations["paper_run_mujoco_1ms_s"]
-        # The median over rounds of each round's ratio (its two runs back to back), which a
-        # host slowing down for a few seconds moves less than a ratio of medians.
-        out["rtf_ours_over_mujoco"] = statistics.median(
-            m / o for m, o in zip(rows["paper_run_mujoco_1ms_s"], rows["paper_run_ours_s"],
-                                  strict=True))
-        out["rtf_ours_over_mujoco_of_medians"] = out["rtf_ours"] / out["rtf_mujoco"]
-        # The plants alone, per 1 ms period, and MuJoCo's engine step without its glue.
-        out["plant_period_mujoco_over_ours"] = (med["plant_period_mujoco_s"]
-                                                / med["plant_period_ours_s"])
-        out["mj_step_over_plant_period_ours"] = med["mj_step_s"] / med["plant_period_ours_s"]
-        from .crosscheck import cross_check
-
-        out["cross_check"] = dataclasses.asdict(cross_check())
+        bench.time_evaluations()
+        bench.time_model_calls()
+        bench.time_paper_runs()
+        bench.time_plants_alone()
+    out = bench.summary(rounds)
     progress.close()
     out["peak_memory_one_run_mb"] = peak_memory_of_one_run_mb()
     if full:

@@ -16,13 +16,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import scipy.optimize
 
+from ..controllers.computed_torque import ComputedTorqueController
 from ..exceptions import DeltaPinError, ParameterError
 from ..robot.parameters import FrictionParameters
 from ..simulation.settings import SimulationSettings
+from ..simulation.simulator import simulate
+from ..trajectories import JointReference
 from .base import BaseParameters
 from .regressor import ClosedChainRegressor
 
@@ -294,7 +298,6 @@ def write_trajectory(traj: FourierTrajectory, duration: float, sample_period: fl
     controller is to follow.
     """
     import csv
-    from pathlib import Path
 
     t = np.arange(int(round(duration / sample_period)) + 1) * sample_period
     theta, theta_dot, theta_ddot = traj.evaluate(t)
@@ -318,10 +321,6 @@ def simulate_excitation(traj: FourierTrajectory, plant, friction: FrictionParame
     Under computed torque with the plant's own model (the best tracking), with measured
     angles of ``noise_variance`` [rad^2].
     """
-    from ..controllers.computed_torque import ComputedTorqueController
-    from ..simulation.simulator import simulate
-    from ..trajectories import JointReference
-
     settings = SimulationSettings(duration=duration, sample_period=sample_period,
                                   noise_variance=noise_variance, seed=seed,
                                   initial_theta=tuple(traj.evaluate([0.0])[0][0]))

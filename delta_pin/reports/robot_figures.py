@@ -99,3 +99,14 @@ def draw_workspace(model: DeltaModel, path: str | Path, n: int = 20000, seed: in
     path = Path(path)
     fig.savefig(path, dpi=110)
     return path
+
+
+#: The poses ``delta-pin model-check`` draws [rad]: rest, and two asymmetric ones.
+CHECK_POSES = ((0.0, 0.0, 0.0), (0.6, 0.1, -0.3), (-0.2, 0.9, 0.4))
+
+
+def write_model_figures(model: DeltaModel, urdf: str, out: str | Path) -> list[Path]:
+    """The robot at :data:`CHECK_POSES` and its workspace, as PNGs in ``out``."""
+    out = Path(out)
+    return [draw_poses(model, urdf, CHECK_POSES, out / "robot_poses.png"),
+            draw_workspace(model, out / "workspace.png")]

@@ -154,3 +154,9 @@ def run_reproduction(duration: float = 5.0, seed: int = 0, noise_variance: float
         metrics = compute_metrics(result) if result is not None and result.n > 1 else None
         runs[spec.name] = RunRecord(spec, result, metrics, error)
     return Reproduction(runs, noisy, params, ObserverGains())
+
+
+def scenario_rho(duration: float = 5.0) -> float:
+    """Sup |zeta / I| of the paper's scenario run by the virtual sensor [rad/s^2]."""
+    rep = run_reproduction(duration=duration, progress=False, only=["virtual_sensor"])
+    return compute_metrics(rep.runs["virtual_sensor"].result).rho_measured

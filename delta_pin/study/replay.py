@@ -12,6 +12,8 @@ import json
 from pathlib import Path
 
 from ..exceptions import DeltaPinError, ParameterError
+from ..robot.loading import load_model
+from ..simulation.result import SimulationResult
 from .config import StudyConfig, parse_config
 from .execution import simulate_task
 from .tasks import find_task
@@ -49,3 +51,40 @@ def replay(config: StudyConfig, run_id: str):
         if partial is None or not partial.n:
             raise
         return partial, setup.robot.plant_model(task.payload)
+
+
+def load_run(run: str | Path, model: str | None = None):
+    """``(result, model, label)`` of a run to look at, as ``delta-pin animate`` takes it.
+
+    ``run`` is a run's saved data (``reproduce``'s ``runs/<name>.npz`` and ``.json``, or
+    their stem) or a study's record (``compare``'s ``runs/<id>.json``, simulated again from
+    the folder's ``study.json``). ``model`` names a model (:func:`load_model`) to replace a
+    saved run's own plant model; a study's robot comes from the study.
+
+    Raises:
+        ParameterError: for a path that is neither, a damaged record, or a model given for
+            a study's run.
+
+    """
+    path = Path(run)
+    npz, meta = path.with_suffix(".npz"), path.with_suffix(".json")
+    if npz.is_file() and meta.is_file():
+        result = SimulationResult.load(path)
+        return (result, result.plant_model() if model is None else load_model(model),
+                str(result.config.get("label", path.stem)))
+    if not meta.is_file():
+        raise ParameterError("RUN", str(run), "a run's .npz/.json (reproduce's runs/) or a "
+                                              "study record (compare's runs/<id>.json)")
+    try:
+        record = json.loads(meta.read_text())
+        run_id = record["run_id"]
+        record["task"]
+    except (UnicodeDecodeError, json.JSONDecodeError, KeyError, TypeError):
+        raise ParameterError("RUN", str(run), "a run's .npz/.json or a study record with "
+                                              "run_id and task") from None
+    if model is not None:
+        raise ParameterError("--model", model, "nothing for a study's run (its robot comes "
+                                               "from the study)")
+    config = stored_study(meta.parent.parent)
+    result, plant = replay(config, run_id)
+    return result, plant, f"{run_id} (study {config.name})"

@@ -131,49 +131,47 @@ def controller_colours(controllers: tuple[str, ...]) -> dict[str, tuple]:
     return {c: palette[i % len(palette)] for i, c in enumerate(controllers)}
 
 
-def _figures(all_cells: list[Cell], config: StudyConfig, out: Path) -> list[tuple[str, str]]:
+def _sweep_figure(all_cells: list[Cell], config: StudyConfig, sweep, colour: dict,
+                  out: Path) -> tuple[str, str]:
+    """The headline error of every controller along one axis of the study."""
+    fig, ax = subplots(figsize=(9, 5.5))
+    categorical = bool(sweep.labels)  # trajectories and grid cells: one tick each
+    for controller in config.controllers:
+        cs = sorted((c for c in all_cells if c.kind == sweep.kind
+                     and c.controller == controller), key=lambda c: c.level_index)
+        x = np.arange(len(cs)) if categorical else np.array([c.level for c in cs])
+        mean = np.array([c.mean for c in cs])
+        ci = np.nan_to_num(np.array([c.ci for c in cs]))
+        ax.plot(x, mean, "o-", color=colour[controller], label=controller, lw=1.2, ms=4)
+        ax.fill_between(x, np.maximum(mean - ci, 1e-3), mean + ci, color=colour[controller],
+                        alpha=0.15)
+    ax.axhline(config.tolerance_mm, color="k", ls=":", lw=1, label="tolerance")
+    ax.set_yscale("log")
+    top = ax.get_ylim()[1]
+    for controller in config.controllers:  # cells where every run stopped: an x on top
+        for c in all_cells:
+            if c.kind == sweep.kind and c.controller == controller and not c.values:
+                x = c.level_index if categorical else c.level
+                ax.plot([x], [top], "x", color=colour[controller], ms=9, mew=2, clip_on=False)
+    if categorical:
+        ax.set_xticks(range(len(sweep.levels)))
+        ax.set_xticklabels([sweep.label(i) for i in range(len(sweep.levels))],
+                           fontsize=7, rotation=20 if sweep.is_grid else 0, ha="right"
+                           if sweep.is_grid else "center")
+    ax.set_xlabel(sweep.axis_label)
+    ax.set_ylabel("platform error RMS, last second [mm]")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7, ncol=2)
+    ax.set_title(f"Error against {sweep.kind} (mean over {config.replicates} draws, "
+                 "95% confidence band; x on top: every run stopped)", fontsize=10)
+    fig.tight_layout()
+    name = f"error_{sweep.kind}.png"
+    fig.savefig(out / name, dpi=110)
+    return name, f"Error against {sweep.kind}"
 
 
-    figures = []
-    colour = controller_colours(config.controllers)
-    for sweep in config.sweeps:
-        if not any(c.kind == sweep.kind for c in all_cells):
-            continue  # no run of this sweep has finished yet
-        fig, ax = subplots(figsize=(9, 5.5))
-        categorical = bool(sweep.labels)  # trajectories and grid cells: one tick each
-        for controller in config.controllers:
-            cs = sorted((c for c in all_cells if c.kind == sweep.kind
-                         and c.controller == controller), key=lambda c: c.level_index)
-            x = np.arange(len(cs)) if categorical else np.array([c.level for c in cs])
-            mean = np.array([c.mean for c in cs])
-            ci = np.nan_to_num(np.array([c.ci for c in cs]))
-            ax.plot(x, mean, "o-", color=colour[controller], label=controller, lw=1.2, ms=4)
-            ax.fill_between(x, np.maximum(mean - ci, 1e-3), mean + ci, color=colour[controller],
-                            alpha=0.15)
-        ax.axhline(config.tolerance_mm, color="k", ls=":", lw=1, label="tolerance")
-        ax.set_yscale("log")
-        top = ax.get_ylim()[1]
-        for controller in config.controllers:  # cells where every run stopped: an x on top
-            for c in all_cells:
-                if c.kind == sweep.kind and c.controller == controller and not c.values:
-                    x = c.level_index if categorical else c.level
-                    ax.plot([x], [top], "x", color=colour[controller], ms=9, mew=2, clip_on=False)
-        if categorical:
-            ax.set_xticks(range(len(sweep.levels)))
-            ax.set_xticklabels([sweep.label(i) for i in range(len(sweep.levels))],
-                               fontsize=7, rotation=20 if sweep.is_grid else 0, ha="right"
-                               if sweep.is_grid else "center")
-        ax.set_xlabel(sweep.axis_label)
-        ax.set_ylabel("platform error RMS, last second [mm]")
-        ax.grid(alpha=0.3, which="both")
-        ax.legend(fontsize=7, ncol=2)
-        ax.set_title(f"Error against {sweep.kind} (mean over {config.replicates} draws, "
-                     "95% confidence band; x on top: every run stopped)", fontsize=10)
-        fig.tight_layout()
-        name = f"error_{sweep.kind}.png"
-        fig.savefig(out / name, dpi=110)
-        figures.append((name, f"Error against {sweep.kind}"))
-
+def _heatmap(all_cells: list[Cell], config: StudyConfig, out: Path) -> tuple[str, str]:
+    """The share of runs within tolerance, controller by cell."""
     columns = [(s.kind, i, s.label(i)) for s in config.sweeps for i in range(len(s.levels))]
     grid = np.full((len(config.controllers), len(columns)), np.nan)
     by = {(c.controller, c.kind, c.level_index): c for c in all_cells}
@@ -182,7 +180,7 @@ def _figures(all_cells: list[Cell], config: StudyConfig, out: Path) -> list[tupl
             cell = by.get((controller, kind, li))
             grid[i, j] = np.nan if cell is None else cell.within
     fig, ax = subplots(figsize=(max(8, 0.55 * len(columns) + 3),
-                                    0.45 * len(config.controllers) + 2))
+                                0.45 * len(config.controllers) + 2))
     im = ax.imshow(grid, cmap="RdYlGn", vmin=0, vmax=1, aspect="auto")
     ax.set_yticks(range(len(config.controllers)))
     ax.set_yticklabels(config.controllers, fontsize=8)
@@ -196,8 +194,12 @@ def _figures(all_cells: list[Cell], config: StudyConfig, out: Path) -> list[tupl
     ax.set_title("Where each controller stays within tolerance", fontsize=10)
     fig.tight_layout()
     fig.savefig(out / "heatmap.png", dpi=110)
-    figures.append(("heatmap.png", "Within-tolerance heat map"))
+    return "heatmap.png", "Within-tolerance heat map"
 
+
+def _cost_figure(all_cells: list[Cell], config: StudyConfig, colour: dict, out: Path
+                 ) -> tuple[str, str]:
+    """What each controller costs: torque RMS against chattering."""
     fig, ax = subplots(figsize=(9, 5.5))
     for k, controller in enumerate(config.controllers):
         cs = [c for c in all_cells if c.controller == controller and np.isfinite(c.torque_rms)]
@@ -217,8 +219,16 @@ def _figures(all_cells: list[Cell], config: StudyConfig, out: Path) -> list[tupl
     ax.set_title("What each controller costs in torque and chattering", fontsize=10)
     fig.tight_layout()
     fig.savefig(out / "cost.png", dpi=110)
-    figures.append(("cost.png", "Torque and chattering cost"))
-    return figures
+    return "cost.png", "Torque and chattering cost"
+
+
+def _figures(all_cells: list[Cell], config: StudyConfig, out: Path) -> list[tuple[str, str]]:
+    """Every figure of the report: one per axis with runs, the heat map, the cost."""
+    colour = controller_colours(config.controllers)
+    figures = [_sweep_figure(all_cells, config, sweep, colour, out) for sweep in config.sweeps
+               if any(c.kind == sweep.kind for c in all_cells)]  # an axis with finished runs
+    return figures + [_heatmap(all_cells, config, out),
+                      _cost_figure(all_cells, config, colour, out)]
 
 
 def ranking(all_cells: list[Cell], config: StudyConfig) -> list[list[str]]:

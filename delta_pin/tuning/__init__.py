@@ -1,8 +1,9 @@
 """Equal-budget tuning of a study's controllers (``delta-pin tune``, on Optuna)."""
 
+from .batch import tune_all
 from .objective import OBJECTIVES, PENALTY, evaluate, tuning_seeds
 from .outputs import tuned_fragment, write_tuning
 from .tuner import TuningError, TuningResult, search_space, tune
 
 __all__ = ["OBJECTIVES", "PENALTY", "TuningError", "TuningResult", "evaluate", "search_space",
-           "tune", "tuned_fragment", "tuning_seeds", "write_tuning"]
+           "tune", "tune_all", "tuned_fragment", "tuning_seeds", "write_tuning"]

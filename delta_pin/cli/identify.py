@@ -1,0 +1,92 @@
+"""``delta-pin identify``: a Delta's inertial and friction parameters from its log."""
+
+from __future__ import annotations
+
+import argparse
+
+from ..exceptions import ParameterError
+from .command import Command
+from .options import POSITIVE, POSITIVE_INT, command_line, folder, number
+
+#: The friction shape's exponents a user may fix, and how many values each takes.
+SHAPE_NAMES = ("gamma2", "gamma3", "gamma5")
+
+
+def _arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("log", help="the log (CSV or NPZ: t, theta_i, tau_i)")
+    p.add_argument("--out", default="out/identify", help="output folder")
+    p.add_argument("--model", default="distributed",
+                   help="the nominal model: distributed, lumped, a Delta URDF or robot TOML")
+    p.add_argument("--friction-shape", help="the fixed shape, e.g. 'gamma5=50,100,10' "
+                                            "(default: the model's friction)")
+    p.add_argument("--decimate", type=POSITIVE_INT, default=5,
+                   help="fit every n-th sample")
+    p.add_argument("--holdout", type=number(float, lambda v: 0 <= v < 0.9,
+                                            "a fraction from 0 to 0.9"),
+                   default=0.2, help="fraction held out at the log's end")
+    p.add_argument("--max-rel-std", type=POSITIVE, default=0.1,
+                   help="largest relative standard deviation of an identified parameter")
+    p.add_argument("--keep-nominal", action="store_true",
+                   help="keep poorly identified base parameters at their nominal values "
+                        "(reported) instead of refusing the log")
+    p.add_argument("--bounded", action="store_true",
+                   help="bounded least squares: masses, armatures, friction levels >= 0")
+    p.add_argument("--time-unit", choices=("s", "ms", "us", "ns"), default=None,
+                   help="the unit of the log's t column")
+
+
+def friction_shape(text: str | None, base):
+    """``--friction-shape 'gamma5=50,100,10; gamma2=...'`` over the model's own ``base``."""
+    from ..identification import FrictionShape
+
+    if text is None:
+        return base
+    values = {}
+    for item in text.split(";"):
+        name, _, numbers = item.partition("=")
+        name = name.strip()
+        if name not in SHAPE_NAMES:
+            raise ParameterError("--friction-shape", text, "gamma2=..., gamma3=... or "
+                                                           "gamma5=... (three values each)")
+        try:
+            values[name] = tuple(float(x) for x in numbers.split(","))
+        except ValueError:
+            raise ParameterError("--friction-shape", text, "comma-separated numbers after "
+                                                           f"{name}=") from None
+    return FrictionShape(*(values.get(n, getattr(base, n)) for n in SHAPE_NAMES))
+
+
+def _run(args: argparse.Namespace) -> int:
+    from ..identification import FrictionShape
+    from ..identification.fit import IdentificationSettings, identify
+    from ..identification.outputs import write_identification
+    from ..io.logs import read_log
+    from ..robot.loading import closed_chain_model
+
+    out = folder("--out", args.out)
+    model, friction = closed_chain_model(args.model)
+    shape = friction_shape(args.friction_shape, FrictionShape.of(friction))
+    settings = IdentificationSettings(decimate=args.decimate, holdout=args.holdout,
+                                      max_relative_std=args.max_rel_std,
+                                      keep_nominal=args.keep_nominal, bounded=args.bounded)
+    log = read_log(args.log, 3, args.time_unit)
+    result = identify(log, model, friction, shape, settings)  # every check before a file
+    paths = write_identification(result, model, out, command_line(args))
+    hold = ", ".join(f"{x:.3g}" for x in result.rms("holdout"))
+    print(f"{result.base.rank} base parameters ({len(result.kept_nominal)} kept nominal); "
+          f"held-out torque RMS error [{hold}] N m; condition number "
+          f"{result.condition_number:.4g}")
+    f = result.friction
+    print("Coulomb " + ", ".join(f"{x:.4g}" for x in f.gamma4) + " N m; viscous "
+          + ", ".join(f"{x:.4g}" for x in f.gamma6) + " N m s/rad")
+    print(f"wrote {len(paths)} files to {out} (robot: {out / 'robot.toml'})")
+    return 0
+
+
+COMMAND = Command(
+    "identify", "identify a Delta's inertial and friction parameters from a log",
+    "Fit the base parameters of the closed-chain regressor (and the friction levels) to a "
+    "joint log by weighted least squares, with their standard deviations and a held-out "
+    "cross-validation; write the identified robot (identified.urdf, friction.json, robot.toml "
+    "for compare and validate --model), base_parameters.csv, summary.json, residuals.png, "
+    "report.md/html.", _arguments, _run)
