@@ -1,4 +1,6 @@
-"""The README's worked example of identification, end to end, with its figures.
+"""The worked example of identification, end to end, with its figures.
+
+Its table is in docs/explanation/identification.md.
 
 A Delta whose platform carries 0.3 kg and whose friction is 1.5 times Table I's is driven
 along a designed excitation for 20 s at 1 kHz, its angles logged with noise of variance

@@ -10,7 +10,7 @@ so an interrupted run resumes. Not in CI: a full run takes about an hour here.
 ``--only`` limits the run, and the table, to mutant names matching the globs (e.g.
 ``'delta_pin.observers*'``); ``--table-only`` prints the table of the results already
 stored. Survivors are listed with their diffs (``mutmut show NAME``) for triage: each is
-killed by a test or explained as equivalent in the README's table.
+killed by a test or explained as equivalent in docs/history/mutation.md's table.
 
 A line whose every mutant is equivalent (a comparison of floats whose strict and non-strict
 forms differ on a set of measure zero, for one) carries ``# pragma: no mutate (reason)``,

@@ -7,7 +7,7 @@ import pytest
 from _markdown import assert_tables_parse, links
 
 ROOT = Path(__file__).resolve().parents[1]
-DOCUMENTS = [ROOT / "README.md", ROOT / "CHANGELOG.md", *sorted((ROOT / "docs").glob("*.md"))]
+DOCUMENTS = [ROOT / "README.md", ROOT / "CHANGELOG.md", *sorted((ROOT / "docs").rglob("*.md"))]
 
 
 def _relative_targets(path: Path) -> list[str]:
@@ -20,7 +20,7 @@ def _relative_targets(path: Path) -> list[str]:
     return out
 
 
-@pytest.mark.parametrize("path", DOCUMENTS, ids=lambda p: p.name)
+@pytest.mark.parametrize("path", DOCUMENTS, ids=lambda p: str(p.relative_to(ROOT)))
 def test_relative_links_resolve_inside_the_repository(path):
     for target in _relative_targets(path):
         resolved = (path.parent / target).resolve()
@@ -28,7 +28,7 @@ def test_relative_links_resolve_inside_the_repository(path):
         assert resolved.exists(), f"{path.name}: {target} does not exist"
 
 
-@pytest.mark.parametrize("path", DOCUMENTS, ids=lambda p: p.name)
+@pytest.mark.parametrize("path", DOCUMENTS, ids=lambda p: str(p.relative_to(ROOT)))
 def test_tables_parse(path):
     assert_tables_parse(path.read_text())
 
@@ -50,3 +50,30 @@ def test_the_paper_notes_are_in_docs():
     assert cited, "the code cites the notes on the paper"
     for p in cited:
         assert "docs/reading-the-paper.md" in p.read_text(), p
+
+
+def test_the_readme_is_short_and_points_into_the_docs():
+    text = (ROOT / "README.md").read_text()
+    assert len(text.splitlines()) <= 300
+    linked = {t for t in links(text) if t.startswith("docs/")}
+    assert "docs/tutorials/first-study.md" in linked and "docs/reference/command-line.md" in linked
+
+
+def test_every_page_is_in_the_sites_navigation():
+    """A page left out of mkdocs.yml's nav is a page nobody finds."""
+    nav = (ROOT / "mkdocs.yml").read_text()
+    pages = {str(p.relative_to(ROOT / "docs")) for p in (ROOT / "docs").rglob("*.md")}
+    assert {p for p in pages if p not in nav} == set()
+
+
+@pytest.mark.slow
+def test_the_site_builds_with_warnings_as_errors(tmp_path):
+    """``mkdocs build --strict``: every link, anchor and API page resolves."""
+    import subprocess
+    import sys
+
+    run = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir",
+                          str(tmp_path / "site")], cwd=ROOT, capture_output=True, text=True,
+                         env={**__import__("os").environ, "NO_MKDOCS_2_WARNING": "1"})
+    assert run.returncode == 0, run.stderr[-3000:]
+    assert (tmp_path / "site" / "reference" / "api" / "robot" / "index.html").is_file()

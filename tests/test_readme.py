@@ -28,3 +28,11 @@ def test_the_version_has_one_source():
 
     text = (ROOT / "pyproject.toml").read_text()
     assert delta_pin.__version__ == re.search(r'^version = "([^"]+)"', text, re.M).group(1)
+
+
+def test_the_readmes_tour_runs():
+    """The five-minute tour's Python block, as written."""
+    import re
+
+    block = re.search(r"```python\n(.*?)```", (ROOT / "README.md").read_text(), re.S).group(1)
+    exec(compile(block, "README.md", "exec"), {})

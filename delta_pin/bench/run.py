@@ -242,7 +242,7 @@ class _Bench:
                 self.rows["mj_step_s"].append(mj_step_cost(timed.plant))
 
     def summary(self, rounds: int) -> dict:
-        """The figures' medians and spreads, and the ratios the README quotes."""
+        """The figures' medians and spreads, and the ratios the history quotes."""
         rows = self.rows
         out: dict = {"date": date.today().isoformat(), "machine": platform.platform(),
                      "python": sys.version.split()[0], "pin": pin.__version__,

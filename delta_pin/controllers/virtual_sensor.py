@@ -45,7 +45,7 @@ class VirtualSensorController(CompensatedPD):
     :class:`~delta_pin.observers.super_twisting.SuperTwistingObserver`, computed joint by
     joint in Python floats: on three joints a numpy operation costs ten times the arithmetic
     it does, and the generic update's thirty of them were a third of a sample's time
-    (README, "Speed"). The tests hold the two updates equal to the bit.
+    (docs/history/speed.md). The tests hold the two updates equal to the bit.
 
     Args:
         known_inertia: I (3, 3) [kg m^2], the only model knowledge.

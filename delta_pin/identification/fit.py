@@ -27,6 +27,7 @@ import scipy.optimize
 from ..analysis.differentiation import SavitzkyGolay
 from ..exceptions import IdentificationError, ParameterError
 from ..io.logs import JointLog
+from ..robot.model import DeltaModel
 from ..robot.parameters import FrictionParameters
 from .base import BaseParameters, base_parameters
 from .regressor import ClosedChainRegressor, FrictionShape
@@ -229,7 +230,7 @@ def _nonnegative(base: BaseParameters) -> np.ndarray:
     return out
 
 
-def identify(log: JointLog, model, nominal_friction: FrictionParameters,
+def identify(log: JointLog, model: DeltaModel, nominal_friction: FrictionParameters,
              shape: FrictionShape | None = None,
              settings: IdentificationSettings | None = None,
              base: BaseParameters | None = None) -> IdentificationResult:

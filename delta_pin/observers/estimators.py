@@ -96,9 +96,9 @@ class LevantDifferentiatorObserver(Estimator):
     coefficients 3, 1.5, 1.1). L bounds |d(zeta / I)/dt|. Friction switching makes the true
     bound enormous, and x3_hat then chatters by 1.1 L T a sample, so a smaller L chatters
     less. The rule L = rho w_o / 100 is about the smallest L that still bounds the rate of
-    zeta / I on the paper's circle (a swing of about rho at 0.5 Hz); the README gives the
-    sweep behind it. It is applied unchanged everywhere. Explicit Euler at the sample
-    period.
+    zeta / I on the paper's circle (a swing of about rho at 0.5 Hz); the sweep behind it is
+    in docs/explanation/comparison-study.md. It is applied unchanged everywhere. Explicit
+    Euler at the sample period.
     """
 
     name = "levant_third_order"

@@ -107,7 +107,7 @@ class SuperTwistingObserver(Estimator):
 
     # The observer runs once a sample on three joints, where a numpy operation costs ten
     # times the arithmetic it does, so its state is kept as Python floats, one per joint
-    # (README, "Speed"), and shown as arrays.
+    # (docs/history/speed.md), and shown as arrays.
     x1_hat = _FloatState("_x1", "The position estimate x1_hat (n,) [rad].")
     x2_hat = _FloatState("_x2", "The rate estimate x2_hat (n,) [rad/s].")
     z1 = _FloatState("_z1", "The first injection z1 of the last estimate (n,) [rad/s].")

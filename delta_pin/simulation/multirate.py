@@ -49,8 +49,8 @@ passive joints are not integrated at all, so the closures hold to the Newton tol
 (1e-14 m) by construction. Halving the interval (``SimulationSettings.substeps``) is the
 convergence test.
 
-Measured on the noisy 5 s PD run against RK4 at 7.8 us steps (README): theta differs by
-3e-8 rad, and halving the interval moves theta(5 s) by 4e-8 rad.
+Measured on the noisy 5 s PD run against RK4 at 7.8 us steps (docs/explanation/simulator.md):
+theta differs by 3e-8 rad, and halving the interval moves theta(5 s) by 4e-8 rad.
 
 This is the reference implementation; the compiled kernel (``_plant_kernel.cpp``,
 ``dp_plant_advance_multirate``) runs the same steps and the tests hold the two to

@@ -12,7 +12,8 @@ push the rates through that band in tens of microseconds, far below a useful fix
 So a step whose RK4 stage rates come within ``band / g5`` of zero on any actuated joint, or
 change sign, is redone as ``refine`` steps of a fixed finer size; a joint whose friction has
 no sharp term (g4 = 0 and no Stribeck term: none, or viscous only) never asks for it.
-Halving both steps is the convergence test (README, tests/test_simulation.py).
+Halving both steps is the convergence test (docs/explanation/simulator.md,
+tests/test_simulation.py).
 
 This module is the reference implementation; :mod:`delta_pin.simulation.native` runs the
 same scheme in C++ and the tests hold the two to round-off.

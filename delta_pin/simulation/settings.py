@@ -55,7 +55,7 @@ SCHEMES = tuple(SCHEME_TABLE)
 
 
 def schemes_markdown() -> str:
-    """The README's table of the integration schemes (generated from SCHEME_TABLE, tested)."""
+    """The documentation's table of the integration schemes (from SCHEME_TABLE, tested)."""
     lines = ["| scheme | plant step when `substeps` is unset | friction refinement | what |",
              "|---|---|---|---|"]
     lines += [f"| `{s.name}` | {s.max_step * 1e3:g} ms | up to {s.friction_refine} | "
@@ -76,8 +76,8 @@ class SimulationSettings:
             ``multistep`` (the same with the slow terms extrapolated from the last three
             interval starts' exact nodes: one node an interval) or ``rk4`` (RK4 on the
             whole tree with a projection after every step; :mod:`.plant`). All converge to
-            the same motion; halving ``substeps`` is the test (README; the declared table
-            is :data:`SCHEME_TABLE`).
+            the same motion; halving ``substeps`` is the test
+            (docs/explanation/simulator.md; the declared table is :data:`SCHEME_TABLE`).
         substeps: multirate: intervals per sample, three node evaluations (the
             constrained dynamics' slow terms) each (multistep: one); rk4: steps per
             sample, each followed by the projection onto the closures.

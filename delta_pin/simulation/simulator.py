@@ -168,7 +168,7 @@ class _Loop:
     """The sampled loop over one run's arrays.
 
     What the loop reads is bound here, before it starts: it runs once a sample, and the
-    per-sample Python is as much as the plant's own work (README, "Speed"). Each sample is
+    per-sample Python is as much as the plant's own work (docs/history/speed.md). Each sample is
     logged before the plant runs, so that no plant's work on its arguments can reach the
     log. ``k`` is the sample being run and ``logged`` the samples logged, when it stops.
     """
