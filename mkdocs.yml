@@ -59,6 +59,7 @@ nav:
       - The comparison study: explanation/comparison-study.md
       - The validator: explanation/validation.md
       - Identification: explanation/identification.md
+      - A real robot in the loop: explanation/real-robot.md
       - Equal-budget tuning: explanation/tuning.md
       - Choices where the paper is silent: explanation/choices.md
   - Reference:

@@ -21,6 +21,7 @@ from .exceptions import (
 )
 from .robot.codourey import CodoureyModel
 from .robot.kinematics import DeltaGeometry
+from .robot.loading import load_robot
 from .robot.model import DeltaModel, DeltaState
 from .robot.parameters import DeltaParameters, FrictionParameters
 from .robot.serial import SerialModel
@@ -48,5 +49,6 @@ __all__ = [
     "TrajectoryError",
     "UnreachableError",
     "__version__",
+    "load_robot",
     "validate",
 ]

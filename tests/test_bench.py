@@ -61,9 +61,13 @@ def test_bench_reports_the_required_keys(tmp_path):
         in_kernel = ()
     for key in (*in_kernel, "rtf_ours", "rtf_mujoco", "closure_violation_ours_m",
                 "closure_violation_mujoco_m", "plant_period_mujoco_over_ours",
-                "mj_step_over_plant_period_ours"):
+                "mj_step_over_plant_period_ours", "chain_cost_ratio"):
         assert isinstance(data[key], float) and data[key] > 0, key
     assert data["closure_violation_ours_m"] < 1e-10
+    figures = data["figures"]  # one round: the chain's cost is its run over the ideal one's
+    assert data["chain_cost_ratio"] == pytest.approx(
+        figures["paper_run_chain_s"]["median"] / figures["paper_run_ours_s"]["median"],
+        rel=1e-12)
     if in_kernel:  # one round: the sample's cost is the run's over 5000 samples, in cd calls
         figures = data["figures"]
         assert data["paper_sample_over_constraint_dynamics"] == pytest.approx(

@@ -2,6 +2,7 @@
 
 import dataclasses
 import importlib.util
+import re
 import sys
 from pathlib import Path
 
@@ -97,13 +98,15 @@ def test_every_nominal_key_is_a_declared_factor_and_takes_its_default():
         default = (field_of(SimulationSettings, k.nominal).default if k.setting
                    else k.nominal_default)
         assert nominal[k.nominal] == default
+    assert {"encoder_counts", "measurement_delay", "torque_limit", "actuator_bandwidth"} <= set(
+        nominal)  # the sensor and actuator chain, declared once in SimulationSettings
     with pytest.raises(ConfigError, match=r"nominal.sample_period: 0.5 is outside "
                                           r"\[0.0001, 0.02\]"):
         parse_config({"study": {"controllers": ["pd_only"]}, "nominal": {"sample_period": 0.5},
                       "sweep": [{"kind": "noise", "levels": [0.0]}]})
+    keys = sorted(k.nominal for k in nominal_factors())
     with pytest.raises(ConfigError, match=r"nominal.colour: unknown key; expected one of "
-                                          r"\['noise_variance', 'sample_period', 'scheme', "
-                                          r"'trajectory'\]"):
+                                          + re.escape(str(keys))):
         parse_config({"study": {"controllers": ["pd_only"]}, "nominal": {"colour": 1},
                       "sweep": [{"kind": "noise", "levels": [0.0]}]})
 

@@ -1,6 +1,7 @@
 """Studies anyone can write: their robot, controllers, gains, crossed factors and paths."""
 
 import json
+import os
 import sys
 import tomllib
 from pathlib import Path
@@ -291,13 +292,24 @@ def test_a_study_built_in_python_with_a_factory_from_the_script(tmp_path):
     assert one[1]["spec"]["controller"]["type"].endswith(":make_pd")
 
 
-@pytest.mark.parametrize("path", ["custom_controller/study.toml", "gain_sweep.toml",
-                                  "industrial_delta.toml", "quick.toml", "mismatch.toml",
-                                  "pick_and_place.toml", "tuned_mismatch.toml"])
+#: Every example study: the studies folder's files and the custom controller's (robot files,
+#: in studies/robots/, and tuned fragments, in studies/tuned/, are not studies).
+EXAMPLE_STUDIES = sorted(p.relative_to(STUDIES).as_posix() for p in [
+    *STUDIES.glob("*.toml"), STUDIES / "custom_controller" / "study.toml"])
+
+
+def test_the_example_studies_are_found():
+    assert {"quick.toml", "mismatch.toml", "realistic.toml", "rl5_1450.toml",
+            "custom_controller/study.toml"} <= set(EXAMPLE_STUDIES)
+
+
+@pytest.mark.parametrize("path", EXAMPLE_STUDIES)
 @pytest.mark.slow
 def test_every_example_study_runs_on_a_short_horizon(path, tmp_path):
     """Each example with 0.2 s runs, one draw, and the first cell of each axis."""
     file = STUDIES / path
+    if "$DELTA_PIN_RL5" in file.read_text() and not os.environ.get("DELTA_PIN_RL5"):
+        pytest.skip("DELTA_PIN_RL5 names no clone of testbedCIIRC/delta-robot-public")
     data = tomllib.loads(file.read_text())
     data["study"].update(duration=0.2, replicates=1)
     for sweep in data.get("sweep", []):

@@ -17,6 +17,7 @@ import numpy as np
 from ..exceptions import ParameterError
 from ..io.logs import TIME_UNITS, JointLog, read_log, write_log
 from ..observers.gain_conditions import assess_gains
+from ..robot.convention import IDENTITY, log_in_model_convention
 from ..robot.parameters import FrictionParameters
 from .differentiation import SavitzkyGolay
 
@@ -93,6 +94,7 @@ def validate(log: JointLog | str | Path, model: object,
     if log.n_joints != n:
         raise ParameterError("log", log.source, f"{n} joints as the model has; it has "
                                                 f"{log.n_joints}")
+    log = log_in_model_convention(log, getattr(model, "joint_convention", IDENTITY))
     friction = FrictionParameters.none(n) if friction is None else friction
     if friction.n_joints != n:
         raise ParameterError("friction", friction.n_joints,

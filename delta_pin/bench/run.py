@@ -139,7 +139,12 @@ ROW_KEYS = (
     "multirate_fine_pass_16_cpp_s", "plant_period_ours_s", "plant_period_ours_kernel_s",
     "plant_period_mujoco_s", "mj_step_s", "dynamics_s", "reduced_terms_s", "paper_run_ours_s",
     "paper_run_ct_s", "paper_run_ours_rk4_s", "paper_run_mujoco_1ms_s",
-    "paper_run_mujoco_05ms_s")
+    "paper_run_mujoco_05ms_s", "paper_run_chain_s")
+
+#: The realistic sensor and actuator chain (studies/realistic.toml) the bench's chain run
+#: adds to the paper's scenario, its noise kept.
+REALISTIC_CHAIN = {"encoder_counts": 13_107_200, "measurement_delay": 1, "torque_limit": 20.0,
+                   "actuator_bandwidth": 300.0}
 
 
 @dataclass
@@ -170,6 +175,7 @@ class _Bench:
         self.ref = joint_reference(Circle(), model.geometry, self.settings.times())
         self.loose = dataclasses.replace(self.settings, closure_bound=0.1)
         self.rk4 = dataclasses.replace(self.settings, scheme="rk4")
+        self.chain = dataclasses.replace(self.settings, **REALISTIC_CHAIN)
 
     def time_evaluations(self) -> None:
         """One plant evaluation against raw constraintDynamics, from Python and in C++."""
@@ -210,6 +216,7 @@ class _Bench:
         self.rows["paper_run_ct_s"].append(time.perf_counter() - start)
         # Ours and MuJoCo at 1 ms back to back, so that each round's pair sees the same host.
         for key, timestep, s in (("paper_run_ours_s", None, self.settings),
+                                 ("paper_run_chain_s", None, self.chain),
                                  ("paper_run_mujoco_1ms_s", 1e-3, self.loose),
                                  ("paper_run_ours_rk4_s", None, self.rk4),
                                  ("paper_run_mujoco_05ms_s", 5e-4, self.loose)):
@@ -275,6 +282,11 @@ class _Bench:
                 run / samples / cd for run, cd in zip(rows["paper_run_ours_s"],
                                                       rows["constraint_dynamics_cpp_s"],
                                                       strict=True))
+        # The chain's cost: each round's run under the realistic chain over its ideal twin,
+        # back to back (the median of the rounds' ratios).
+        out["chain_cost_ratio"] = statistics.median(
+            c / o for c, o in zip(rows["paper_run_chain_s"], rows["paper_run_ours_s"],
+                                  strict=True))
         out["closure_violation_ours_m"] = self.violations["paper_run_ours_s"]
         out["closure_violation_ours_rk4_m"] = self.violations["paper_run_ours_rk4_s"]
         out["work_per_sample"] = self.counts
@@ -404,7 +416,8 @@ _DERIVED: tuple[tuple[str, tuple[tuple[str, str, str, float], ...]], ...] = (
         ("rtf_mujoco_05ms", "MuJoCo at 0.5 ms", "x", 1.0),
         ("rtf_ours_over_mujoco", "ours / MuJoCo at 1 ms (median of paired rounds)", "x", 1.0),
         ("rtf_ours_over_mujoco_of_medians", "ours / MuJoCo at 1 ms (ratio of medians)", "x",
-         1.0))),
+         1.0),
+        ("chain_cost_ratio", "the realistic sensor and actuator chain / none", "x", 1.0))),
     ("Closure violation over the run", (
         ("closure_violation_ours_m", "ours, multirate", "m", 1.0),
         ("closure_violation_ours_rk4_m", "ours, rk4", "m", 1.0),

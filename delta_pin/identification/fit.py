@@ -27,6 +27,7 @@ import scipy.optimize
 from ..analysis.differentiation import SavitzkyGolay
 from ..exceptions import IdentificationError, ParameterError
 from ..io.logs import JointLog
+from ..robot.convention import log_in_model_convention
 from ..robot.model import DeltaModel
 from ..robot.parameters import FrictionParameters
 from .base import BaseParameters, base_parameters
@@ -251,6 +252,7 @@ def identify(log: JointLog, model: DeltaModel, nominal_friction: FrictionParamet
     """
     settings = settings or IdentificationSettings()
     shape = shape or FrictionShape.of(nominal_friction)
+    log = log_in_model_convention(log, model.joint_convention)  # a robot's own angles
     regressor = ClosedChainRegressor(model, shape)
     limits = np.array([_effort_limit(model, name) for name in model.actuated_names])
     saturated = saturated_joints(log, limits)

@@ -21,6 +21,7 @@ import numpy as np
 from ..exceptions import IdentificationError
 from ..reports.document import write_markdown_and_html
 from ..reports.figure import subplots
+from ..robot.convention import IDENTITY, JointConvention
 from .fit import IdentificationResult
 from .regressor import INERTIAL_NAMES
 
@@ -97,17 +98,20 @@ def identified_urdf(text: str, result: IdentificationResult, bodies: tuple[str, 
     return text
 
 
-def _robot_toml(urdf_name: str, result: IdentificationResult, command: str) -> str:
+def _robot_toml(urdf_name: str, result: IdentificationResult, command: str,
+                convention: JointConvention = IDENTITY) -> str:
     f = result.friction
 
     def vec(values) -> str:
         return "[" + ", ".join(f"{float(x):.17g}" for x in values) + "]"
 
+    own = ("" if convention.is_identity else  # the robot's own joint convention, kept
+           f"joint_sign = {vec(convention.sign)}\njoint_offset = {vec(convention.offset)}\n")
     return (f"# Identified by `{command}`.\n"
             "# A study takes this [robot] table (copy it into the study file, with the URDF's\n"
             "# path relative to it); `delta-pin validate --model robot.toml` reads it as is.\n"
             "[robot]\n"
-            f'urdf = "{urdf_name}"\n\n'
+            f'urdf = "{urdf_name}"\n{own}\n'
             "[robot.friction]\n"
             f"gamma1 = {vec(f.gamma1)}\ngamma2 = {vec(f.gamma2)}\ngamma3 = {vec(f.gamma3)}\n"
             f"gamma4 = {vec(f.gamma4)}\ngamma5 = {vec(f.gamma5)}\ngamma6 = {vec(f.gamma6)}\n")
@@ -177,7 +181,7 @@ def write_identification(result: IdentificationResult, model, out: str | Path,
     friction = out / "friction.json"
     friction.write_text(json.dumps(result.friction.as_dict(), indent=2) + "\n")
     robot = out / "robot.toml"
-    robot.write_text(_robot_toml(urdf.name, result, command))
+    robot.write_text(_robot_toml(urdf.name, result, command, model.joint_convention))
     data = summary(result)
     summary_path = out / "summary.json"
     summary_path.write_text(json.dumps(data, indent=2) + "\n")

@@ -106,7 +106,32 @@ struct Plant {
   // The caller's buffers of the bound multirate call (dp_plant_bind).
   double *b_q = nullptr, *b_v = nullptr, *b_a1 = nullptr, *b_info = nullptr;
   const double *b_tau = nullptr, *b_params = nullptr;
+  // The actuator lag of the period being advanced (dp_plant_bind_lag): the applied torque is
+  // tau + lag_d exp(-lag_rate t) at t seconds into the period; lag_rate = 0 holds tau.
+  // lag_t0 is the start of the interval (or step) being integrated, within the period [s].
+  const double* b_lag = nullptr;  // (tau(t_k) - tau, rate) of the caller, four values
+  double lag_d[3] = {0.0, 0.0, 0.0};
+  double lag_rate = 0.0;
+  double lag_t0 = 0.0;
 };
+
+// Read the caller's lag for the period about to be advanced (none when nothing is bound).
+void load_lag(Plant& P) {
+  P.lag_rate = P.b_lag != nullptr ? P.b_lag[3] : 0.0;
+  for (int i = 0; i < 3; ++i) P.lag_d[i] = P.lag_rate > 0 ? P.b_lag[i] : 0.0;
+  P.lag_t0 = 0.0;
+}
+
+// exp(-rate t) of the lag at t seconds into the period (0 without a lag).
+inline double lag_decay(const Plant& P, double t) {
+  return P.lag_rate > 0 ? std::exp(-P.lag_rate * t) : 0.0;
+}
+
+// The applied torque of joint i where the lag has decayed to e: tau + d e (tau itself
+// without a lag), the order of operations of the Python plant's applied_torque.
+inline double applied(const Plant& P, const double* tau, int i, double e) {
+  return P.lag_rate > 0 ? tau[i] + P.lag_d[i] * e : tau[i];
+}
 
 // Adds the time from its construction to its destruction to `total` [s].
 struct Stopwatch {
@@ -163,14 +188,23 @@ void acceleration(Plant& P, const Eigen::VectorXd& q, const Eigen::VectorXd& v,
 bool rk4(Plant& P, Eigen::VectorXd& q, Eigen::VectorXd& v, const double* tau, double h,
          const Eigen::VectorXd* k1_known, double band) {
   Eigen::VectorXd k1, k2, k3, k4;
-  if (k1_known) k1 = *k1_known; else acceleration(P, q, v, tau, k1);
   const double half = 0.5 * h;
+  // The stages' applied torques at t0, t0 + h/2 and t0 + h (tau itself without a lag).
+  double t1[3], t2[3], t4[3];
+  const double e1 = lag_decay(P, P.lag_t0), e2 = lag_decay(P, P.lag_t0 + half),
+               e4 = lag_decay(P, P.lag_t0 + h);
+  for (int i = 0; i < 3; ++i) {
+    t1[i] = applied(P, tau, i, e1);
+    t2[i] = applied(P, tau, i, e2);
+    t4[i] = applied(P, tau, i, e4);
+  }
+  if (k1_known) k1 = *k1_known; else acceleration(P, q, v, t1, k1);
   Eigen::VectorXd v2 = v + half * k1;
-  acceleration(P, q + half * v, v2, tau, k2);
+  acceleration(P, q + half * v, v2, t2, k2);
   Eigen::VectorXd v3 = v + half * k2;
-  acceleration(P, q + half * v2, v3, tau, k3);
+  acceleration(P, q + half * v2, v3, t2, k3);
   Eigen::VectorXd v4 = v + h * k3;
-  acceleration(P, q + h * v3, v4, tau, k4);
+  acceleration(P, q + h * v3, v4, t4, k4);
   Eigen::VectorXd v5 = v + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4);
   bool in_band = false;
   if (band > 0) {
@@ -446,7 +480,8 @@ struct SlowAt {
   double s;
   Eigen::Vector3d alpha;
   Eigen::Matrix3d K;
-  SlowAt(const Slow& c, double s_) : s(s_) { c.at(s, alpha, K); }
+  double decay;  // the actuator lag's exp(-rate t) at this stage (lag_decay)
+  SlowAt(const Slow& c, double s_, double decay_) : s(s_), decay(decay_) { c.at(s, alpha, K); }
 };
 
 template <int N>
@@ -456,7 +491,7 @@ void reduced_rate(const Plant& P, const SlowAt& c, const double* tau, const Redu
   const Eigen::Vector3d& al = c.alpha;
   const Eigen::Matrix3d& k = c.K;
   Eigen::Vector3d g;
-  for (int i = 0; i < 3; ++i) g[i] = tau[i] - friction(P, i, y[3 + i]);
+  for (int i = 0; i < 3; ++i) g[i] = applied(P, tau, i, c.decay) - friction(P, i, y[3 + i]);
   dy.template segment<3>(0) = y.template segment<3>(3);
   dy.template segment<3>(3) = al + k * g;
   if constexpr (N == 18) {
@@ -475,7 +510,9 @@ bool rk4_reduced(const Plant& P, const Slow& c, const double* tau, double h, dou
                  double ds, Reduced<N>& y, double band, double* turn = nullptr) {
   const double dt = h * ds;
   Reduced<N> k1, k2, k3, k4;
-  const SlowAt first(c, s0), middle(c, s0 + 0.5 * ds), last(c, s0 + ds);  // k2, k3 share one
+  const SlowAt first(c, s0, lag_decay(P, P.lag_t0 + h * s0)),  // k2, k3 share one
+      middle(c, s0 + 0.5 * ds, lag_decay(P, P.lag_t0 + h * (s0 + 0.5 * ds))),
+      last(c, s0 + ds, lag_decay(P, P.lag_t0 + h * (s0 + ds)));
   reduced_rate<N>(P, first, tau, y, k1);
   const Reduced<N> y2 = y + 0.5 * dt * k1;
   reduced_rate<N>(P, middle, tau, y2, k2);
@@ -708,10 +745,13 @@ int dp_plant_advance(void* handle, double* q, double* v, const double* tau, doub
                      int substeps, int refine, double band, double* a1, double* info) {
   Plant& P = *static_cast<Plant*>(handle);
   Stopwatch watch{P.kernel_seconds};
+  load_lag(P);
   const int nv = P.model.nv;
   Eigen::Map<Eigen::VectorXd> Q(q, nv), V(v, nv);
   Eigen::VectorXd qq = Q, vv = V, k1;
-  acceleration(P, qq, vv, tau, k1);
+  double tau0[3];
+  for (int i = 0; i < 3; ++i) tau0[i] = applied(P, tau, i, lag_decay(P, 0.0));
+  acceleration(P, qq, vv, tau0, k1);
   Eigen::Map<Eigen::VectorXd>(a1, nv) = k1;
   const double h = period / substeps;
   long refined = 0;
@@ -719,10 +759,14 @@ int dp_plant_advance(void* handle, double* q, double* v, const double* tau, doub
   for (int s = 0; s < substeps; ++s) {
     Eigen::VectorXd q0 = qq, v0 = vv;
     const Eigen::VectorXd* known = s == 0 ? &k1 : nullptr;
+    P.lag_t0 = s * h;
     if (rk4(P, qq, vv, tau, h, known, refine > 1 ? band : 0.0)) {
       qq = q0;
       vv = v0;
-      for (int r = 0; r < refine; ++r) rk4(P, qq, vv, tau, h / refine, r == 0 ? known : nullptr, 0.0);
+      for (int r = 0; r < refine; ++r) {
+        P.lag_t0 = s * h + r * (h / refine);
+        rk4(P, qq, vv, tau, h / refine, r == 0 ? known : nullptr, 0.0);
+      }
       ++refined;
     }
     info[0] = std::max(info[0], project(P, qq, vv, &info[1]));
@@ -756,6 +800,7 @@ int dp_plant_advance_multirate(void* handle, double* q, double* v, const double*
   const bool extrapolate = params[6] != 0.0;
   Plant& P = *static_cast<Plant*>(handle);
   Stopwatch watch{P.kernel_seconds};
+  load_lag(P);
   const int nv = P.model.nv;
   Eigen::Map<Eigen::VectorXd> Q(q, nv), V(v, nv);
   Work& W = P.w;
@@ -770,7 +815,8 @@ int dp_plant_advance_multirate(void* handle, double* q, double* v, const double*
     eval_node(P, q0, v0, start);
   }
   Eigen::Vector3d g;
-  for (int i = 0; i < 3; ++i) g[i] = tau[i] - friction(P, i, v0[P.act[i]]);
+  const double e0 = lag_decay(P, 0.0);
+  for (int i = 0; i < 3; ++i) g[i] = applied(P, tau, i, e0) - friction(P, i, v0[P.act[i]]);
   Eigen::Map<Eigen::VectorXd> A1(a1, nv);
   A1 = start.a;
   A1.noalias() += start.K * g;
@@ -782,6 +828,7 @@ int dp_plant_advance_multirate(void* handle, double* q, double* v, const double*
         P.node_v == v0))
     P.past_count = 0;
   for (int k = 0; k < intervals; ++k) {
+    P.lag_t0 = k * h;
     Aug y0 = Aug::Zero();
     for (int i = 0; i < 3; ++i) {
       y0[i] = q0[P.act[i]];
@@ -868,6 +915,12 @@ void dp_plant_bind(void* handle, double* q, double* v, const double* tau, const 
   P.b_params = params;
   P.b_a1 = a1;
   P.b_info = info;
+}
+
+// Binds the caller's lag buffer, four values: (tau(t_k) - tau) per joint and the rate [1/s],
+// read by every period call; a rate of 0 holds tau over the period (no lag).
+void dp_plant_bind_lag(void* handle, const double* lag) {
+  static_cast<Plant*>(handle)->b_lag = lag;
 }
 
 // dp_plant_advance_multirate on the buffers of the last dp_plant_bind; -1 if none is bound.

@@ -242,6 +242,7 @@ def _declare(lib: ctypes.CDLL) -> None:
     lib.dp_plant_advance_multirate.argtypes = [p, dp, dp, dp, dp, dp, dp]
     lib.dp_plant_advance_multirate.restype = i
     lib.dp_plant_bind.argtypes = [p, dp, dp, dp, dp, dp, dp]
+    lib.dp_plant_bind_lag.argtypes = [p, dp]
     lib.dp_plant_advance_bound.argtypes = [p]
     lib.dp_plant_advance_bound.restype = i
     lib.dp_plant_time.argtypes = [p, dp, dp, dp, i, i, dp]

@@ -37,8 +37,12 @@ class CodoureyModel:
         docs/reading-the-paper.md, errata "G, gamma".
         """
         p = self.params
-        return p.upper_arm_length * (p.upper_arm_mass / 2 + p.elbow_mass
-                                     + 2.0 / 3.0 * p.lower_arm_mass)
+        if p.uniform_arms:  # the rod's centre at L_a / 2: the same floats as ever
+            return p.upper_arm_length * (p.upper_arm_mass / 2 + p.elbow_mass
+                                         + 2.0 / 3.0 * p.lower_arm_mass)
+        # An arm of given mass distribution: its own first moment m_a c for m_a L_a / 2.
+        return (p.upper_arm_mass * p.upper_arm_com_distance
+                + p.upper_arm_length * (p.elbow_mass + 2.0 / 3.0 * p.lower_arm_mass))
 
     def dynamics(self, theta: np.ndarray, theta_dot: np.ndarray
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -26,6 +26,7 @@ from ..exceptions import (
     ParameterError,
     SingularConfigurationError,
 )
+from .convention import IDENTITY, JointConvention
 from .kinematics import SINGULARITY_CONDITION_BOUND, DeltaGeometry, _check_theta
 from .parameters import DeltaParameters
 from .urdf_extensions import UrdfExtensions, read_text, read_urdf_extensions
@@ -72,8 +73,21 @@ class DeltaModel:
     """Exact reduced dynamics of a closed-chain Delta from a URDF with loop closures.
 
     Build with :meth:`from_urdf` (any URDF whose loops are spherical ``loop_joint``
-    elements and whose actuators carry transmissions) or :meth:`from_parameters`.
+    elements and whose actuators carry transmissions) or :meth:`from_parameters`; a
+    robot file's model (:func:`delta_pin.load_robot`) also carries the robot's own joint
+    convention.
+
+    Attributes:
+        joint_convention: how the robot's own joint angles map to the model's
+            (:class:`~delta_pin.robot.convention.JointConvention`): applied wherever the
+            robot's angles enter or leave (logs read by the validator and identification,
+            joint paths from its files, logs and bags written). The identity unless the
+            robot declares one.
+
     """
+
+    #: The model's own convention unless a robot file sets its own.
+    joint_convention: JointConvention = IDENTITY
 
     def __init__(self, text: str, *, source: str = "<text>",
                  parameters: DeltaParameters | None = None,

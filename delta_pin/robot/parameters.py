@@ -14,6 +14,9 @@ import numpy as np
 
 from ..exceptions import ParameterError
 
+#: The fields that describe the arms' mass distribution beyond Table II's uniform rods.
+MASS_DISTRIBUTION = ("upper_arm_com", "upper_arm_inertia", "lower_arm_inertia")
+
 #: Arm azimuths alpha_i about z_O [rad] (Section 2: 0, 120 and 240 degrees).
 ARM_ANGLES = (0.0, 2.0 * math.pi / 3.0, 4.0 * math.pi / 3.0)
 
@@ -41,6 +44,17 @@ class DeltaParameters:
         gravity: g, magnitude of gravity, acting along -z of the base frame [m/s^2].
             Table II prints -9.8 but the text says 9.81 (docs/reading-the-paper.md, errata).
         payload_mass: extra mass carried rigidly by the platform [kg].
+        upper_arm_com: distance of an upper arm's centre of mass from its motor axis, along
+            the arm [m]; None: L_a / 2 (the uniform rod of Table II). From CAD for a real
+            robot.
+        upper_arm_inertia: an upper arm's moment of inertia about its centre of mass, around
+            the axis parallel to the motor axis [kg m^2]; None: m_a L_a^2 / 12 (uniform rod).
+        lower_arm_inertia: a lower arm's (both rods') moment of inertia about its centre of
+            mass, around an axis across the rods [kg m^2]; None: m_b L_b^2 / 12 (uniform
+            rods). Its centre of mass is at mid-length either way.
+
+    The three mass-distribution fields left at None give exactly the uniform-rod model of
+    the paper's Section 2 (the same floats), and are left out of :meth:`as_dict`.
 
     """
 
@@ -56,6 +70,9 @@ class DeltaParameters:
     gear_ratio: float = 0.01
     gravity: float = 9.81
     payload_mass: float = 0.0
+    upper_arm_com: float | None = None
+    upper_arm_inertia: float | None = None
+    lower_arm_inertia: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("upper_arm_length", "lower_arm_length", "base_radius",
@@ -66,6 +83,15 @@ class DeltaParameters:
         for name in ("motor_inertia", "gravity", "payload_mass"):
             value = getattr(self, name)
             _require(name, value, value >= 0.0, "a non-negative finite number")
+        for name in MASS_DISTRIBUTION:
+            value = getattr(self, name)
+            if value is not None:
+                _require(name, value, isinstance(value, int | float) and value > 0.0,
+                         "a positive finite number, or None for the uniform rod")
+                object.__setattr__(self, name, float(value))
+        if self.upper_arm_com is not None and self.upper_arm_com > self.upper_arm_length:
+            raise ParameterError("upper_arm_com", self.upper_arm_com,
+                                 f"at most the arm's length {self.upper_arm_length:g} m")
         # The chain must assemble at theta = 0 (arms horizontal): the horizontal gap between
         # an elbow and its platform joint must be shorter than the lower arm.
         gap = abs(self.base_radius + self.upper_arm_length - self.platform_radius)
@@ -100,17 +126,53 @@ class DeltaParameters:
         return self.platform_mass + self.payload_mass
 
     @property
+    def uniform_arms(self) -> bool:
+        """True when the arms are the uniform rods of Table II (no mass-distribution field)."""
+        return all(getattr(self, name) is None for name in MASS_DISTRIBUTION)
+
+    @property
+    def upper_arm_com_distance(self) -> float:
+        """The upper arm's centre of mass from the motor axis [m] (L_a / 2 for the rod)."""
+        return (self.upper_arm_length / 2.0 if self.upper_arm_com is None
+                else self.upper_arm_com)
+
+    @property
+    def upper_arm_central_inertia(self) -> float:
+        """The upper arm's inertia about its centre of mass [kg m^2] (m_a L_a^2 / 12)."""
+        if self.upper_arm_inertia is None:
+            return self.upper_arm_mass * self.upper_arm_length**2 / 12.0
+        return self.upper_arm_inertia
+
+    @property
+    def lower_arm_central_inertia(self) -> float:
+        """A lower arm's inertia about its centre, across the rods [kg m^2] (m_b L_b^2 / 12)."""
+        if self.lower_arm_inertia is None:
+            return self.lower_arm_mass * self.lower_arm_length**2 / 12.0
+        return self.lower_arm_inertia
+
+    @property
+    def upper_arm_joint_inertia(self) -> float:
+        """The upper arm's inertia about its motor axis [kg m^2] (m_a L_a^2 / 3 for the rod)."""
+        c = self.upper_arm_com_distance
+        return self.upper_arm_central_inertia + self.upper_arm_mass * c * c
+
+    @property
     def known_inertia(self) -> float:
         """The diagonal inertia I of Eq. (3), one joint [kg m^2].
 
         Section 2: I = k_m^2 I_m + L_a^2 (m_a/3 + m_e + 2/3 m_b). With Table II this is
         4.0258e-3 kg m^2; the other reading of the paper (I_m not scaled by k_m^2) is had by
-        ``replace(gear_ratio=1.0)`` (docs/reading-the-paper.md, "Known inertia").
+        ``replace(gear_ratio=1.0)`` (docs/reading-the-paper.md, "Known inertia"). For an
+        arm whose mass distribution is given (CAD), the same sum with the arm's own inertia
+        about its axis in place of m_a L_a^2 / 3: k_m^2 I_m + I_a + L_a^2 (m_e + 2/3 m_b).
         """
         la = self.upper_arm_length
-        return self.rotor_inertia + la**2 * (
-            self.upper_arm_mass / 3.0 + self.elbow_mass + 2.0 / 3.0 * self.lower_arm_mass
-        )
+        if self.uniform_arms:  # Eq. (3) as printed, the same floats as ever
+            return self.rotor_inertia + la**2 * (
+                self.upper_arm_mass / 3.0 + self.elbow_mass + 2.0 / 3.0 * self.lower_arm_mass
+            )
+        return self.rotor_inertia + self.upper_arm_joint_inertia + la**2 * (
+            self.elbow_mass + 2.0 / 3.0 * self.lower_arm_mass)
 
     @property
     def known_inertia_matrix(self) -> np.ndarray:
@@ -118,8 +180,9 @@ class DeltaParameters:
         return self.known_inertia * np.eye(3)
 
     def as_dict(self) -> dict[str, float]:
-        """All fields as a plain dictionary (for JSON records)."""
-        return dataclasses.asdict(self)
+        """All fields as a plain dictionary (for JSON records); unset mass distributions out."""
+        return {k: v for k, v in dataclasses.asdict(self).items()
+                if not (k in MASS_DISTRIBUTION and v is None)}
 
 
 def _vector(name: str, value: object) -> tuple[float, ...]:

@@ -96,11 +96,23 @@ def _joint(name: str, kind: str, parent: str, child: str, xyz: tuple[float, floa
 
 
 def _upper_arm_inertial(params: DeltaParameters, elbow_point_mass: float) -> str:
-    """Uniform rod (m_a, L_a) along +x plus a point mass at the elbow, about their COM."""
+    """The upper arm along +x plus a point mass at the elbow, about their COM.
+
+    The arm is the uniform rod (m_a, L_a) of Table II, or the arm of the given mass
+    distribution (its centre of mass along the arm, its inertia about it); its inertia about
+    its own axis is neglected (a thin arm).
+    """
     la, ma = params.upper_arm_length, params.upper_arm_mass
     mass = ma + elbow_point_mass
-    xc = (ma * la / 2.0 + elbow_point_mass * la) / mass
-    transverse = ma * la**2 / 12.0 + ma * (la / 2.0 - xc) ** 2 + elbow_point_mass * (la - xc) ** 2
+    if params.uniform_arms:  # Table II's rod: the same floats as ever
+        xc = (ma * la / 2.0 + elbow_point_mass * la) / mass
+        transverse = (ma * la**2 / 12.0 + ma * (la / 2.0 - xc) ** 2
+                      + elbow_point_mass * (la - xc) ** 2)
+        return _inertial(mass, (xc, 0.0, 0.0), (0.0, transverse, transverse))
+    ca = params.upper_arm_com_distance
+    xc = (ma * ca + elbow_point_mass * la) / mass
+    transverse = (params.upper_arm_central_inertia + ma * (ca - xc) ** 2
+                  + elbow_point_mass * (la - xc) ** 2)
     return _inertial(mass, (xc, 0.0, 0.0), (0.0, transverse, transverse))
 
 
@@ -161,7 +173,8 @@ def urdf_text(params: DeltaParameters | None = None, mass_model: str = "distribu
                           -math.pi / 2, math.pi / 2, 0.0, 30.0))
         out.append(f'  <link name="lower_arm_{i}">\n')
         if not lumped:
-            transverse = mb * lb**2 / 12.0
+            transverse = (mb * lb**2 / 12.0 if params.lower_arm_inertia is None
+                          else params.lower_arm_inertia)
             out.append(_inertial(mb, (0.0, 0.0, -lb / 2), (transverse, transverse, 0.0)))
         out.append(_visual(_cylinder(_ROD_RADIUS, lb), (0.0, 0.0, -lb / 2), (0.0, 0.0, 0.0),
                            "rod_orange"))

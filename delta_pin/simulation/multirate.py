@@ -66,6 +66,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..exceptions import NonFiniteError
+from .chain import applied_torque
 from .outcome import PeriodOutcome
 
 ASSEMBLY_TOLERANCE = 1e-14  # closure residual at which Newton stops [m]
@@ -100,6 +101,11 @@ class MultirateScheme:
     """
 
     _node_cache: tuple[np.ndarray, np.ndarray, Node] | None = None
+    # The actuator lag of the period being advanced, and the start of its interval [s] and
+    # the interval [s]: the torque at stage s is applied_torque(tau, lag, t0 + s h).
+    _lag: tuple | None = None
+    _lag_t0 = 0.0
+    _lag_h = 0.0
     # The multistep variant's memory: the interval of the last period and the nodes at the
     # two interval starts before the state it ended at (the node cache's).
     _history: tuple[float, list[Node]] | None = None
@@ -121,7 +127,9 @@ class MultirateScheme:
         for si, a, kk in slow:  # Lagrange's interpolation through the nodes
             w = math.prod((s - sj) / (si - sj) for sj, _, _ in slow if sj != si)
             alpha, k = alpha + w * a, k + w * kk
-        g = tau - self.friction_torque(y[3:6])
+        applied = (tau if self._lag is None
+                   else applied_torque(tau, self._lag, self._lag_t0 + s * self._lag_h))
+        g = applied - self.friction_torque(y[3:6])
         return np.concatenate([y[3:6], alpha + k @ g, g, y[6:9], s * g, y[12:15]])
 
     def _rk4(self, slow, tau, h, s0, ds, y):
@@ -219,8 +227,11 @@ class MultirateScheme:
                           intervals: int = 1, steps: int = FRICTION_STEPS,
                           refine: int = FRICTION_REFINE, band: float = FRICTION_BAND,
                           resolution: float = FRICTION_RESOLUTION,
-                          extrapolate: bool = False) -> PeriodOutcome:
+                          extrapolate: bool = False, lag: tuple | None = None) -> PeriodOutcome:
         """One control period with ``tau`` held, in ``intervals`` intervals (module doc).
+
+        Under an actuator ``lag`` the torque at every fine stage is the lag's
+        (:func:`~delta_pin.simulation.chain.applied_torque`): the lag is integrated exactly.
 
         ``extrapolate`` takes the slow terms of an interval from the exact nodes at the
         starts of it and of the two intervals before it (the multistep variant, one node an
@@ -235,13 +246,16 @@ class MultirateScheme:
         else:
             start = self.node(q, v)
         act = self._act
-        a_start = start.a + start.K @ (tau - self.friction_torque(v[act]))
+        a_start = start.a + start.K @ (applied_torque(tau, lag, 0.0)
+                                       - self.friction_torque(v[act]))
         h = period / intervals
+        self._lag, self._lag_h = lag, h
         worst = 0.0
         refined = 0
         past = self._past_nodes(q, v, h) if extrapolate else []
         refinement = (refine, band, resolution) if band > 0 else None  # refine = 1: none redone
-        for _ in range(intervals):
+        for interval in range(intervals):
+            self._lag_t0 = interval * h
             y0 = np.concatenate([q[act], v[act], np.zeros(12)])
             slow = [(0.0, start.a[act], start.K[act])]
             if len(past) == 2:  # the multistep interval: one node, at its assembled end
@@ -272,5 +286,6 @@ class MultirateScheme:
             start = self.node(q, v)
         self._node_cache = (q.copy(), v.copy(), start)
         self._history = (h, past)  # no nodes unless extrapolating
+        self._lag = None
         self.refined_steps += refined
         return PeriodOutcome(q, v, a_start, worst, math.nan, self.platform_position(q))

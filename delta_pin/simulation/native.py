@@ -59,6 +59,10 @@ class NativePlant:
         pq, pv, ptau, pa1, pinfo = self._ptrs
         self._lib.dp_plant_bind(self._handle, pq, pv, ptau, self._params_ptr, pa1, pinfo)
         self._advance_bound = functools.partial(self._lib.dp_plant_advance_bound, self._handle)
+        # The actuator lag of a period: (tau(t_k) - tau) per joint and its rate; a rate of 0
+        # (the start, and every period without a lag) holds tau.
+        self._lag = np.zeros(4)
+        self._lib.dp_plant_bind_lag(self._handle, _ptr(self._lag, ctypes.c_double))
         self.refined_steps = 0
         self._ended: tuple[np.ndarray | None, np.ndarray | None] = (None, None)
 
@@ -137,9 +141,10 @@ class NativePlant:
         return a
 
     def advance(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, period: float,
-                substeps: int, refine: int = 1, band: float = FRICTION_BAND) -> PeriodOutcome:
+                substeps: int, refine: int = 1, band: float = FRICTION_BAND,
+                lag: tuple | None = None) -> PeriodOutcome:
         """One control period, as :meth:`ClosedChainPlant.advance` (same scheme, in C++)."""
-        self._load(q, v, tau)
+        self._load(q, v, tau, lag)
         pq, pv, ptau, pa1, pinfo = self._ptrs
         status = self._lib.dp_plant_advance(self._handle, pq, pv, ptau, period, substeps,
                                             refine, band, pa1, pinfo)
@@ -149,12 +154,13 @@ class NativePlant:
                           intervals: int = 1, steps: int = FRICTION_STEPS,
                           refine: int = FRICTION_REFINE, band: float = FRICTION_BAND,
                           resolution: float = FRICTION_RESOLUTION,
-                          extrapolate: bool = False) -> PeriodOutcome:
+                          extrapolate: bool = False, lag: tuple | None = None) -> PeriodOutcome:
         """One control period by the multirate scheme (:mod:`.multirate`), in C++.
 
-        ``extrapolate`` runs its multistep variant (one node an interval).
+        ``extrapolate`` runs its multistep variant (one node an interval); ``lag`` is the
+        actuator lag (:func:`delta_pin.simulation.chain.applied_torque`).
         """
-        self._load(q, v, tau)
+        self._load(q, v, tau, lag)
         key = (period, intervals, steps, refine, band, resolution, float(bool(extrapolate)))
         if key != self._params_key:  # a run passes the same scalars every period
             for name, value in (("intervals", intervals), ("steps", steps), ("refine", refine)):
@@ -164,7 +170,8 @@ class NativePlant:
             self._params_key = key
         return self._outcome(self._advance_bound())  # the buffers bound in __init__
 
-    def _load(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> None:
+    def _load(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, lag: tuple | None = None
+              ) -> None:
         # A period that starts where the last one ended (a closed loop's every period) finds
         # that state in the buffers already: the kernel leaves its end state there (and
         # leaves them alone on a failed period), and the last outcome's arrays, read-only,
@@ -172,6 +179,10 @@ class NativePlant:
         if q is not self._ended[0] or v is not self._ended[1]:
             self._q[:], self._v[:] = q, v
         self._tau[:] = tau
+        if lag is not None:
+            self._lag[:3], self._lag[3] = lag
+        elif self._lag[3]:
+            self._lag[3] = 0.0
 
     def _outcome(self, status: int) -> PeriodOutcome:
         if status != 0:

@@ -29,6 +29,7 @@ import pinocchio as pin
 from ..exceptions import NonFiniteError
 from ..robot.model import DeltaModel, require_regular_tree, tree_is_regular
 from ..robot.parameters import FrictionParameters
+from .chain import applied_torque
 from .multirate import FRICTION_BAND, MultirateScheme
 from .outcome import PeriodOutcome
 
@@ -73,22 +74,25 @@ class RK4Plant:
         raise NotImplementedError
 
     def step(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, h: float,
-             a1: np.ndarray | None = None, band: float = 0.0
-             ) -> tuple[np.ndarray, np.ndarray, bool]:
-        """One RK4 step of length ``h`` [s] with ``tau`` held; ``a1`` reuses a known stage.
+             a1: np.ndarray | None = None, band: float = 0.0, lag: tuple | None = None,
+             t0: float = 0.0) -> tuple[np.ndarray, np.ndarray, bool]:
+        """One RK4 step of length ``h`` [s], ``t0`` [s] into the period.
 
-        Returns q, v and whether a stage rate touched the friction band (only when
-        ``band`` > 0).
+        ``a1`` reuses a known first stage. The torque is ``tau`` held, or under an actuator
+        ``lag`` its value at each stage's time
+        (:func:`~delta_pin.simulation.chain.applied_torque`). Returns q, v and whether a
+        stage rate touched the friction band (only when ``band`` > 0).
         """
         acc = self.acceleration
-        k1 = acc(q, v, tau) if a1 is None else a1
         half = 0.5 * h
+        t1, t2, t4 = (applied_torque(tau, lag, t0 + x) for x in (0.0, half, h))
+        k1 = acc(q, v, t1) if a1 is None else a1
         v2 = v + half * k1
-        k2 = acc(q + half * v, v2, tau)
+        k2 = acc(q + half * v, v2, t2)
         v3 = v + half * k2
-        k3 = acc(q + half * v2, v3, tau)
+        k3 = acc(q + half * v2, v3, t2)
         v4 = v + h * k3
-        k4 = acc(q + h * v3, v4, tau)
+        k4 = acc(q + h * v3, v4, t4)
         sixth = h / 6.0
         v5 = v + sixth * (k1 + 2.0 * (k2 + k3) + k4)
         in_band = False
@@ -101,25 +105,27 @@ class RK4Plant:
         return q + sixth * (v + 2.0 * (v2 + v3) + v4), v5, in_band
 
     def advance(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, period: float,
-                substeps: int, refine: int = 1, band: float = FRICTION_BAND) -> PeriodOutcome:
-        """One control period with ``tau`` held.
+                substeps: int, refine: int = 1, band: float = FRICTION_BAND,
+                lag: tuple | None = None) -> PeriodOutcome:
+        """One control period with ``tau`` held (or followed through an actuator ``lag``).
 
         RK4 steps of period / substeps, each redone as ``refine`` steps when it touches the
         friction band (``refine`` > 1), and each followed by the projection onto the
         closures; the residual returned is the largest found before a projection.
         """
-        a1 = self.acceleration(q, v, tau)
+        a1 = self.acceleration(q, v, applied_torque(tau, lag, 0.0))
         h = period / substeps
         use_band = band if refine > 1 else 0.0
         worst = 0.0
         for s in range(substeps):
             known = a1 if s == 0 else None
-            q1, v1, in_band = self.step(q, v, tau, h, known, use_band)
+            q1, v1, in_band = self.step(q, v, tau, h, known, use_band, lag, s * h)
             if in_band:
                 self.refined_steps += 1
                 q1, v1 = q, v
                 for r in range(refine):
-                    q1, v1, _ = self.step(q1, v1, tau, h / refine, known if r == 0 else None)
+                    q1, v1, _ = self.step(q1, v1, tau, h / refine, known if r == 0 else None,
+                                          lag=lag, t0=s * h + r * (h / refine))
             q, v, before = self.project(q1, v1)
             worst = max(worst, before)
         return PeriodOutcome(q, v, a1, worst, math.nan, self.platform_position(q))

@@ -8,6 +8,13 @@ from pathlib import Path
 
 import numpy as np
 
+from ..exceptions import ParameterError
+from ..io.bags import write_bag
+from ..io.logs import write_log
+from ..robot.convention import IDENTITY, JointConvention
+from ..robot.model import DeltaModel
+from ..robot.parameters import DeltaParameters
+
 #: Per-sample arrays, their shapes after the sample axis ("joints": one per joint), units.
 ARRAYS = {
     "t": ((), "s"),
@@ -18,6 +25,7 @@ ARRAYS = {
     "theta_ref": (("joints",), "rad"),
     "theta_dot_ref": (("joints",), "rad/s"),
     "tau": (("joints",), "N m"),
+    "tau_command": (("joints",), "N m"),
     "friction": (("joints",), "N m"),
     "zeta": (("joints",), "N m"),
     "zeta_hat": (("joints",), "N m"),
@@ -34,7 +42,9 @@ ARRAYS = {
 class SimulationResult:
     """One run, sample by sample (arrays of length n along axis 0) and its configuration.
 
-    Quantities a controller does not have (zeta_hat for PD, say) are NaN. ``zeta`` is the
+    Quantities a controller does not have (zeta_hat for PD, say) are NaN. ``tau`` is what
+    the plant received at each sample, ``tau_command`` what the controller asked for (they
+    differ only through the actuator chain: a torque limit, a lag). ``zeta`` is the
     true lumped disturbance I theta_ddot - tau with the plant's theta_ddot at the sample
     (docs/reading-the-paper.md, errata "Eq. (4)"); ``closure_residual`` is measured before each
     projection, so it shows the integrator's drift.
@@ -48,6 +58,7 @@ class SimulationResult:
     theta_ref: np.ndarray
     theta_dot_ref: np.ndarray
     tau: np.ndarray
+    tau_command: np.ndarray
     friction: np.ndarray
     zeta: np.ndarray
     zeta_hat: np.ndarray
@@ -99,7 +110,8 @@ class SimulationResult:
         path = Path(path)
         npz, meta = path.with_suffix(".npz"), path.with_suffix(".json")
         with np.load(npz) as data:
-            arrays = {name: data[name] for name in ARRAYS}
+            arrays = {name: data[name] for name in ARRAYS if name in data}
+        arrays.setdefault("tau_command", arrays["tau"])  # saved before the actuator chain
         info = json.loads(meta.read_text())
         return cls(**arrays, config=info["config"], error=info.get("error"))
 
@@ -108,26 +120,35 @@ class SimulationResult:
 
         Columns: t, the true theta, theta_dot, theta_ddot, tau and, where there is one,
         zeta_hat. With ``measured``: t, the measured (noisy) theta and tau only, what a
-        robot's own log would hold.
+        robot's own log would hold. The torque is what the plant received (the actuator
+        chain's output), and a robot with a joint convention of its own gets its own angles.
         """
-        from ..io.logs import write_log
-
+        c = self.joint_convention
+        tau = c.scale(self.tau)
         if measured:
-            return write_log(path, self.t, theta=self.theta_measured, tau=self.tau)
-        return write_log(path, self.t, theta=self.theta, tau=self.tau,
-                         theta_dot=self.theta_dot, theta_ddot=self.theta_ddot,
-                         zeta_hat=self.zeta_hat if self.has_estimate else None)
+            return write_log(path, self.t, theta=c.from_model(self.theta_measured), tau=tau)
+        return write_log(path, self.t, theta=c.from_model(self.theta), tau=tau,
+                         theta_dot=c.scale(self.theta_dot), theta_ddot=c.scale(self.theta_ddot),
+                         zeta_hat=c.scale(self.zeta_hat) if self.has_estimate else None)
 
     def write_joint_bag(self, path: str | Path, joint_names) -> Path:
         """Write the run as a ROS 2 bag (a bare MCAP file).
 
         JointState on /joint_states (theta, theta_dot, tau) and, where there is one,
-        zeta_hat on /zeta_hat.
+        zeta_hat on /zeta_hat, in the robot's own joint convention.
         """
-        from ..io.bags import write_bag
+        c = self.joint_convention
+        return write_bag(path, self.t, c.from_model(self.theta), c.scale(self.theta_dot),
+                         c.scale(self.tau), joint_names,
+                         c.scale(self.zeta_hat) if self.has_estimate else None)
 
-        return write_bag(path, self.t, self.theta, self.theta_dot, self.tau, joint_names,
-                         self.zeta_hat if self.has_estimate else None)
+    @property
+    def joint_convention(self) -> JointConvention:
+        """The plant robot's joint convention, as the run recorded it (else the model's)."""
+        recorded = (self.config.get("plant") or {}).get("joint_convention")
+        if not recorded:
+            return IDENTITY
+        return JointConvention(tuple(recorded["sign"]), tuple(recorded["offset_rad"]))
 
     def plant_model(self):
         """The DeltaModel of the run's plant, rebuilt from its configuration.
@@ -137,17 +158,18 @@ class SimulationResult:
                 (a model built from text, or a URDF file that has since gone).
 
         """
-        from ..exceptions import ParameterError
-        from ..robot.model import DeltaModel
-        from ..robot.parameters import DeltaParameters
-
         plant = self.config.get("plant") or {}
         source = str(plant.get("source", ""))
         if source.startswith("generated:") and plant.get("parameters") is not None:
-            return DeltaModel.from_parameters(DeltaParameters(**plant["parameters"]),
-                                              mass_model=source.split(":", 1)[1])
-        if source and Path(source).is_file():
-            return DeltaModel.from_urdf(source)
+            model = DeltaModel.from_parameters(DeltaParameters(**plant["parameters"]),
+                                               mass_model=source.split(":", 1)[1])
+        elif source and Path(source).is_file():
+            model = DeltaModel.from_urdf(source)
+        else:
+            model = None
+        if model is not None:
+            model.joint_convention = self.joint_convention
+            return model
         raise ParameterError("the run's plant", source or "not recorded",
                              "a generated model or a URDF file that exists; name the model "
                              "with --model")

@@ -14,6 +14,13 @@ import numpy as np
 
 from ..declarations import param
 from ..exceptions import ParameterError
+from .chain import (
+    ACTUATOR_BANDWIDTH_RANGE,
+    ENCODER_COUNTS_RANGE,
+    MEASUREMENT_DELAY_RANGE,
+    TORQUE_LIMIT_RANGE,
+    check_chain,
+)
 from .multirate import FRICTION_BAND, FRICTION_REFINE, FRICTION_RESOLUTION, FRICTION_STEPS
 
 BACKENDS = ("auto", "native", "python")
@@ -102,6 +109,19 @@ class SimulationSettings:
         closure_bound: stop when the residual before projection exceeds this [m].
         max_joint_angle: stop when any |theta_i| exceeds this (left the workspace) [rad].
         check_every: check the closed-form conditioning every this many samples.
+        encoder_counts: the sensor chain: counts per joint revolution of the angle
+            encoders; the measured angle is the true one rounded to a whole multiple of
+            2 pi / counts, then the noise is added. None: ideal (no quantisation).
+        measurement_delay: whole samples between an angle's measurement and its reaching
+            the controller (0: none; before the run the robot rests at its initial angles).
+        torque_limit: the actuator chain: the largest torque each motor applies [N m], one
+            value or one per joint; the command is clipped to it. None: unlimited.
+        actuator_bandwidth: the applied torque follows the (clipped) command through a
+            first-order lag of this bandwidth [Hz] (a current loop), integrated exactly
+            inside the plant's step; it starts at zero. None: ideal (the command itself).
+
+    The four chain settings at their defaults give exactly the run without a chain
+    (:mod:`delta_pin.simulation.chain`).
 
     """
 
@@ -121,6 +141,15 @@ class SimulationSettings:
     closure_bound: float = 1e-8
     max_joint_angle: float = 1.5
     check_every: int = 20
+    encoder_counts: int | None = param(None, "counts/rev", ENCODER_COUNTS_RANGE,
+                                       "encoder counts per joint revolution (none: ideal)")
+    measurement_delay: int = param(0, "samples", MEASUREMENT_DELAY_RANGE,
+                                   "samples between an angle's measurement and the controller")
+    torque_limit: float | tuple[float, ...] | None = param(
+        None, "N m", TORQUE_LIMIT_RANGE, "the largest torque a motor applies (none: unlimited)")
+    actuator_bandwidth: float | None = param(
+        None, "Hz", ACTUATOR_BANDWIDTH_RANGE,
+        "bandwidth of the lag from torque command to applied torque (none: ideal)")
 
     def __post_init__(self) -> None:
         for name in ("duration", "sample_period", "closure_bound", "max_joint_angle"):
@@ -151,6 +180,7 @@ class SimulationSettings:
         if self.initial_theta is not None:
             object.__setattr__(self, "initial_theta",
                                tuple(float(x) for x in self.initial_theta))
+        check_chain(self)
 
     def integration(self, scheme: str | None = None) -> dict:
         """The scheme and step counts a run uses; None counts take the scheme's defaults.

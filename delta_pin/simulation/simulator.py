@@ -21,6 +21,7 @@ the run (:func:`measurement_noise`), the loop (:class:`_Loop`, with the guards o
 from __future__ import annotations
 
 import functools
+import inspect
 import math
 import sys
 from dataclasses import asdict
@@ -39,7 +40,8 @@ from ..exceptions import (
 from ..robot.contract import RobotModel, check_robot_model
 from ..robot.kinematics import SINGULARITY_CONDITION_BOUND
 from ..robot.parameters import FrictionParameters
-from ..trajectories import CartesianTrajectory, Circle, JointReference, joint_reference
+from ..trajectories import Circle, JointReference, Trajectory, joint_reference
+from .chain import Actuator, Sensor
 from .outcome import PeriodOutcome
 from .plants import check_plant, make_plant, period_call
 from .result import SimulationResult
@@ -85,7 +87,7 @@ def _plant_friction(friction: FrictionParameters | None, n_joints: int) -> Frict
     return FrictionParameters()
 
 
-def _reference(trajectory: CartesianTrajectory | JointReference | None, model: RobotModel,
+def _reference(trajectory: Trajectory | JointReference | None, model: RobotModel,
                t: np.ndarray) -> JointReference:
     """The joint reference on the run's sample times ``t``."""
     if isinstance(trajectory, JointReference):
@@ -104,16 +106,19 @@ def _run_record(label: str, controller: Controller, settings: SimulationSettings
                 model: RobotModel, friction: FrictionParameters, trajectory: object,
                 inertia: np.ndarray, backend: str, integration: dict) -> dict:
     """What a run's ``config`` records: who ran, on what, how."""
-    traj_info = (trajectory.describe() if isinstance(trajectory, CartesianTrajectory)
+    traj_info = (trajectory.describe() if isinstance(trajectory, Trajectory)
                  else Circle().describe() if trajectory is None else {"name": "joint_reference"})
     parameters = getattr(model, "parameters", None)
+    convention = getattr(model, "joint_convention", None)
+    plant = {"source": model.source, "mass_model": getattr(model, "mass_model", "urdf"),
+             "parameters": None if parameters is None else parameters.as_dict()}
+    if convention is not None and not convention.is_identity:  # a robot's own angles
+        plant["joint_convention"] = convention.describe()
     return {
         "label": label,
         "controller": controller.describe(),
         "settings": asdict(settings),
-        "plant": {"source": model.source,
-                  "mass_model": getattr(model, "mass_model", "urdf"),
-                  "parameters": None if parameters is None else parameters.as_dict()},
+        "plant": plant,
         "friction": friction.as_dict(),
         "trajectory": traj_info,
         "known_inertia_kg_m2": inertia.tolist(),
@@ -168,26 +173,31 @@ class _Loop:
     """The sampled loop over one run's arrays.
 
     What the loop reads is bound here, before it starts: it runs once a sample, and the
-    per-sample Python is as much as the plant's own work (docs/history/speed.md). Each sample is
-    logged before the plant runs, so that no plant's work on its arguments can reach the
-    log. ``k`` is the sample being run and ``logged`` the samples logged, when it stops.
+    per-sample Python is as much as the plant's own work (docs/history/speed.md). Each
+    sample is logged before the plant runs, so that no plant's work on its arguments can
+    reach the log. ``k`` is the sample being run and ``logged`` the samples logged, when it
+    stops. The sensor and actuator chain (:mod:`.chain`) sits between the plant and the
+    controller; ideal, it passes the angles and torques through unchanged.
     """
 
     def __init__(self, out: SimulationResult, controller: Controller, model: RobotModel,
-                 settings: SimulationSettings, advance, steps: tuple) -> None:
+                 settings: SimulationSettings, advance, steps: tuple, sensor: Sensor,
+                 actuator: Actuator) -> None:
         self.out, self.controller, self.model = out, controller, model
         self.settings, self.advance, self.steps = settings, advance, steps
+        self.sensor, self.actuator = sensor, actuator
         self.k = self.logged = 0
 
-    def run(self, state, t: np.ndarray, ref: JointReference, noise: np.ndarray,
-            bar: Progress, progress: bool) -> None:
+    def run(self, state, t: np.ndarray, ref: JointReference, bar: Progress,
+            progress: bool) -> None:
         """Run every sample (or raise, with ``k`` and ``logged`` telling where)."""
         out, controller, model = self.out, self.controller, self.model
-        n_samples, n_joints = noise.shape
+        n_samples, n_joints = out.theta.shape
         update, name = controller.update, controller.name
         times = t.tolist()
         period = self.settings.sample_period
         advance, steps = self.advance, self.steps
+        measure, actuate = self.sensor.measure, self.actuator.period
         guards = _Guards(self.settings, model)
         act = _index(model.idx_act)
         q, v = state.q, state.v
@@ -195,23 +205,27 @@ class _Loop:
         ref_theta, ref_theta_dot, ref_theta_ddot = ref.theta, ref.theta_dot, ref.theta_ddot
         logs = {key: getattr(out, key) for key in ("zeta_hat", "x1_hat", "x2_hat", "gain")}
         log_theta, log_theta_dot, log_theta_ddot = out.theta, out.theta_dot, out.theta_ddot
-        log_tau, log_platform, log_residual = out.tau, out.platform, out.closure_residual
+        log_tau, log_command = out.tau, out.tau_command
+        log_platform, log_residual = out.platform, out.closure_residual
         shown = max(n_samples // 200, 1)  # the bar moves every half per cent, not every sample
         for k in range(n_samples):
             self.k = k
             theta, theta_dot = q[act], v[act]
             tk = times[k]
-            tau = np.asarray(update(tk, theta + noise[k], ref_theta[k], ref_theta_dot[k],
-                                    ref_theta_ddot[k]), dtype=float)
-            _check_torque(tau, n_joints, tk, name)
+            command = np.asarray(update(tk, measure(k, theta), ref_theta[k], ref_theta_dot[k],
+                                        ref_theta_ddot[k]), dtype=float)
+            _check_torque(command, n_joints, tk, name)
+            tau, target, lag = actuate(command)  # the applied torque at t_k, its target
             log_theta[k], log_theta_dot[k], log_tau[k] = theta, theta_dot, tau
+            log_command[k] = command
             for key, value in controller.telemetry.items():
                 column = logs.get(key)
                 if column is not None:
                     column[k] = value
             log_platform[k] = platform
             log_residual[k] = residual
-            step = advance(q, v, tau, period, *steps)
+            step = (advance(q, v, target, period, *steps) if lag is None
+                    else advance(q, v, target, period, *steps, lag=lag))
             log_theta_ddot[k] = step.a_start[act]
             self.logged = k + 1
             q, v, residual, platform = step.q, step.v, step.residual_before, step.platform
@@ -221,7 +235,7 @@ class _Loop:
 
 
 def simulate(plant_model: RobotModel, controller: Controller,
-             trajectory: CartesianTrajectory | JointReference | None = None,
+             trajectory: Trajectory | JointReference | None = None,
              settings: SimulationSettings | None = None,
              friction: FrictionParameters | None = None, known_inertia: np.ndarray | None = None,
              progress: bool = False, label: str | None = None,
@@ -232,7 +246,9 @@ def simulate(plant_model: RobotModel, controller: Controller,
         plant_model: the plant (the distributed model is the ground truth); a
             :class:`~delta_pin.robot.contract.RobotModel`.
         controller: any :class:`Controller`; it only ever sees measured angles.
-        trajectory: Cartesian path (default the paper's circle) or a precomputed
+        trajectory: a reference (default the paper's circle; a Cartesian path, or a joint
+            path, on which the robot starts at its first sample unless
+            ``settings.initial_theta`` says otherwise) or a precomputed
             :class:`JointReference` on this run's sample times.
         settings: sampling, noise, seed and guards.
         friction: the plant's friction (Table I when None; ``FrictionParameters.none()``
@@ -276,17 +292,26 @@ def simulate(plant_model: RobotModel, controller: Controller,
     config = _run_record(label, controller, settings, plant_model, friction, trajectory,
                          inertia, backend, integration)
     out = SimulationResult.empty(len(t), config, n_joints)
-    noise = measurement_noise(settings, len(t), n_joints)
-    state = plant_model.full_state(_initial_theta(settings, n_joints))
+    sensor = Sensor(settings, measurement_noise(settings, len(t), n_joints))
+    actuator = Actuator(settings, n_joints)
+    if actuator.rate and not _takes_lag(plant):
+        raise ParameterError("actuator_bandwidth", settings.actuator_bandwidth,
+                             f"none for {backend}'s plant, which holds the torque over a "
+                             "period (the project's plants integrate the lag)")
+    start = (trajectory.initial_theta(plant_model.geometry)
+             if isinstance(trajectory, Trajectory) and hasattr(plant_model, "geometry") else None)
+    state = plant_model.full_state(_initial_theta(settings, n_joints, start))
     controller.reset(settings.sample_period)
     bar = Progress(label, len(t), progress, unit="sample", fractions=(1.0,))
-    loop = _Loop(out, controller, plant_model, settings, advance, steps)
+    loop = _Loop(out, controller, plant_model, settings, advance, steps, sensor, actuator)
 
     def finish(n: int) -> SimulationResult:
-        return _finish(out, n, t, ref, noise, inertia, friction)
+        if actuator.limit is not None:
+            config["saturated_samples"] = actuator.saturated
+        return _finish(out, n, t, ref, sensor, inertia, friction)
 
     try:
-        loop.run(state, t, ref, noise, bar, progress)
+        loop.run(state, t, ref, bar, progress)
     except SimulationError as exc:
         exc.partial = finish(loop.logged).truncated(loop.logged, str(exc))
         raise
@@ -298,9 +323,18 @@ def simulate(plant_model: RobotModel, controller: Controller,
     return finish(len(t))
 
 
-def _initial_theta(settings: SimulationSettings, n_joints: int) -> np.ndarray:
-    theta0 = (np.zeros(n_joints) if settings.initial_theta is None
-              else np.asarray(settings.initial_theta, dtype=float))
+def _takes_lag(plant: object) -> bool:
+    """Whether ``plant``'s period methods integrate an actuator lag (a ``lag`` argument)."""
+    return "lag" in inspect.signature(plant.advance).parameters
+
+
+def _initial_theta(settings: SimulationSettings, n_joints: int,
+                   start: np.ndarray | None = None) -> np.ndarray:
+    """The robot's angles at t = 0: the settings', else the reference's start, else zeros."""
+    if settings.initial_theta is not None:
+        theta0 = np.asarray(settings.initial_theta, dtype=float)
+    else:
+        theta0 = np.zeros(n_joints) if start is None else np.asarray(start, dtype=float)
     if theta0.shape != (n_joints,):
         raise ParameterError("initial_theta", settings.initial_theta, f"{n_joints} angles in rad")
     return theta0
@@ -320,18 +354,19 @@ def _index(indices: np.ndarray) -> slice | np.ndarray:
 
 
 def _finish(out: SimulationResult, n: int, t: np.ndarray, ref: JointReference,
-            noise: np.ndarray, inertia: np.ndarray, friction: FrictionParameters
+            sensor: Sensor, inertia: np.ndarray, friction: FrictionParameters
             ) -> SimulationResult:
     """Fill the first ``n`` samples' columns that the loop does not write, in array calls.
 
-    They are the sample times, the references, the measurements (the true angles plus the
-    same noise the controller was given), the true zeta and the friction torque; each
-    equals, to the bit, what the loop would have computed sample by sample.
+    They are the sample times, the references, the measurements (what the controller was
+    given: the true angles plus the same noise, through the sensor chain), the true zeta
+    (with the applied torque) and the friction torque; each equals, to the bit, what the
+    loop would have computed sample by sample.
     """
     out.t[:n] = t[:n]
     out.theta_ref[:n], out.theta_dot_ref[:n], out.platform_ref[:n] = (
         ref.theta[:n], ref.theta_dot[:n], ref.p[:n])
-    out.theta_measured[:n] = out.theta[:n] + noise[:n]
+    out.theta_measured[:n] = sensor.received(out.theta, n)
     # Eq. (4) fixed (docs/reading-the-paper.md): zeta = I theta_ddot - tau.
     out.zeta[:n] = inertia * out.theta_ddot[:n] - out.tau[:n]
     out.friction[:n] = friction.torque(out.theta_dot[:n])

@@ -67,7 +67,7 @@ from ..controllers import NAMED, ControllerSpec, named_spec
 from ..controllers.registry import spec_from_table
 from ..exceptions import ConfigError
 from ..robot.robot_file import PAPER_ROBOT, RobotSpec, parse_robot
-from ..trajectories import CartesianTrajectory
+from ..trajectories import Trajectory
 from .axes import Factor, Sweep
 from .factor_tables import parse_grids, parse_sweeps
 from .includes import included_controllers
@@ -97,7 +97,7 @@ class StudySetup:
 
     robot: RobotSpec = PAPER_ROBOT
     controllers: tuple[ControllerSpec, ...] = ()
-    trajectories: tuple[tuple[str, CartesianTrajectory], ...] = tuple(
+    trajectories: tuple[tuple[str, Trajectory], ...] = tuple(
         BUILTIN_TRAJECTORIES.items())
 
     def controller(self, label: str) -> ControllerSpec:
@@ -107,7 +107,7 @@ class StudySetup:
                 return spec
         return named_spec(label)
 
-    def trajectory(self, name: str) -> CartesianTrajectory:
+    def trajectory(self, name: str) -> Trajectory:
         """The trajectory called ``name``."""
         return dict(self.trajectories)[name]
 
@@ -175,22 +175,36 @@ _TOP_KEYS = {"study", "nominal", "sweep", "grid", "robot", "controllers", "traje
 _STUDY_KEYS = {"name", "duration", "replicates", "seed", "tolerance_mm", "controllers"}
 
 
-def parse_nominal(nominal: Mapping, names: tuple[str, ...]) -> dict[str, object]:
+def parse_nominal(nominal: Mapping, names: tuple[str, ...],
+                  robot: RobotSpec = PAPER_ROBOT) -> dict[str, object]:
     """The ``[nominal]`` table as task values: each factor's key, checked by its declaration.
 
     A key left out takes its declared default (a run setting's default in
-    :class:`~delta_pin.simulation.settings.SimulationSettings`).
+    :class:`~delta_pin.simulation.settings.SimulationSettings`); ``torque_limit`` takes the
+    robot's declared motor limits when the robot file has them. A setting whose default is
+    None (ideal) stays None when left out; ``torque_limit`` may be one value or one per
+    joint.
     """
     out: dict[str, object] = {}
     for factor in nominal_factors():
         key = factor.nominal
         where = f"nominal.{key}"
-        value = nominal.get(key, factor.nominal_default)
+        default = factor.nominal_default
+        if key == "torque_limit" and robot.torque_limit is not None:
+            default = robot.torque_limit
+        value = nominal.get(key, default)
         if factor.choices is not None:
             choices = factor.choices(names)
             if value not in choices:
                 raise ConfigError(where, f"{value!r}; expected one of {list(choices)}")
             out[key] = value
+        elif value is None and default is None:
+            out[key] = None
+        elif isinstance(value, list | tuple) and key == "torque_limit":
+            if len(value) != 3:
+                raise ConfigError(where, f"{value!r}; expected one limit or three [N m]")
+            out[key] = tuple(float(number(f"{where}[{i}]", x, factor.lo, factor.hi))
+                             for i, x in enumerate(value))
         else:
             number(where, value, factor.lo, factor.hi, integer=factor.integer)
             out[key] = int(value) if factor.integer else float(value)
@@ -245,11 +259,11 @@ def parse_config(data: Mapping, source: str = "", folder: str | Path | None = No
     for name, entry in custom.items():
         if name in BUILTIN_TRAJECTORIES:
             raise ConfigError(f"trajectories.{name}", "is a built-in trajectory's name")
-        trajectories[name] = parse_trajectory(name, entry, folder)
+        trajectories[name] = parse_trajectory(name, entry, folder, robot)
     names = tuple(trajectories)
 
     duration = float(number("study.duration", study.get("duration", 5.0), 0.05, 600))
-    nominal_point = parse_nominal(nominal, names)
+    nominal_point = parse_nominal(nominal, names, robot)
     for name in custom:
         check_trajectory(f"trajectories.{name}", trajectories[name], robot,
                          nominal_point["sample_period"], duration)

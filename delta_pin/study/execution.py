@@ -15,14 +15,14 @@ from ..robot.parameters import FrictionParameters
 from ..robot.robot_file import RobotSpec
 from ..simulation.settings import SimulationSettings
 from ..simulation.simulator import simulate
-from ..trajectories import CartesianTrajectory, joint_reference
+from ..trajectories import Trajectory, joint_reference
 from .config import DEFAULT_SETUP, StudyConfig, StudySetup
 from .sweeps import task_settings
 from .tasks import RunTask, iter_tasks, task_dict
 
 
 @lru_cache(maxsize=16)
-def _reference(trajectory: CartesianTrajectory, robot: RobotSpec, duration: float,
+def _reference(trajectory: Trajectory, robot: RobotSpec, duration: float,
                sample_period: float):
     """The joint reference of a trajectory on a robot (cached).
 
@@ -102,8 +102,11 @@ def simulate_task(task: RunTask, setup: StudySetup | None = None):
     plant = setup.robot.plant_model(task.payload)
     friction = setup.robot.friction_parameters.scaled(task.friction_factor)
     settings = task_simulation_settings(task)
-    reference = _reference(setup.trajectory(task.trajectory), setup.robot, task.duration,
-                           task.sample_period)
+    trajectory = setup.trajectory(task.trajectory)
+    reference = _reference(trajectory, setup.robot, task.duration, task.sample_period)
+    start = trajectory.initial_theta(setup.robot.geometry)  # a joint path starts where it does
+    if start is not None:
+        settings = dataclasses.replace(settings, initial_theta=tuple(start))
     controller = controller_spec(task, setup).build(_context(task, setup, plant, friction))
     result = simulate(plant, controller, reference, settings, friction,
                       known_inertia=setup.robot.known_inertia, label=task.run_id)
@@ -120,6 +123,8 @@ def execute(task: RunTask, setup: StudySetup | None = None) -> dict:
         try:
             result, _ = simulate_task(task, setup)
             record["plant_backend"] = result.config["plant_backend"]
+            if "saturated_samples" in result.config:  # a run under a torque limit
+                record["saturated_samples"] = result.config["saturated_samples"]
             record["metrics"] = compute_metrics(result).to_dict()
         except DeltaPinError as exc:
             partial = getattr(exc, "partial", None)

@@ -18,7 +18,7 @@ import numpy as np
 from ..reports.document import plant_backend_text, write_markdown_and_html
 from ..reports.figure import subplots
 from .config import StudyConfig
-from .tasks import describe_task
+from .tasks import RunTask, describe_task, used_optional
 
 HEADLINE = "ee_error_rms_last_second_mm"
 # Two-sided 95 % quantiles of Student's t for 1..30 degrees of freedom; 1.96 beyond.
@@ -96,14 +96,16 @@ def write_results_csv(records: list[dict], path: Path) -> Path:
 
     No timings, so a rerun with the same seeds writes the same file.
     """
-    from .tasks import RunTask
-
+    keep = used_optional([r["task"] for r in records])
+    saturation = any("saturated_samples" in r for r in records)  # a study with a limit
     rows = []
     for r in records:
-        row = describe_task(RunTask.from_dict(r["task"]))
+        row = describe_task(RunTask.from_dict(r["task"]), keep)
         _flat("", r["metrics"] or {}, row)
         row["error"] = r["error"] or ""
         row["plant_backend"] = r.get("plant_backend") or ""
+        if saturation:
+            row["saturated_samples"] = r.get("saturated_samples", "")
         rows.append(row)
     columns = list(dict.fromkeys(k for row in rows for k in row))
     with open(path, "w", newline="") as fh:

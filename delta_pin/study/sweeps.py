@@ -149,6 +149,11 @@ register_sweep(SweepKind("trajectory", "the reference path (an index into the st
 register_sweep(SweepKind("gain", "one parameter of one controller (the others unchanged)",
                          -1e12, 1e12, _gain))
 register_sweep(setting_sweep("scheme", "scheme"))
+# The sensor and actuator chain (delta_pin.simulation.chain): its settings' declarations.
+register_sweep(setting_sweep("encoder_counts", "encoder_counts", integer=True))
+register_sweep(setting_sweep("measurement_delay", "measurement_delay", integer=True))
+register_sweep(setting_sweep("torque_limit", "torque_limit"))
+register_sweep(setting_sweep("actuator_bandwidth", "actuator_bandwidth"))
 
 __all__ = ["SWEEPS", "Draws", "SweepKind", "nominal_factors", "register_sweep",
            "setting_sweep", "task_settings"]

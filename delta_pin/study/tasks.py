@@ -39,9 +39,11 @@ class RunTask:
     """Everything one run needs, as plain values.
 
     The defaults are the nominal robot: no payload, the robot's friction and masses, the
-    known I. ``gains`` holds a gain axis's changes, (label, parameter, value), applied to
-    that controller only; ``cell`` names a grid cell's factors. Both are left out of
-    records and of ``results.csv`` when unused, so studies without them read as before.
+    known I, an ideal sensor and actuator chain. ``gains`` holds a gain axis's changes,
+    (label, parameter, value), applied to that controller only; ``cell`` names a grid
+    cell's factors. These and the chain's settings are left out of records and of
+    ``results.csv`` while they are at their defaults, so studies without them read as
+    before.
     """
 
     run_id: str
@@ -62,6 +64,10 @@ class RunTask:
     scheme: str = "multirate"
     gains: tuple[tuple[str, str, float], ...] = ()
     cell: str = ""
+    encoder_counts: int | None = None
+    measurement_delay: int = 0
+    torque_limit: float | tuple[float, ...] | None = None
+    actuator_bandwidth: float | None = None
 
     @classmethod
     def from_dict(cls, data: dict) -> RunTask:
@@ -72,16 +78,28 @@ class RunTask:
         return cls(**{k: plain(v) for k, v in data.items()})
 
 
-_OPTIONAL = {"gains": (), "cell": ""}
+#: The fields left out of a record while at these values (a study that does not use them
+#: reads as before they existed).
+_OPTIONAL = {"gains": (), "cell": "", "encoder_counts": None, "measurement_delay": 0,
+             "torque_limit": None, "actuator_bandwidth": None}
+
+
+def _drop_unused(d: dict, keep: frozenset = frozenset()) -> dict:
+    for key, empty in _OPTIONAL.items():
+        if key in d and key not in keep and d[key] in (
+                empty, list(empty) if isinstance(empty, tuple) else empty):
+            del d[key]
+    return d
+
+
+def used_optional(tasks: list[dict]) -> frozenset:
+    """The optional fields that some of ``tasks`` (task dicts) set."""
+    return frozenset(k for d in tasks for k in d if k in _OPTIONAL)
 
 
 def task_dict(task: RunTask) -> dict:
     """The task as JSON-ready data, without the optional fields it does not use."""
-    d = json.loads(json.dumps(asdict(task)))
-    for key, empty in _OPTIONAL.items():
-        if d.get(key) in (empty, list(empty) if isinstance(empty, tuple) else empty):
-            d.pop(key, None)
-    return d
+    return _drop_unused(json.loads(json.dumps(asdict(task))))
 
 
 def nominal_values(config: StudyConfig) -> dict[str, object]:
@@ -162,15 +180,21 @@ def find_task(config: StudyConfig, run_id: str) -> RunTask:
                                            f"{', '.join(first)}; see results.csv)")
 
 
-def describe_task(task: RunTask) -> dict:
-    """The task as a flat dictionary (for the results table)."""
+def describe_task(task: RunTask, keep: frozenset = frozenset()) -> dict:
+    """The task as a flat dictionary (for the results table).
+
+    The optional fields are left out at their defaults, except those in ``keep`` (the ones
+    some task of the same table sets, so that every row has the same columns).
+    """
     d = dataclasses.asdict(task)
     for key in ("mass_factors", "inertia_factors"):
         for i, v in enumerate(d.pop(key)):
             d[f"{key[:-1]}_{i + 1}"] = v
     gains = d.pop("gains")
-    if not d["cell"]:
-        d.pop("cell")
+    d = _drop_unused(d, keep)
+    if isinstance(d.get("torque_limit"), tuple):  # one limit per joint: one column each
+        for i, v in enumerate(d.pop("torque_limit")):
+            d[f"torque_limit_{i + 1}"] = v
     for label, parameter, value in gains:
         d[f"gain_{label}_{parameter}"] = value
     return d

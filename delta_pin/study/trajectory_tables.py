@@ -11,19 +11,22 @@ from __future__ import annotations
 import csv
 import dataclasses
 import math
+import os
 from pathlib import Path
 
 import numpy as np
 
 from ..exceptions import ConfigError, DeltaPinError
-from ..robot.robot_file import RobotSpec
+from ..robot.robot_file import PAPER_ROBOT, RobotSpec
 from ..trajectories import (
     CartesianTrajectory,
     Circle,
     PickAndPlace,
     SampledPath,
+    Trajectory,
     Waypoints,
     joint_reference,
+    read_mat_path,
 )
 from .tables import number, table, unknown
 
@@ -75,18 +78,42 @@ def _read_path_csv(where: str, path: Path) -> SampledPath:
     return SampledPath(tuple(t), tuple(points), name=path.stem)
 
 
-def parse_trajectory(name: str, entry: object, folder: Path) -> CartesianTrajectory:
-    """The trajectory of a ``[trajectories.<name>]`` table (paths relative to ``folder``)."""
+def _file(where: str, value: object, folder: Path) -> Path:
+    """A table's file path: ``$VAR`` expanded, relative to the study's folder."""
+    if not isinstance(value, str):
+        raise ConfigError(where, f"{value!r}; expected the path of a file")
+    expanded = os.path.expandvars(value)
+    if "$" in expanded:
+        raise ConfigError(where, f"{value!r} names an unset environment variable")
+    return folder / expanded
+
+
+def parse_trajectory(name: str, entry: object, folder: Path,
+                     robot: RobotSpec | None = None) -> Trajectory:
+    """The trajectory of a ``[trajectories.<name>]`` table (paths relative to ``folder``).
+
+    ``file`` is a robot's own joint path (a ``.mat`` with ``Qrad`` and ``time``), read in
+    the robot's joint convention; ``csv`` a Cartesian path of t, x, y, z; else minimum-jerk
+    ``waypoints``. File paths may name environment variables (``$DELTA_PIN_RL5/...``).
+    """
     where = f"trajectories.{name}"
     entry = table(where, entry)
-    unknown(where, entry, {"waypoints", "durations", "csv", "repeat"})
+    unknown(where, entry, {"waypoints", "durations", "csv", "file", "repeat"})
+    if "file" in entry:
+        if set(entry) - {"file"}:
+            raise ConfigError(where, "a file path takes no other key")
+        path = _file(f"{where}.file", entry["file"], folder)
+        if not path.is_file():
+            raise ConfigError(f"{where}.file", f"no such file {path}")
+        try:
+            return read_mat_path(path, (robot or PAPER_ROBOT).convention, name)
+        except DeltaPinError as exc:
+            raise ConfigError(f"{where}.file", str(exc)) from None
     if "csv" in entry:
         if "waypoints" in entry or "durations" in entry:
             raise ConfigError(where, "give either csv or waypoints and durations")
-        path = entry["csv"]
-        if not isinstance(path, str):
-            raise ConfigError(f"{where}.csv", f"{path!r}; expected the path of a CSV file")
-        return dataclasses.replace(_read_path_csv(f"{where}.csv", folder / path), name=name)
+        path = _file(f"{where}.csv", entry["csv"], folder)
+        return dataclasses.replace(_read_path_csv(f"{where}.csv", path), name=name)
     points = entry.get("waypoints")
     durations = entry.get("durations")
     if not isinstance(points, list) or len(points) < 2:
@@ -105,7 +132,7 @@ def parse_trajectory(name: str, entry: object, folder: Path) -> CartesianTraject
     return Waypoints(pts, durs, name=name, repeat=repeat)
 
 
-def check_trajectory(where: str, traj: CartesianTrajectory, robot: RobotSpec,
+def check_trajectory(where: str, traj: Trajectory, robot: RobotSpec,
                      sample_period: float, duration: float) -> None:
     """Refuse a path that leaves the workspace or moves too fast, naming the point."""
     geometry = robot.geometry
@@ -128,7 +155,14 @@ def check_trajectory(where: str, traj: CartesianTrajectory, robot: RobotSpec,
             except DeltaPinError as exc:
                 raise ConfigError(f"{where}.csv", f"data row {k}: {list(p)} m: {exc}") from None
     t = np.arange(int(round(duration / sample_period)) + 1) * sample_period
-    _, vel, acc = traj.bind(geometry).evaluate(t)
+    if isinstance(traj, CartesianTrajectory):  # its own derivatives, before the kinematics
+        _, vel, acc = traj.bind(geometry).evaluate(t)
+    else:  # a joint path: the platform's motion through the kinematics
+        try:
+            ref = joint_reference(traj, geometry, t)
+        except DeltaPinError as exc:
+            raise ConfigError(where, str(exc)) from None
+        vel, acc = ref.p_dot, ref.p_ddot
     speed, accel = np.linalg.norm(vel, axis=1), np.linalg.norm(acc, axis=1)
     for values, limit, what, unit in ((speed, MAX_PATH_SPEED_M_S, "speed", "m/s"),
                                       (accel, MAX_PATH_ACCELERATION_M_S2, "acceleration",
