@@ -170,6 +170,20 @@ class LogError(DeltaPinError, ValueError):
         super().__init__(f"{prefix}: {message}" if prefix else message)
 
 
+class ResultFileError(DeltaPinError, ValueError):
+    """A saved run (its ``.npz`` or ``.json``) that cannot be read; names the file and why.
+
+    Attributes:
+        path: the damaged file.
+
+    """
+
+    def __init__(self, path: object, problem: str) -> None:
+        self.path = path
+        super().__init__(f"{path}: {problem}; expected a run saved by delta-pin "
+                         "(SimulationResult.save, or reproduce's runs/)")
+
+
 class IdentificationError(DeltaPinError, ValueError):
     """A log that cannot identify what was asked, or a fit that no robot can hold.
 

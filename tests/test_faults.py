@@ -7,7 +7,6 @@ left behind. The kernel tests run in a temporary cache with a compiler that alwa
 
 import contextlib
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -18,27 +17,13 @@ from pathlib import Path
 import numpy as np
 import psutil
 import pytest
+from _children import child_env, gone, run_cli, start_study, study_file, wait_for_records
 
 from delta_pin.exceptions import ParameterError
 from delta_pin.study import parse_config, run_study
 
-#: How long a child study may take to store its first records on a loaded CI machine [s].
-FIRST_RECORDS_TIMEOUT_S = 120.0
-#: How long dead workers may take to disappear after their parent ended [s].
-REAP_TIMEOUT_S = 10.0
 #: A huge plan must be refused before any task exists: this bounds the memory it may use.
 HUGE_PLAN_PEAK_BYTES = 20e6
-
-
-def _child_env(**extra: str) -> dict:
-    env = {k: v for k, v in os.environ.items() if k != "DELTA_PIN_NO_NATIVE"}
-    env.update(extra)
-    return env
-
-
-def _run(args: list[str], env: dict, timeout: float = 300) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "delta_pin", *args], env=env,
-                          capture_output=True, text=True, timeout=timeout)
 
 
 def _cached_kernel_path(env: dict) -> Path:
@@ -59,7 +44,7 @@ def _truncated_library() -> bytes:
 @pytest.mark.slow
 @pytest.mark.parametrize("damage", ["truncated", "random_bytes", "checksum_of_garbage"])
 def test_a_damaged_cached_kernel_is_refused_not_loaded(damage, tmp_path):
-    env = _child_env(DELTA_PIN_CACHE=str(tmp_path), CXX="/bin/false")
+    env = child_env(DELTA_PIN_CACHE=str(tmp_path), CXX="/bin/false")
     target = _cached_kernel_path(env)
     target.parent.mkdir(parents=True, exist_ok=True)
     data = (_truncated_library() if damage == "truncated"
@@ -69,10 +54,10 @@ def test_a_damaged_cached_kernel_is_refused_not_loaded(damage, tmp_path):
         import hashlib
 
         target.with_suffix(".sha256").write_text(hashlib.sha256(data).hexdigest() + "\n")
-    check = _run(["kernel"], env)
+    check = run_cli(["kernel"], env)
     assert check.returncode == 1, check.stderr
     assert "Traceback" not in check.stderr and "unavailable" in check.stderr
-    run = _run(["reproduce", "--duration", "0.05", "--quiet", "--out", str(tmp_path / "r")],
+    run = run_cli(["reproduce", "--duration", "0.05", "--quiet", "--out", str(tmp_path / "r")],
                env)
     assert run.returncode == 0, run.stderr  # never a bus error (exit -7 / 135)
     assert "Traceback" not in run.stderr
@@ -86,37 +71,6 @@ def test_a_damaged_cached_kernel_is_refused_not_loaded(damage, tmp_path):
     assert {m["plant_backend"] for m in metrics.values()} == {"python"}
 
 
-def _study_file(tmp_path: Path, replicates: int = 12, duration: float = 4.0) -> Path:
-    path = tmp_path / "study.toml"
-    path.write_text(f'[study]\nname = "battery"\nduration = {duration}\n'
-                    f'replicates = {replicates}\ncontrollers = ["pd_only", "linear_eso"]\n'
-                    '[[sweep]]\nkind = "payload"\nlevels = [0.0, 0.2, 0.4, 0.6, 0.8]\n')
-    return path
-
-
-def _start_study(study: Path, out: Path) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "delta_pin", "compare", "--config",
-                             str(study), "--out", str(out), "--workers", "2"],
-                            env=_child_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
-
-
-def _wait_for_records(out: Path, proc: subprocess.Popen, n: int = 2) -> list:
-    start = time.perf_counter()
-    while time.perf_counter() - start < FIRST_RECORDS_TIMEOUT_S:
-        assert proc.poll() is None, proc.communicate()
-        if len(list((out / "runs").glob("*.json"))) >= n:
-            return psutil.Process(proc.pid).children(recursive=True)
-        time.sleep(0.1)
-    proc.kill()
-    pytest.fail("the study stored no records in time")
-
-
-def _gone(processes: list) -> bool:
-    _, alive = psutil.wait_procs(processes, timeout=REAP_TIMEOUT_S)
-    return not alive
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("signum, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_a_signal_stops_a_study_cleanly(signum, status, tmp_path):
@@ -124,12 +78,12 @@ def test_a_signal_stops_a_study_cleanly(signum, status, tmp_path):
     8 s long, so that the study (about 25 s on two workers) is still running when the
     second writer's process has started, even on a loaded machine: at 4 s the whole study
     once finished first (a second writer then finds nothing to run)."""
-    study, out = _study_file(tmp_path, duration=8.0), tmp_path / "out"
-    proc = _start_study(study, out)
-    workers = _wait_for_records(out, proc)
+    study, out = study_file(tmp_path, duration=8.0), tmp_path / "out"
+    proc = start_study(study, out)
+    workers = wait_for_records(out, proc)
     assert workers, "the study runs on two worker processes"
     # A second writer is refused at once, naming the first one's process id.
-    second = _run(["compare", "--config", str(study), "--out", str(out)], _child_env(), 60)
+    second = run_cli(["compare", "--config", str(study), "--out", str(out)], child_env(), 60)
     assert second.returncode == 2 and f"pid {proc.pid}" in second.stderr, second.stderr
     proc.send_signal(signum)
     _, err = proc.communicate(timeout=60)
@@ -139,11 +93,11 @@ def test_a_signal_stops_a_study_cleanly(signum, status, tmp_path):
     stored = len(list((out / "runs").glob("*.json")))
     assert f"stopped by {signal.Signals(signum).name}: {stored} of 120 runs" in last, err
     assert "run the same command again to resume" in last
-    assert _gone(workers), "a worker outlived the study"
+    assert gone(workers), "a worker outlived the study"
     assert not list((out / "runs").glob("*.tmp"))
     # Resuming keeps every stored record and says so.
-    resumed = _run(["compare", "--config", str(study), "--out", str(out), "--workers", "2",
-                    "--quiet"], _child_env())
+    resumed = run_cli(["compare", "--config", str(study), "--out", str(out), "--workers", "2",
+                    "--quiet"], child_env())
     assert resumed.returncode == 0, resumed.stderr
     assert f"({stored} stored runs kept)" in resumed.stderr
     assert "1. " in resumed.stdout and "report.md" in resumed.stdout
@@ -152,14 +106,14 @@ def test_a_signal_stops_a_study_cleanly(signum, status, tmp_path):
 @pytest.mark.slow
 def test_workers_die_with_a_killed_parent(tmp_path):
     out = tmp_path / "out"
-    proc = _start_study(_study_file(tmp_path), out)
-    workers = _wait_for_records(out, proc)
+    proc = start_study(study_file(tmp_path), out)
+    workers = wait_for_records(out, proc)
     # Two local workers (the study asks for two): with none found the test would check
     # nothing, so their absence is a failure, not a pass.
     assert len(workers) >= 2 and all(w.ppid() == proc.pid for w in workers), workers
     proc.kill()
     proc.wait(timeout=30)  # not communicate(): a surviving worker would hold the pipes open
-    alive = _gone(workers)
+    alive = gone(workers)
     for worker in workers:  # leave nothing behind even when the test fails
         with contextlib.suppress(psutil.Error):
             worker.kill()

@@ -200,6 +200,15 @@ def test_bad_logs_are_refused_and_nothing_is_fitted(noiseless_run, nominal, base
     with pytest.raises(IdentificationError, match="gives 38 samples to fit 48 base "
                                                   "parameters"):
         identify(short, nominal[0], nominal[1], base=base)
+    # A robot that does not move: held at home, the gravity torque logged for 4 s.
+    model, friction = nominal
+    home = model.geometry.inverse_kinematics(np.array([0.0, 0.0, -0.3]))
+    still = JointLog(np.arange(4000) * 1e-3, np.tile(home, (4000, 1)),
+                     np.tile(model.inverse_dynamics(home, np.zeros(3), np.zeros(3)),
+                             (4000, 1)))
+    with pytest.raises(IdentificationError, match=r"gives 0 samples .* a joint slower than "
+                                                  r"its Coulomb band .*does the robot move"):
+        identify(still, model, friction, base=base)
     # The paper's circle, exact torques from the model itself: it moves the platform in
     # one plane at one speed, and leaves most base parameters unexcited.
     model, friction = nominal

@@ -341,12 +341,11 @@ def test_predefined_labels_equal_their_tables(tmp_path):
 
 
 @pytest.mark.slow
-def test_the_readme_example_study_runs(tmp_path):
+def test_the_documented_example_study_runs(tmp_path):
     import shutil
 
-    readme = (ROOT / "README.md").read_text()
-    section = readme[readme.index("## Write your own study"):]
-    block = section[section.index("```toml\n") + 8:]
+    page = (ROOT / "docs" / "explanation" / "studies.md").read_text()
+    block = page[page.index("```toml\n") + 8:]
     block = block[:block.index("```")]
     shutil.copy(STUDIES / "custom_controller" / "dob.py", tmp_path / "dob.py")
     data = tomllib.loads(block)

@@ -18,6 +18,9 @@ def _arguments(p: argparse.ArgumentParser) -> None:
                    help="frames per second of simulated time [Hz]")
     p.add_argument("--model", help="the plant's model when the run's own cannot be rebuilt "
                                    "(distributed, lumped or a URDF)")
+    p.add_argument("--trust-code", action="store_true",
+                   help="for a study's record: import the user modules its folder's "
+                        "study.json names (a results folder runs no code unless asked)")
     p.add_argument("--screenshot", metavar="PNG",
                    help="also save a picture of the page's first frame (needs Chromium); "
                         "exit 1 if the page's scripts report an error")
@@ -32,7 +35,7 @@ def _run(args: argparse.Namespace) -> int:
     if out.is_dir():
         raise ParameterError("--out", args.out, "an HTML file to write (this is a folder)")
     settings = AnimationSettings(fps=args.fps)  # checked before the run is read
-    result, model, label = load_run(args.run, args.model)
+    result, model, label = load_run(args.run, args.model, args.trust_code)
     path = write_animation(result, model, out, settings, label)
     print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB, self-contained; open it in a "
           "browser)")

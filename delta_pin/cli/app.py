@@ -9,7 +9,9 @@ the user for a bad input: a traceback means a bug in delta-pin.
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
 
 from .. import __version__
 from ..exceptions import DeltaPinError, StudyInterrupted
@@ -61,8 +63,26 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _ignore_signals() -> None:
+    """Ignore SIGINT and SIGTERM from here on: the command is ending with its status.
+
+    SIG_IGN, not a Python handler: the interpreter puts SIG_DFL back in place of its own
+    handlers as it shuts down, and a SIGTERM then would still kill the process.
+    """
+    if threading.current_thread() is threading.main_thread():
+        for s in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(s, signal.SIG_IGN)
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Run ``delta-pin`` with ``argv`` (``sys.argv[1:]`` when None); return the exit status."""
+    """Run ``delta-pin`` with ``argv`` (``sys.argv[1:]`` when None); return the exit status.
+
+    With ``argv`` None the call is the process's command (the console script, ``python -m
+    delta_pin``): once a signal has stopped it, further SIGINT or SIGTERM are ignored while
+    it says so and exits, so the first signal's status is the one the caller gets. A call
+    with ``argv`` (a test, a notebook) leaves the process's signal handling alone.
+    """
+    owns_process = argv is None
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
         args = build_parser().parse_args(argv)
@@ -72,18 +92,22 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args.func(args))
     except StudyInterrupted as exc:
+        if owns_process:  # the first signal decides: a second one close behind is not news
+            _ignore_signals()
         print(f"delta-pin: {exc}", file=sys.stderr)
         return exc.exit_status
     except DeltaPinError as exc:
         print(f"delta-pin: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
+        if owns_process:
+            _ignore_signals()
         print("delta-pin: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:  # output piped into `head` and the like
         sys.stderr.close()
         return 0
     except OSError as exc:  # a file that cannot be read or written: the user's to mend
-        where = f" {exc.filename}" if exc.filename else ""
-        print(f"delta-pin: error:{where}: {exc.strerror or exc}", file=sys.stderr)
+        where = f" {exc.filename}:" if exc.filename else ""
+        print(f"delta-pin: error:{where} {exc.strerror or exc}", file=sys.stderr)
         return 2

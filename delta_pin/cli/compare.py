@@ -7,7 +7,7 @@ import functools
 
 from ..study.runner import CONFIRM_ABOVE
 from .command import Command
-from .options import POSITIVE_INT, command_line, folder
+from .options import NON_NEGATIVE, POSITIVE_INT, command_line, folder
 
 
 def _arguments(p: argparse.ArgumentParser) -> None:
@@ -19,6 +19,10 @@ def _arguments(p: argparse.ArgumentParser) -> None:
                    help=f"run a plan of more than {CONFIRM_ABOVE} runs")
     p.add_argument("--overwrite", action="store_true",
                    help="run in a folder that holds another study, replacing its records")
+    p.add_argument("--run-timeout", type=NON_NEGATIVE, metavar="S",
+                   help="stop a run past S seconds and record it as timed out (0: no "
+                        "limit; default: ten times a run's estimate, at least 60 s, stated "
+                        "in the plan line)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.add_argument("--report-only", action="store_true",
                    help="write the report from the runs already stored, running none")
@@ -49,7 +53,8 @@ def _run(args: argparse.Namespace) -> int:
     done = compare_study(config, out, workers=args.workers, scheduler=args.scheduler,
                          progress=not args.quiet, confirm=args.yes, overwrite=args.overwrite,
                          report_only=args.report_only, animate=args.animate,
-                         tune_first=tune_first, command=command)
+                         tune_first=tune_first, command=command,
+                         run_timeout=args.run_timeout)
     failed = sum(r["error"] is not None for r in done.records)
     print(f"{len(done.records)} runs ({failed} stopped early); wrote {len(done.paths)} files "
           f"to {out}")

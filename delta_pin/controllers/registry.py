@@ -17,10 +17,13 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+import importlib.machinery
+import importlib.util
 import sys
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from types import ModuleType
 
 from ..declarations import check_parameters, parameters_markdown, tunable
 from ..exceptions import ConfigError
@@ -77,7 +80,13 @@ def _expected_type() -> str:
 
 
 def import_factory(spec: str, where: str, search: Path | None = None) -> Callable:
-    """The callable ``package.module:factory``; ``search`` (the study's folder) is importable.
+    """The callable ``package.module:factory``, looked for first in ``search``.
+
+    ``search`` is the study's folder: a module or package there is imported from it (and
+    wins over an installed one of the same name), and the folder goes to the *end* of
+    ``sys.path``, so that the module's own imports of its neighbours work, and worker
+    processes (which inherit ``sys.path``) import it by name, while no file beside a study
+    can shadow an installed package: a ``matplotlib.py`` there is never the one imported.
 
     Raises:
         ConfigError: when the module or the attribute cannot be had.
@@ -86,10 +95,8 @@ def import_factory(spec: str, where: str, search: Path | None = None) -> Callabl
     module_name, _, attr = spec.partition(":")
     if not module_name or not attr:
         raise ConfigError(where, f"{spec!r}; expected {_expected_type()}")
-    if search is not None and str(search) not in sys.path:
-        sys.path.insert(0, str(search))
     try:
-        module = importlib.import_module(module_name)
+        module = _import_from(module_name, search)
     except Exception as exc:  # an import error of the user's module, whatever it is
         raise ConfigError(where, f"cannot import {module_name!r} ({type(exc).__name__}: "
                                  f"{exc})") from None
@@ -97,6 +104,29 @@ def import_factory(spec: str, where: str, search: Path | None = None) -> Callabl
     if not callable(factory):
         raise ConfigError(where, f"{module_name!r} has no callable {attr!r}")
     return factory
+
+
+def _importable(folder: Path | None) -> None:
+    """Put ``folder`` at the end of ``sys.path`` (where it shadows nothing installed)."""
+    if folder is not None and str(folder) not in sys.path:
+        sys.path.append(str(folder))
+
+
+def _import_from(name: str, folder: Path | None) -> ModuleType:
+    """Import ``name``; its top-level package or module from ``folder`` when it is there."""
+    top = name.partition(".")[0]
+    _importable(folder)
+    if folder is not None and top not in sys.modules:
+        found = importlib.machinery.PathFinder.find_spec(top, [str(folder)])
+        if found is not None and found.loader is not None:
+            module = importlib.util.module_from_spec(found)
+            sys.modules[top] = module
+            try:
+                found.loader.exec_module(module)
+            except BaseException:
+                sys.modules.pop(top, None)
+                raise
+    return importlib.import_module(name)
 
 
 # --- a study's controllers ------------------------------------------------------------------
@@ -180,9 +210,30 @@ class ControllerSpec:
         return controller
 
 
-def spec_from_table(label: str, table: Mapping[str, object], search: Path | None = None
-                    ) -> ControllerSpec:
-    """Check a ``[controllers.<label>]`` table (its ``type`` and parameters)."""
+class _NotImported:
+    """A user's factory that was not imported; calling it says why and how to allow it."""
+
+    parameters = None
+
+    def __init__(self, kind: str, where: str) -> None:
+        self.kind, self.where = kind, where
+        self.__module__, _, self.__qualname__ = kind.partition(":")
+
+    def __call__(self, *args: object, **kwargs: object) -> Controller:
+        raise ConfigError(f"{self.where}.type",
+                          f"{self.kind!r} is a user's module, and a study read from a results "
+                          "folder imports none unless asked (delta-pin animate --trust-code, "
+                          "if you trust the folder's code)")
+
+
+def spec_from_table(label: str, table: Mapping[str, object], search: Path | None = None,
+                    import_code: bool = True) -> ControllerSpec:
+    """Check a ``[controllers.<label>]`` table (its ``type`` and parameters).
+
+    With ``import_code`` False a user's ``package.module:factory`` is not imported: building
+    that controller raises :class:`ConfigError` (a study read from a results folder someone
+    sent runs no code of theirs unasked; its built-in controllers still run).
+    """
     where = f"controllers.{label}"
     if not isinstance(table, Mapping):
         raise ConfigError(where, "must be a table with a 'type' key")
@@ -200,6 +251,9 @@ def spec_from_table(label: str, table: Mapping[str, object], search: Path | None
     elif kind in KINDS:
         check_parameters(KINDS[kind].parameters, rest, where)
         return ControllerSpec(label, kind, tuple(rest.items()), None, tuned)
+    elif not import_code:  # parsed, never imported: only building it says why not
+        return ControllerSpec(label, kind, tuple(rest.items()), _NotImported(kind, where),
+                              tuned)
     else:
         factory = import_factory(kind, f"{where}.type", search)
     declaration = getattr(factory, "parameters", None)

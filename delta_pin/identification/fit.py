@@ -265,12 +265,23 @@ def identify(log: JointLog, model: DeltaModel, nominal_friction: FrictionParamet
     t, theta, theta_dot, theta_ddot, tau, friction_block, notes = _signals(log, settings,
                                                                             regressor)
     idx = np.arange(0, len(t), settings.decimate)
+    moving = len(idx)
     if settings.differentiated_band and log.theta_ddot is None:
         idx = idx[_away_from_coulomb(theta_dot, shape, settings)[idx]]
     n_fit = int(round(len(idx) * (1.0 - settings.holdout)))
     fit_idx, hold_idx = idx[:n_fit], idx[n_fit:]
     if base is None:
         base = structure(regressor)
+    if len(fit_idx) < base.rank:
+        band = ", ".join(f"{3.0 / g:.3g}" for g in np.asarray(shape.gamma5))
+        why = (f"; {moving - len(idx)} of {moving} samples have a joint slower than its "
+               f"Coulomb band (|rate| < {band} rad/s), where the fit cannot follow friction "
+               "turning over: does the robot move? (an excitation: delta-pin excite)"
+               if len(idx) < moving else "")
+        raise IdentificationError(f"the log gives {len(fit_idx)} samples to fit "
+                                  f"{base.rank} base parameters; it needs at least "
+                                  f"{base.rank} (a longer log, or --decimate 1)"
+                                  f"{why}")
     def stacked(rows: np.ndarray) -> np.ndarray:
         w_rows = regressor.stack(theta[rows], theta_dot[rows], theta_ddot[rows])
         w_rows[:, regressor.friction_slice] = friction_block[rows].reshape(
@@ -282,10 +293,6 @@ def identify(log: JointLog, model: DeltaModel, nominal_friction: FrictionParamet
     y = tau[fit_idx].reshape(-1)
     nominal_pi = regressor.parameters(nominal_friction)
     nominal_b = base.of(nominal_pi)
-    if len(y) < 3 * base.rank:
-        raise IdentificationError(f"the log gives {len(fit_idx)} samples to fit "
-                                  f"{base.rank} base parameters; it needs at least "
-                                  f"{base.rank} (a longer log, or --decimate 1)")
 
     tau_rms = float(np.sqrt(np.mean(tau**2)))
     column_rms = (base.column_rms if base.column_rms is not None

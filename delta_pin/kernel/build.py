@@ -16,6 +16,7 @@ kernel ahead of time (for images and CI).
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import fcntl
 import hashlib
@@ -60,8 +61,15 @@ def pinocchio_prefix() -> Path:
 
 
 def cache_dir() -> Path:
-    """Where built kernels are kept."""
-    return Path(os.environ.get("DELTA_PIN_CACHE", Path.home() / ".cache" / "delta-pin"))
+    """Where built kernels are kept: ``$DELTA_PIN_CACHE``, made absolute, or the default.
+
+    Absolute always: ``ctypes`` looks a bare file name up on the loader's path, not in the
+    current folder, so ``DELTA_PIN_CACHE=.`` once left every run on the Python plant. An
+    empty value means the default (``~/.cache/delta-pin``).
+    """
+    value = os.environ.get("DELTA_PIN_CACHE", "").strip()
+    folder = Path(value).expanduser() if value else Path.home() / ".cache" / "delta-pin"
+    return folder.absolute()
 
 
 def _command(output: Path) -> list[str]:
@@ -166,10 +174,11 @@ def build_library(target: Path, command: Callable[[Path], list[str]], what: str,
                                 f"({exc.strerror}; set DELTA_PIN_CACHE to a writable "
                                 "folder)") from exc
     with lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
+        _wait_for(lock, what, target, estimate, verbose)
         problem = cache_problem(target)  # another process may have built it meanwhile
         if problem is None:
             return target
+        _remove_stale_builds(target)
         if target.exists():
             if verbose:
                 note(f"{what}, cached at {target}, is damaged: {problem}; rebuilding it")
@@ -180,7 +189,8 @@ def build_library(target: Path, command: Callable[[Path], list[str]], what: str,
                  f"cached in {target.parent})")
         start = time.perf_counter()
         try:
-            with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
+            with tempfile.TemporaryDirectory(dir=target.parent,
+                                             prefix=_build_prefix(target)) as tmp:
                 out = Path(tmp) / target.name
                 cmd[cmd.index(str(target))] = str(out)
                 proc = subprocess.run(cmd, capture_output=True, text=True)
@@ -200,6 +210,33 @@ def build_library(target: Path, command: Callable[[Path], list[str]], what: str,
         if verbose:
             note(f"built {what} in {time.perf_counter() - start:.0f} s")
     return target
+
+
+def _wait_for(lock, what: str, target: Path, estimate: str, verbose: bool) -> None:
+    """Take the build lock; if another process holds it, say so while waiting."""
+    try:
+        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        return
+    except BlockingIOError:
+        pass
+    if verbose:
+        note(f"waiting for another process to finish building {what} in {target.parent} "
+             f"(it holds {target.with_suffix('.lock').name}; a build takes {estimate})")
+    start = time.perf_counter()
+    fcntl.flock(lock, fcntl.LOCK_EX)
+    if verbose:
+        note(f"the other build of {what} ended after {time.perf_counter() - start:.0f} s")
+
+
+def _build_prefix(target: Path) -> str:
+    return f".{target.name}.build-"
+
+
+def _remove_stale_builds(target: Path) -> None:
+    """Remove the temporary folders of builds of ``target`` that were killed (lock held)."""
+    for stale in target.parent.glob(_build_prefix(target) + "*"):
+        with contextlib.suppress(OSError):
+            shutil.rmtree(stale)
 
 
 def open_library(target: Path, command: Callable[[Path], list[str]], what: str,

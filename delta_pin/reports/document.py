@@ -17,6 +17,8 @@ from pathlib import Path
 
 from markdown_it import MarkdownIt
 
+from ..io.files import write_atomically
+
 _STYLE = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;line-height:1.4}"
           "table{border-collapse:collapse;font-size:0.9em}"
           "td,th{border:1px solid #bbb;padding:4px 6px;vertical-align:top}"
@@ -92,6 +94,6 @@ def write_markdown_and_html(blocks: list[tuple], out: Path,
                             title: str = "delta-pin report") -> list[Path]:
     """Write ``report.md`` and ``report.html`` (figures must already be in ``out``)."""
     md, page = out / "report.md", out / "report.html"
-    md.write_text(to_markdown(blocks))
-    page.write_text(to_html(blocks, out, title))
+    write_atomically(md, to_markdown(blocks))
+    write_atomically(page, to_html(blocks, out, title))
     return [md, page]

@@ -12,6 +12,8 @@ from pathlib import Path
 
 from matplotlib.figure import Figure
 
+from ..io.files import write_with
+
 
 def subplots(nrows: int = 1, ncols: int = 1, **kwargs: object):
     """``(figure, axes)`` as ``pyplot.subplots`` returns them; ``figsize`` in inches."""
@@ -24,7 +26,13 @@ def save(fig: Figure, out: Path, name: str, formats: tuple[str, ...] = ("png", "
          dpi: int = 120) -> list[Path]:
     """Lay out ``fig`` and write it as ``out/name.<format>`` for each format."""
     fig.tight_layout()
-    paths = [Path(out) / f"{name}.{fmt}" for fmt in formats]
-    for path in paths:
-        fig.savefig(path, dpi=dpi)
-    return paths
+    return [save_as(fig, Path(out) / f"{name}.{fmt}", dpi) for fmt in formats]
+
+
+def save_as(fig: Figure, path: Path, dpi: int = 120) -> Path:
+    """Write ``fig`` to ``path`` (its format from the suffix).
+
+    Whole or not at all, never through a link (:func:`delta_pin.io.files.write_with`).
+    """
+    fmt = Path(path).suffix.lstrip(".")
+    return write_with(path, lambda tmp: fig.savefig(tmp, dpi=dpi, format=fmt))

@@ -47,15 +47,24 @@ class JointConvention:
         return self.sign == (1.0, 1.0, 1.0) and self.offset == (0.0, 0.0, 0.0)
 
     def to_model(self, q: np.ndarray) -> np.ndarray:
-        """The model's angles of the robot's ``q`` (..., 3) [rad]."""
+        """The model's angles of the robot's ``q`` (..., 3) [rad].
+
+        The identity passes any number of joints through (a serial arm's six, say).
+        """
+        if self.is_identity:
+            return np.asarray(q, dtype=float)
         return np.asarray(self.sign) * np.asarray(q, dtype=float) + np.asarray(self.offset)
 
     def from_model(self, theta: np.ndarray) -> np.ndarray:
         """The robot's angles of the model's ``theta`` (..., 3) [rad]."""
+        if self.is_identity:
+            return np.asarray(theta, dtype=float)
         return np.asarray(self.sign) * (np.asarray(theta, dtype=float) - np.asarray(self.offset))
 
     def scale(self, x: np.ndarray) -> np.ndarray:
         """A rate, acceleration or torque (..., 3) from one convention to the other."""
+        if self.is_identity:
+            return np.asarray(x, dtype=float)
         return np.asarray(self.sign) * np.asarray(x, dtype=float)
 
     def describe(self) -> dict[str, list[float]]:

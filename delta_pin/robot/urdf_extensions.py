@@ -93,6 +93,58 @@ def _float_value(element: ET.Element | None, where: str, default: float) -> floa
     return value
 
 
+#: The numbers urdfdom reads, per element path under a link or a joint: (attribute, count,
+#: required). An attribute urdfdom cannot parse it drops with the whole element (an
+#: inertial, a visual) and a message on stderr, and the model loads without it (an inertia
+#: of "nan" or "0,01" gave a link no inertia): every one is checked here first.
+_POSE = (("xyz", 3, False), ("rpy", 3, False))
+_GEOMETRY = {"geometry/box": (("size", 3, True),),
+             "geometry/cylinder": (("radius", 1, True), ("length", 1, True)),
+             "geometry/sphere": (("radius", 1, True),),
+             "geometry/mesh": (("scale", 3, False),)}
+_NUMBERS = {
+    "link": {"inertial/origin": _POSE,
+             "inertial/inertia": tuple((a, 1, True) for a in ("ixx", "ixy", "ixz", "iyy",
+                                                               "iyz", "izz")),
+             **{f"{part}/{path}": spec for part in ("visual", "collision")
+                for path, spec in {"origin": _POSE, **_GEOMETRY}.items()}},
+    "joint": {"origin": (("xyz", 3, False), ("rpy", 3, False)),
+              "axis": (("xyz", 3, False),),
+              "limit": (("lower", 1, False), ("upper", 1, False), ("effort", 1, False),
+                        ("velocity", 1, False)),
+              "dynamics": (("damping", 1, False), ("friction", 1, False))},
+}
+
+
+def _check_numbers(root: ET.Element) -> None:
+    """Every number of the links' inertials and the joints is finite and parses.
+
+    Raises:
+        ModelError: naming the element, the attribute and its text.
+
+    """
+    for tag, paths in _NUMBERS.items():
+        for element in root.findall(tag):
+            for path, attributes in paths.items():
+                for child in element.findall(path):
+                    where = f'<{tag} name="{element.get("name")}"> <{path}>'
+                    for attribute, count, required in attributes:
+                        text = child.get(attribute)
+                        if text is None:
+                            if required:
+                                raise ModelError(where, f"has no {attribute}")
+                            continue
+                        try:
+                            values = [float(x) for x in text.split()]
+                        except ValueError:
+                            values = []
+                        if len(values) != count or not all(map(math.isfinite, values)):
+                            expected = ("a finite number" if count == 1
+                                        else f"{count} finite numbers")
+                            raise ModelError(where, f"{attribute}={text!r} is not {expected} "
+                                                    "(decimals with a point, not a comma)")
+
+
 def read_text(path: Path, what: str = "URDF") -> str:
     """The text of a URDF file, or a :class:`ModelError` for a file that is not text.
 
@@ -163,6 +215,7 @@ def read_urdf_extensions(text: str) -> UrdfExtensions:
                                     "own closure")
         closures.append(LoopClosure(name, l1, x1, r1, l2, x2, r2))
 
+    _check_numbers(root)
     for link in root.findall("link"):
         mass = link.find("inertial/mass")
         if mass is not None:

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import json
+import zipfile
+import zlib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
 
-from ..exceptions import ParameterError
+from ..exceptions import ParameterError, ResultFileError
 from ..io.bags import write_bag
 from ..io.logs import write_log
 from ..robot.convention import IDENTITY, JointConvention
@@ -36,6 +38,42 @@ ARRAYS = {
     "platform_ref": ((3,), "m"),
     "closure_residual": ((), "m"),
 }
+
+
+#: Arrays a run saved before the actuator chain lacks, and what stands in for them.
+_ADDED_LATER = {"tau_command": "tau"}
+
+
+def _read_arrays(npz: Path) -> dict[str, np.ndarray]:
+    """The arrays of a saved run, checked: every one there, numeric, of one length."""
+    try:
+        with np.load(npz, allow_pickle=False) as data:
+            if not hasattr(data, "files"):
+                raise ResultFileError(npz, "a single array, not a run's archive")
+            missing = [n for n in ARRAYS if n not in data.files and n not in _ADDED_LATER]
+            if missing:
+                raise ResultFileError(npz, f"no array {', '.join(map(repr, missing))}")
+            arrays = {name: data[name] for name in ARRAYS if name in data.files}
+    except ResultFileError:
+        raise
+    except FileNotFoundError:
+        raise ResultFileError(npz, "no such file") from None
+    except (OSError, EOFError, ValueError, zipfile.BadZipFile, zlib.error) as exc:
+        raise ResultFileError(npz, f"damaged or not a NumPy archive ({type(exc).__name__}: "
+                                   f"{exc})") from None
+    for later, stand_in in _ADDED_LATER.items():
+        arrays.setdefault(later, arrays[stand_in])
+    theta = arrays["theta"]
+    joints = theta.shape[1] if theta.ndim == 2 else 0
+    n = len(arrays["t"])
+    for name, value in arrays.items():
+        if value.dtype.kind not in "fiu":
+            raise ResultFileError(npz, f"array {name!r} holds {value.dtype}, not numbers")
+        expected = (n, *(joints if d == "joints" else d for d in ARRAYS[name][0]))
+        if value.shape != expected or (name == "t" and value.ndim != 1) or joints < 1:
+            raise ResultFileError(npz, f"array {name!r} has shape {value.shape}, not "
+                                       f"{expected} (samples of t, joints of theta)")
+    return {name: value.astype(float, copy=False) for name, value in arrays.items()}
 
 
 @dataclass
@@ -106,14 +144,29 @@ class SimulationResult:
 
     @classmethod
     def load(cls, path: str | Path) -> SimulationResult:
-        """Read a result written by :meth:`save` (either file's path, or the stem)."""
+        """Read a result written by :meth:`save` (either file's path, or the stem).
+
+        Raises:
+            ResultFileError: for a missing, truncated or foreign file, a missing array, an
+                array of the wrong type or shape, or a configuration that is not JSON;
+                the message names the file.
+
+        """
         path = Path(path)
         npz, meta = path.with_suffix(".npz"), path.with_suffix(".json")
-        with np.load(npz) as data:
-            arrays = {name: data[name] for name in ARRAYS if name in data}
-        arrays.setdefault("tau_command", arrays["tau"])  # saved before the actuator chain
-        info = json.loads(meta.read_text())
-        return cls(**arrays, config=info["config"], error=info.get("error"))
+        arrays = _read_arrays(npz)
+        try:
+            info = json.loads(meta.read_text())
+        except FileNotFoundError:
+            raise ResultFileError(meta, "no such file") from None
+        except (OSError, UnicodeDecodeError, ValueError) as exc:
+            raise ResultFileError(meta, f"not readable as JSON ({type(exc).__name__}: "
+                                        f"{exc})") from None
+        if not isinstance(info, dict) or not isinstance(info.get("config"), dict):
+            raise ResultFileError(meta, "no 'config' table")
+        error = info.get("error")
+        return cls(**arrays, config=info["config"], error=error if isinstance(error, str)
+                   else None)
 
     def write_joint_log(self, path: str | Path, measured: bool = False) -> Path:
         """Write the run as a joint log, the format ``delta-pin validate`` reads.

@@ -36,12 +36,14 @@ def compare_study(config: StudyConfig, out: str | Path, workers: int = 1,
                   overwrite: bool = False, report_only: bool = False,
                   animate: str | None = None,
                   tune_first: Callable[[StudyConfig], StudyConfig] | None = None,
-                  command: str = "delta-pin compare") -> Comparison:
+                  command: str = "delta-pin compare",
+                  run_timeout: float | None = None) -> Comparison:
     """Run (or, with ``report_only``, read) a study in ``out`` and write its report.
 
     ``animate`` names a run to simulate again and show in 3D in the report; ``tune_first``
     (for instance :func:`delta_pin.tuning.tune_all` with its budget bound) returns the study
-    with tuned gains, before any run.
+    with tuned gains, before any run; ``run_timeout`` is
+    :func:`~delta_pin.study.run_study`'s.
 
     Raises:
         ParameterError: an unknown run id (before any run), or ``report_only`` on a folder
@@ -60,7 +62,8 @@ def compare_study(config: StudyConfig, out: str | Path, workers: int = 1,
             raise ParameterError("--out", str(out), "a folder holding this study's runs")
     else:
         records = run_study(config, out, workers=workers, scheduler=scheduler,
-                            progress=progress, confirm=confirm, overwrite=overwrite)
+                            progress=progress, confirm=confirm, overwrite=overwrite,
+                            run_timeout=run_timeout)
     view = None
     if animate is not None:
         result, model = replay(config, animate)

@@ -211,12 +211,14 @@ def parse_nominal(nominal: Mapping, names: tuple[str, ...],
     return out
 
 
-def parse_config(data: Mapping, source: str = "", folder: str | Path | None = None
-                 ) -> StudyConfig:
+def parse_config(data: Mapping, source: str = "", folder: str | Path | None = None,
+                 import_code: bool = True) -> StudyConfig:
     """Check a parsed TOML document (or a dictionary built in Python) and return the study.
 
     ``folder`` is where relative paths (URDF, CSV) and user modules are looked up: the
-    study file's folder (the current folder when None and ``source`` is empty).
+    study file's folder (the current folder when None and ``source`` is empty). With
+    ``import_code`` False no user module is imported, and building a controller of one
+    raises :class:`~delta_pin.exceptions.ConfigError`.
     """
     folder = Path(folder) if folder is not None else (
         Path(source).resolve().parent if source else Path.cwd())
@@ -250,7 +252,7 @@ def parse_config(data: Mapping, source: str = "", folder: str | Path | None = No
         if label not in labels:
             raise ConfigError(f"controllers.{label}", "is defined but not listed in "
                                                       "study.controllers")
-    specs = {label: spec_from_table(label, tables[label], folder) if label in tables
+    specs = {label: spec_from_table(label, tables[label], folder, import_code) if label in tables
              else named_spec(label) for label in labels}
     labels = tuple(labels)
 

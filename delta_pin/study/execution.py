@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import time
 from functools import lru_cache
@@ -113,8 +114,29 @@ def simulate_task(task: RunTask, setup: StudySetup | None = None):
     return result, plant
 
 
+class RunTimeout(BaseException):  # noqa: N818 (a stop, not an error a run may catch)
+    """Raised in a run that took longer than the run timeout.
+
+    A BaseException, so that a controller's ``except Exception`` cannot swallow it.
+    """
+
+
+def failed_record(task: RunTask, setup: StudySetup, error: str, elapsed: float) -> dict:
+    """The record of a run that did not end by itself (its worker died, or it timed out)."""
+    record = {"run_id": task.run_id, "task": task_dict(task), "metrics": None,
+              "error": error, "elapsed_s": elapsed}
+    with contextlib.suppress(Exception):
+        record["spec"] = run_spec(task, setup)
+    return record
+
+
 def execute(task: RunTask, setup: StudySetup | None = None) -> dict:
-    """Run one task; return its record (metrics, or the error that stopped it)."""
+    """Run one task; return its record (metrics, or the error that stopped it).
+
+    Whatever the run raises is its own failure, recorded: an error, and also a
+    ``SystemExit`` or a ``KeyboardInterrupt`` raised by a controller (the user's Ctrl-C
+    reaches a study's parent as a signal of its own, never as one of these).
+    """
     setup = setup or DEFAULT_SETUP
     start = time.perf_counter()
     record = {"run_id": task.run_id, "task": task_dict(task), "metrics": None, "error": None}
@@ -131,8 +153,12 @@ def execute(task: RunTask, setup: StudySetup | None = None) -> dict:
             record["error"] = f"{type(exc).__name__}: {exc}"
             if partial is not None and partial.n:
                 record["failed_at_s"] = float(partial.t[-1])
-    except Exception as exc:  # a broken run is recorded, the study goes on
-        record["error"] = f"{type(exc).__name__}: {exc}"
+    except RunTimeout as exc:
+        record["error"] = f"RunTimeout: {exc}"
+    except (Exception, SystemExit, KeyboardInterrupt) as exc:  # the run's own: recorded
+        what = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+        record["error"] = (f"{what} (raised by the run)"
+                           if isinstance(exc, SystemExit | KeyboardInterrupt) else what)
     record["elapsed_s"] = time.perf_counter() - start
     return record
 

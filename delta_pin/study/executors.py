@@ -14,54 +14,28 @@
 from __future__ import annotations
 
 import contextlib
-import ctypes
 import logging
-import multiprocessing
-import os
 import signal
 import sys
 import threading
 import time
 from collections.abc import Callable, Iterator
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures import Future
 
 from ..console import note
 from ..exceptions import ParameterError
-from .execution import execute
+from .execution import RunTimeout, execute
+from .local_pool import LocalPool
 from .tasks import RunTask
 
+#: Seconds beyond the connection timeout a handshake may take before the study gives up.
+DASK_HANDSHAKE_GRACE_S = 5.0
 #: Seconds a Dask scheduler has to answer before the study gives up.
 DASK_CONNECT_TIMEOUT_S = 5.0
 #: Seconds between reminders while a Dask cluster has no workers.
 DASK_WORKER_REMINDER_S = 30.0
 #: Tasks kept in flight per worker (enough to keep each busy, few enough to stay small).
 IN_FLIGHT_PER_WORKER = 2
-
-
-def _context() -> multiprocessing.context.BaseContext:
-    """Fork on Linux, where it is safe and cheap; spawn elsewhere.
-
-    Forked workers start in milliseconds with Pinocchio and the package already imported.
-    Spawning costs about two seconds each, a tenth of the quick study's work.
-    """
-    if sys.platform.startswith("linux"):
-        return multiprocessing.get_context("fork")
-    return multiprocessing.get_context("spawn")
-
-
-_PR_SET_PDEATHSIG = 1
-
-
-def prepare_worker(parent: int) -> None:
-    """Set up a local worker: the parent handles SIGINT; the worker dies with the parent."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    if sys.platform.startswith("linux"):
-        with contextlib.suppress(OSError, AttributeError):
-            libc = ctypes.CDLL(None, use_errno=True)
-            libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
-    if os.getppid() != parent:  # the parent died before the signal was armed
-        os._exit(1)
 
 
 class Signalled(BaseException):
@@ -72,19 +46,37 @@ class Signalled(BaseException):
         self.signum = signum
 
 
+def swallow(signum: int, frame: object) -> None:
+    """A signal handler that does nothing (a signal after the one that decided)."""
+
+
 @contextlib.contextmanager
-def signals_raise() -> Iterator[None]:
-    """Within the block, SIGINT and SIGTERM raise :class:`Signalled` (main thread only)."""
+def signals_raise() -> Iterator[list[int]]:
+    """Within the block, SIGINT and SIGTERM raise :class:`Signalled` (main thread only).
+
+    The block receives the list of the signals that arrived: a library that turns the
+    :class:`Signalled` into another error of its own (Optuna does, inside its ``tell``)
+    leaves the caller a way to know the error came from a signal.
+    """
+    seen: list[int] = []
     if threading.current_thread() is not threading.main_thread():
-        yield
+        yield seen
         return
 
     def handler(signum: int, frame: object) -> None:
+        # The first signal decides: a second one close behind it (Ctrl-C twice, INT then
+        # TERM) is ignored while the first is handled, and cannot escape as a traceback.
+        # A handler that does nothing, not SIG_IGN: a signal already pending when this one
+        # runs would find SIG_IGN and make Python print an "ignored due to race
+        # condition" traceback.
+        for s in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(s, swallow)
+        seen.append(signum)
         raise Signalled(signum)
 
     previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
-        yield
+        yield seen
     finally:
         for s, h in previous.items():
             signal.signal(s, h)
@@ -104,32 +96,48 @@ def _bounded(submit: Callable[[RunTask], Future], tasks: Iterator[RunTask], wind
         yield from finished
 
 
-def run_local(tasks: Iterator[RunTask], setup, workers: int, cleanup: list) -> Iterator[dict]:
-    """Run ``tasks`` here (one worker) or in a pool of ``workers`` processes; yield records."""
+@contextlib.contextmanager
+def _alarm(seconds: float | None) -> Iterator[None]:
+    """Within the block, raise :class:`RunTimeout` after ``seconds`` (main thread only)."""
+    if seconds is None or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: object) -> None:
+        raise RunTimeout(f"the run took more than {seconds:g} s (--run-timeout)")
+
+    previous = signal.signal(signal.SIGALRM, handler)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+
+
+def run_local(tasks: Iterator[RunTask], setup, workers: int, cleanup: list,
+              run_timeout: float | None = None) -> Iterator[dict]:
+    """Run ``tasks`` here (one worker) or in a pool of ``workers`` processes; yield records.
+
+    A run past ``run_timeout`` [s] is stopped and recorded as timed out; in a pool, a run
+    whose worker dies is recorded with the cause (:class:`~.local_pool.LocalPool`), and a
+    new worker goes on. ``cleanup`` receives the pool's stop, for the caller to call on a
+    signal.
+    """
     if workers <= 1:
         for task in tasks:
-            yield execute(task, setup)
+            with _alarm(run_timeout):
+                record = execute(task, setup)
+            yield record
         return
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=_context(),
-                               initializer=prepare_worker, initargs=(os.getpid(),))
-
-    def stop() -> None:
-        processes = list((getattr(pool, "_processes", None) or {}).values())
-        pool.shutdown(wait=False, cancel_futures=True)
-        for proc in processes:
-            with contextlib.suppress(Exception):
-                proc.kill()
-        for proc in processes:
-            with contextlib.suppress(Exception):
-                proc.join(5)
-
-    cleanup.append(stop)
-    for future in _bounded(lambda t: pool.submit(execute, t, setup), tasks,
-                           IN_FLIGHT_PER_WORKER * workers,
-                           lambda pending: wait(pending, return_when=FIRST_COMPLETED)):
-        yield future.result()
-    pool.shutdown(wait=True)
-    cleanup.remove(stop)
+    pool = LocalPool(setup, workers, run_timeout)
+    cleanup.append(pool.stop)
+    try:
+        yield from pool.run(tasks)
+    finally:
+        pool.stop()
+        if pool.stop in cleanup:
+            cleanup.remove(pool.stop)
 
 
 def connect_dask(address: str):
@@ -141,13 +149,42 @@ def connect_dask(address: str):
                                                      "'delta-pin[dask]'") from exc
     # The client logs its reconnection attempts as errors; the study says what happened.
     logging.getLogger("distributed.client").setLevel(logging.CRITICAL)
-    try:
-        return Client(address, timeout=DASK_CONNECT_TIMEOUT_S)
-    except (OSError, TimeoutError, ValueError, TypeError) as exc:
+    # In a thread of its own with a deadline: a server that is not a Dask scheduler (its
+    # dashboard, any HTTP server) accepts the connection and never answers the handshake,
+    # and Client's own timeout does not cover that; another sends bytes that Dask reads as
+    # a frame length of exabytes (MemoryError).
+    box: dict = {}
+
+    def connect() -> None:
+        try:
+            box["client"] = Client(address, timeout=DASK_CONNECT_TIMEOUT_S)
+        except BaseException as exc:  # noqa: BLE001 (handed to the caller below)
+            box["error"] = exc
+
+    thread = threading.Thread(target=connect, name="dask-connect", daemon=True)
+    thread.start()
+    thread.join(DASK_CONNECT_TIMEOUT_S + DASK_HANDSHAKE_GRACE_S)
+    limit = DASK_CONNECT_TIMEOUT_S + DASK_HANDSHAKE_GRACE_S
+    if thread.is_alive():
+        raise ParameterError("--scheduler", address,
+                             f"the address of a running Dask scheduler; something accepted "
+                             f"the connection but did not speak Dask's protocol within "
+                             f"{limit:g} s (a dashboard or another server? a scheduler "
+                             "listens on tcp://HOST:8786 by default)")
+    exc = box.get("error")
+    if exc is None:
+        return box["client"]
+    if isinstance(exc, MemoryError):
+        raise ParameterError("--scheduler", address,
+                             "the address of a running Dask scheduler; the server there sent "
+                             "bytes that are not Dask's protocol (read as a message of "
+                             "impossible size)") from None
+    if isinstance(exc, OSError | TimeoutError | ValueError | TypeError):
         reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise ParameterError("--scheduler", address,
                              f"the address of a running Dask scheduler; none answered within "
                              f"{DASK_CONNECT_TIMEOUT_S:g} s ({reason[:160]})") from None
+    raise exc
 
 
 def _wait_for_dask_workers(client, address: str) -> None:

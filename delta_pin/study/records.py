@@ -17,6 +17,7 @@ from pathlib import Path
 
 from ..controllers.registry import callable_name
 from ..exceptions import DeltaPinError, FolderBusy, ParameterError
+from ..io.files import open_no_follow, write_atomically
 from .config import DEFAULT_SETUP, StudyConfig
 from .execution import run_spec
 from .tasks import RunTask, iter_tasks, task_dict
@@ -72,11 +73,9 @@ def existing_records(out: Path, tasks: Iterable[RunTask], setup=DEFAULT_SETUP
 
 
 def store(out: Path, record: dict) -> None:
-    """Write ``record`` whole or not at all (a temporary, then a rename)."""
-    path = out / "runs" / f"{record['run_id']}.json"
-    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")  # one writer's own temporary
-    tmp.write_text(json.dumps(record, indent=1) + "\n")
-    os.replace(tmp, path)  # a record is either whole or absent
+    """Write ``record`` whole or not at all, never through a link (:mod:`delta_pin.io.files`)."""
+    write_atomically(out / "runs" / f"{record['run_id']}.json",
+                     json.dumps(record, indent=1) + "\n")
 
 
 @contextlib.contextmanager
@@ -84,7 +83,13 @@ def folder_lock(out: Path) -> Iterator[None]:
     """Hold ``out``'s writer lock, or raise :class:`FolderBusy` naming the holder."""
     out.mkdir(parents=True, exist_ok=True)
     path = out / LOCK_NAME
-    fh = open(path, "a+")  # noqa: SIM115 (held for the block)
+    try:
+        fh = open_no_follow(path)
+    except OSError:
+        if path.is_symlink():
+            raise ParameterError("--out", str(out), f"a folder whose {LOCK_NAME} is not a link "
+                                 f"(it points to {os.readlink(path)}; remove it)") from None
+        raise
     try:
         try:
             fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)

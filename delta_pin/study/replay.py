@@ -19,8 +19,12 @@ from .execution import simulate_task
 from .tasks import find_task
 
 
-def stored_study(folder: str | Path) -> StudyConfig:
+def stored_study(folder: str | Path, trust_code: bool = False) -> StudyConfig:
     """The study whose runs ``folder`` holds, from its ``study.json``.
+
+    A results folder may come from anyone: the user modules its ``study.json`` names are
+    imported only with ``trust_code`` (building one of their controllers otherwise raises
+    :class:`~delta_pin.exceptions.ConfigError`); built-in controllers need no import.
 
     Raises:
         ParameterError: when the folder has no readable ``study.json``.
@@ -34,7 +38,8 @@ def stored_study(folder: str | Path) -> StudyConfig:
         raise ParameterError("study folder", str(folder),
                              f"a folder written by `delta-pin compare`, with a readable "
                              f"study.json ({type(exc).__name__}: {exc})") from None
-    return parse_config(raw, source, Path(source).parent if source else None)
+    return parse_config(raw, source, Path(source).parent if source else None,
+                        import_code=trust_code)
 
 
 def replay(config: StudyConfig, run_id: str):
@@ -53,13 +58,15 @@ def replay(config: StudyConfig, run_id: str):
         return partial, setup.robot.plant_model(task.payload)
 
 
-def load_run(run: str | Path, model: str | None = None):
+def load_run(run: str | Path, model: str | None = None, trust_code: bool = False):
     """``(result, model, label)`` of a run to look at, as ``delta-pin animate`` takes it.
 
     ``run`` is a run's saved data (``reproduce``'s ``runs/<name>.npz`` and ``.json``, or
     their stem) or a study's record (``compare``'s ``runs/<id>.json``, simulated again from
     the folder's ``study.json``). ``model`` names a model (:func:`load_model`) to replace a
-    saved run's own plant model; a study's robot comes from the study.
+    saved run's own plant model; a study's robot comes from the study. ``trust_code``
+    lets a study's record import the user modules its folder's ``study.json`` names
+    (:func:`stored_study`).
 
     Raises:
         ParameterError: for a path that is neither, a damaged record, or a model given for
@@ -85,6 +92,6 @@ def load_run(run: str | Path, model: str | None = None):
     if model is not None:
         raise ParameterError("--model", model, "nothing for a study's run (its robot comes "
                                                "from the study)")
-    config = stored_study(meta.parent.parent)
+    config = stored_study(meta.parent.parent, trust_code)
     result, plant = replay(config, run_id)
     return result, plant, f"{run_id} (study {config.name})"

@@ -8,6 +8,7 @@ measure that leaves out the start from rest. Each grid cell (sweep level) has
 from __future__ import annotations
 
 import csv
+import io
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -15,8 +16,9 @@ from pathlib import Path
 import matplotlib
 import numpy as np
 
+from ..io.files import write_atomically
 from ..reports.document import plant_backend_text, write_markdown_and_html
-from ..reports.figure import subplots
+from ..reports.figure import save_as, subplots
 from .config import StudyConfig
 from .tasks import RunTask, describe_task, used_optional
 
@@ -108,13 +110,12 @@ def write_results_csv(records: list[dict], path: Path) -> Path:
             row["saturated_samples"] = r.get("saturated_samples", "")
         rows.append(row)
     columns = list(dict.fromkeys(k for row in rows for k in row))
-    with open(path, "w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=columns)
-        writer.writeheader()
-        for row in rows:
-            writer.writerow({k: repr(v) if isinstance(v, float) else v
-                             for k, v in row.items()})
-    return path
+    text = io.StringIO(newline="")
+    writer = csv.DictWriter(text, fieldnames=columns)
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: repr(v) if isinstance(v, float) else v for k, v in row.items()})
+    return write_atomically(path, text.getvalue())  # a reader never sees half of it
 
 
 #: Marker shapes, cycled with the colours so that no two controllers look alike.
@@ -168,7 +169,7 @@ def _sweep_figure(all_cells: list[Cell], config: StudyConfig, sweep, colour: dic
                  "95% confidence band; x on top: every run stopped)", fontsize=10)
     fig.tight_layout()
     name = f"error_{sweep.kind}.png"
-    fig.savefig(out / name, dpi=110)
+    save_as(fig, out / name, dpi=110)
     return name, f"Error against {sweep.kind}"
 
 
@@ -195,7 +196,7 @@ def _heatmap(all_cells: list[Cell], config: StudyConfig, out: Path) -> tuple[str
     fig.colorbar(im, ax=ax, label=f"share of runs within {config.tolerance_mm:g} mm")
     ax.set_title("Where each controller stays within tolerance", fontsize=10)
     fig.tight_layout()
-    fig.savefig(out / "heatmap.png", dpi=110)
+    save_as(fig, out / "heatmap.png", dpi=110)
     return "heatmap.png", "Within-tolerance heat map"
 
 
@@ -220,7 +221,7 @@ def _cost_figure(all_cells: list[Cell], config: StudyConfig, colour: dict, out: 
     ax.legend(fontsize=8, loc="center left", bbox_to_anchor=(1.01, 0.5), frameon=False)
     ax.set_title("What each controller costs in torque and chattering", fontsize=10)
     fig.tight_layout()
-    fig.savefig(out / "cost.png", dpi=110)
+    save_as(fig, out / "cost.png", dpi=110)
     return "cost.png", "Torque and chattering cost"
 
 
@@ -231,6 +232,12 @@ def _figures(all_cells: list[Cell], config: StudyConfig, out: Path) -> list[tupl
                if any(c.kind == sweep.kind for c in all_cells)]  # an axis with finished runs
     return figures + [_heatmap(all_cells, config, out),
                       _cost_figure(all_cells, config, colour, out)]
+
+
+def _mean_text(values: list[float], digits: int) -> str:
+    """The mean of the finite ``values``, or "-" when none is (no run finished)."""
+    finite = [v for v in values if math.isfinite(v)]
+    return f"{np.mean(finite):.{digits}f}" if finite else "-"
 
 
 def ranking(all_cells: list[Cell], config: StudyConfig) -> list[list[str]]:
@@ -244,10 +251,10 @@ def ranking(all_cells: list[Cell], config: StudyConfig) -> list[list[str]]:
         share = float(np.mean([c.within for c in cs]))
         median = float(np.median(values)) if values else math.nan
         worst = max((c.mean for c in cs if c.values), default=math.nan)
-        rows.append((-share, median, [controller, f"{share:.2f}", f"{median:.2f}",
-                                      f"{worst:.2f}", str(sum(c.failures for c in cs)),
-                                      f"{np.nanmean([c.torque_rms for c in cs]):.2f}",
-                                      f"{np.nanmean([c.chattering for c in cs]):.3f}"]))
+        rows.append((-share, median, [controller, f"{share:.2f}", _mean_text([median], 2),
+                                      _mean_text([worst], 2), str(sum(c.failures for c in cs)),
+                                      _mean_text([c.torque_rms for c in cs], 2),
+                                      _mean_text([c.chattering for c in cs], 3)]))
     rows.sort(key=lambda r: (r[0], r[1] if math.isfinite(r[1]) else math.inf))
     return [[str(i + 1)] + r[2] for i, r in enumerate(rows)]
 
@@ -260,7 +267,9 @@ def ranking_summary(records: list[dict], config: StudyConfig, top: int = 5) -> l
     lines = [f"ranking (share of runs within {config.tolerance_mm:g} mm, then median "
              "last-second error):"]
     for row in rank[:top]:
-        lines.append(f"  {row[0]:>2}. {row[1]:<28} within {row[2]}, median {row[3]} mm")
+        median = (f"median {row[3]} mm" if row[3] != "-"
+                  else f"no run finished ({row[5]} stopped early)")
+        lines.append(f"  {row[0]:>2}. {row[1]:<28} within {row[2]}, {median}")
     if len(rank) > top:
         lines.append(f"  ... {len(rank) - top} more in the report")
     return lines

@@ -24,6 +24,7 @@ What protects the folder and the user's time:
 from __future__ import annotations
 
 import contextlib
+import math
 import signal
 import sys
 from collections.abc import Callable
@@ -32,11 +33,20 @@ from pathlib import Path
 
 from ..console import Progress
 from ..exceptions import ParameterError, StudyInterrupted
+from ..io.files import write_atomically
 from ..kernel import load_kernel
 from .config import StudyConfig
 from .execution import check_controllers
 from .executors import ClusterLost, Signalled, connect_dask, run_dask, run_local, signals_raise
-from .records import check_folder_study, folder_lock, read_record, record_path, store, study_json
+from .local_pool import default_run_timeout
+from .records import (
+    check_folder_study,
+    folder_lock,
+    read_record,
+    record_path,
+    store,
+    study_json,
+)
 from .tasks import count_tasks, iter_tasks
 
 #: Plans with more runs than this need an explicit confirmation (``--yes``).
@@ -59,6 +69,7 @@ class Plan:
     estimate_source: str
     workers: int
     where: str = ""
+    run_timeout: float | None = None
 
     @property
     def to_run(self) -> int:
@@ -82,22 +93,31 @@ class Plan:
         kept = [f"{self.stored} stored runs kept"] if self.stored else []
         extra = f" ({'; '.join(kept + redo)})" if kept or redo else ""
         where = self.where or f"on {self.workers} worker{'s' if self.workers != 1 else ''}"
+        limit = ("; no run timeout" if self.run_timeout is None
+                 else f"; a run past {_duration(self.run_timeout, exact=True)} is stopped "
+                      "(--run-timeout)")
         return (f"plan: {self.to_run} of {self.total} runs to do {where}{extra}; about "
                 f"{_duration(self.seconds)} ({self.seconds_each:.2g} s a run, "
-                f"{self.estimate_source})")
+                f"{self.estimate_source}){limit}")
 
 
-def _duration(seconds: float) -> str:
+def _duration(seconds: float, exact: bool = False) -> str:
+    """A duration in words; ``exact`` keeps a limit below two minutes as given."""
     if seconds < 120:
-        return f"{seconds:.0f} s"
+        return f"{seconds:g} s" if exact else f"{seconds:.0f} s"
     if seconds < 7200:
         return f"{seconds / 60:.0f} min"
     return f"{seconds / 3600:.1f} h"
 
 
-def plan_study(config: StudyConfig, out: Path, workers: int, backend: str, where: str = ""
-               ) -> tuple[Plan, dict]:
-    """The plan and the records kept (read lazily from the folder, one task at a time)."""
+def plan_study(config: StudyConfig, out: Path, workers: int, backend: str, where: str = "",
+               run_timeout: float | None = None) -> tuple[Plan, dict]:
+    """The plan and the records kept (read lazily from the folder, one task at a time).
+
+    ``run_timeout`` None derives the run timeout from the estimate
+    (:func:`~.local_pool.default_run_timeout`); 0 sets none; ``where`` other than "" (a
+    Dask cluster) has none.
+    """
     records: dict[str, dict] = {}
     damaged = changed = 0
     elapsed = []
@@ -116,15 +136,21 @@ def plan_study(config: StudyConfig, out: Path, workers: int, backend: str, where
         rtf = GUESSED_REAL_TIME_FACTOR[backend]
         each = config.duration / rtf + 0.3
         source = f"a guess at {rtf:g}x real time on the {backend} plant"
+    if where:  # Dask reschedules and times out on its own terms
+        limit = None
+    elif run_timeout is None:
+        limit = default_run_timeout(each)
+    else:
+        limit = run_timeout or None
     plan = Plan(count_tasks(config), len(records), damaged, changed, each, source, workers,
-                where)
+                where, limit)
     return plan, records
 
 
 def run_study(config: StudyConfig, out: str | Path, workers: int = 1,
               scheduler: str | None = None, progress: bool = True,
               confirm: bool = False, announce: Callable[[str], None] | None = None,
-              overwrite: bool = False) -> list[dict]:
+              overwrite: bool = False, run_timeout: float | None = None) -> list[dict]:
     """Run every task not yet recorded in ``out``; return all records in grid order.
 
     Args:
@@ -136,6 +162,8 @@ def run_study(config: StudyConfig, out: str | Path, workers: int = 1,
         confirm: allow a plan of more than :data:`CONFIRM_ABOVE` runs.
         announce: where the plan's line goes (stderr by default).
         overwrite: run in a folder that holds another study's records, replacing them.
+        run_timeout: the longest a local run may take [s] before it is stopped and recorded
+            as timed out; None: ten times a run's estimate, at least a minute; 0: none.
 
     Raises:
         ParameterError: for ``workers`` < 1, or a plan too large without ``confirm``.
@@ -148,6 +176,10 @@ def run_study(config: StudyConfig, out: str | Path, workers: int = 1,
     """
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ParameterError("--workers", workers, "an integer >= 1")
+    if run_timeout is not None and not (isinstance(run_timeout, int | float)
+                                        and math.isfinite(run_timeout) and run_timeout >= 0):
+        raise ParameterError("--run-timeout", run_timeout, "a number of seconds >= 0 "
+                                                           "(0: no limit)")
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise ParameterError("--out", str(out), "a folder (this is a file)")
@@ -164,7 +196,7 @@ def run_study(config: StudyConfig, out: str | Path, workers: int = 1,
     backend = "native" if load_kernel() is not None else "python"
     try:
         return _run_locked(config, out, workers, scheduler, client, progress, say, backend,
-                           total)
+                           total, overwrite, run_timeout)
     finally:
         if client is not None:
             with contextlib.suppress(Exception):
@@ -172,16 +204,19 @@ def run_study(config: StudyConfig, out: str | Path, workers: int = 1,
 
 
 def _run_locked(config: StudyConfig, out: Path, workers: int, scheduler: str | None, client,
-                progress: bool, say: Callable[[str], None], backend: str, total: int
-                ) -> list[dict]:
+                progress: bool, say: Callable[[str], None], backend: str, total: int,
+                overwrite: bool, run_timeout: float | None) -> list[dict]:
     with folder_lock(out):
+        # Again under the lock: two studies started together both passed the first check.
+        check_folder_study(config, out, overwrite)
         (out / "runs").mkdir(parents=True, exist_ok=True)
         dask_workers = len(client.scheduler_info().get("workers", {})) if client else 0
         plan, records = plan_study(
             config, out, max(dask_workers, 1) if client else workers, backend,
-            f"on the Dask cluster at {scheduler} ({dask_workers} workers now)" if client else "")
+            f"on the Dask cluster at {scheduler} ({dask_workers} workers now)" if client else "",
+            run_timeout)
         say(plan.describe())
-        (out / "study.json").write_text(study_json(config, total))
+        write_atomically(out / "study.json", study_json(config, total))
         todo = (t for t in iter_tasks(config) if t.run_id not in records)
         cleanup: list[Callable[[], None]] = []
         stored_now = 0
@@ -189,7 +224,8 @@ def _run_locked(config: StudyConfig, out: Path, workers: int, scheduler: str | N
             try:
                 stream = (run_dask(todo, config.setup, client, scheduler, cleanup)
                           if client is not None
-                          else run_local(todo, config.setup, workers, cleanup))
+                          else run_local(todo, config.setup, workers, cleanup,
+                                         plan.run_timeout))
                 for record in stream:
                     store(out, record)
                     stored_now += 1

@@ -11,17 +11,31 @@ an interrupted tuning resumes, and ``trials`` counts the total, not the incremen
 work on one tuning; ``workers`` starts that many local processes on it. The analysis reads
 the first ``trials`` finished trials by number, so the budget is exact even when parallel
 workers overshoot it by a trial or two.
+
+What an interruption leaves is never mistaken for a result:
+
+- a trial counts once it is COMPLETE with its errors stored; one stopped by Ctrl-C (FAIL,
+  no errors) is run again, and one whose process was killed (left RUNNING) is failed on
+  the next start when its process, on this host, is gone (heartbeats fail those of other
+  hosts after :data:`HEARTBEAT_GRACE_S`);
+- the hand rule is the trial marked ``hand_rule``, enqueued again until one finishes, never
+  "the first trial" (which after a kill may be a random one);
+- the sampler draws each trial from a seed of the study's seed and the trial's number, so
+  a resumed tuning, or two processes on one storage, never repeat a trial, and an
+  uninterrupted tuning is reproducible.
 """
 
 from __future__ import annotations
 
 import contextlib
 import dataclasses
+import hashlib
 import logging
 import math
 import multiprocessing
 import os
 import signal
+import socket
 import sys
 import warnings
 from dataclasses import dataclass
@@ -31,12 +45,19 @@ from ..console import Progress, note
 from ..controllers.registry import ControllerSpec
 from ..exceptions import DeltaPinError, ParameterError
 from ..study.config import StudyConfig
+from ..study.executors import Signalled, signals_raise
 from .objective import evaluate, mean_ci95, parse_objectives, torque_limit, tuning_seeds
 
 #: Seconds a database server has to answer before the tuning gives up.
 STORAGE_TIMEOUT_S = 5
 #: TPE's random start-up trials before it models the objective.
 STARTUP_TRIALS = 10
+#: Seconds between a running trial's heartbeats in the storage.
+HEARTBEAT_S = 30
+#: Seconds without a heartbeat after which another process fails a RUNNING trial.
+HEARTBEAT_GRACE_S = 120
+#: The user attribute that marks the hand-rule trial.
+HAND_RULE = "hand_rule"
 
 
 class TuningError(DeltaPinError):
@@ -127,21 +148,65 @@ def open_storage(url: str):
 
     connect = {"timeout": 30} if url.startswith("sqlite") else {
         "connect_timeout": STORAGE_TIMEOUT_S}
-    try:
-        return optuna.storages.RDBStorage(url, engine_kwargs={"connect_args": connect,
-                                                              "pool_pre_ping": True})
-    except Exception as exc:  # sqlalchemy and driver errors, whatever their class
-        reason = " ".join(str(exc).split())[:200] or type(exc).__name__
-        raise ParameterError("--storage", url, f"a database Optuna can reach; it could not "
-                                               f"be opened ({type(exc).__name__}: {reason})") \
-            from None
+    for attempt in range(2):
+        try:
+            return optuna.storages.RDBStorage(
+                url, engine_kwargs={"connect_args": connect, "pool_pre_ping": True},
+                heartbeat_interval=HEARTBEAT_S, grace_period=HEARTBEAT_GRACE_S)
+        except Exception as exc:  # sqlalchemy and driver errors, whatever their class
+            if attempt == 0 and "already exists" in str(exc):
+                continue  # another process created the tables meanwhile: open them
+            reason = " ".join(str(exc).split())[:200] or type(exc).__name__
+            raise ParameterError("--storage", url, f"a database Optuna can reach; it could "
+                                                   f"not be opened ({type(exc).__name__}: "
+                                                   f"{reason})") from None
+    raise AssertionError("unreachable")
 
 
-def _sampler(plan: TuningPlan, worker: int = 0):
+def trial_seed(seed: int, number: int) -> int:
+    """The sampler's seed for trial ``number`` of a tuning seeded ``seed`` (32 bits)."""
+    digest = hashlib.sha256(f"{seed}/trial/{number}".encode()).digest()
+    return int.from_bytes(digest[:4], "little")
+
+
+def _sampler(plan: TuningPlan):
     import optuna
 
-    return optuna.samplers.TPESampler(seed=plan.seed + worker, n_startup_trials=STARTUP_TRIALS,
-                                      multivariate=True, constant_liar=True)
+    class TrialSeededTPE(optuna.samplers.BaseSampler):
+        """Optuna's TPE, seeded afresh for each trial from the trial's number.
+
+        TPE keeps no state between trials but its random stream; seeding that from the
+        trial's number (unique in the storage) makes every trial's draw its own, whatever
+        process or session runs it.
+        """
+
+        def __init__(self) -> None:
+            self._tpe = self._make(0)
+
+        @staticmethod
+        def _make(number: int):
+            return optuna.samplers.TPESampler(
+                seed=trial_seed(plan.seed, number), n_startup_trials=STARTUP_TRIALS,
+                multivariate=True, constant_liar=True)
+
+        def before_trial(self, study, trial) -> None:
+            self._tpe = self._make(trial.number)
+            self._tpe.before_trial(study, trial)
+
+        def infer_relative_search_space(self, study, trial):
+            return self._tpe.infer_relative_search_space(study, trial)
+
+        def sample_relative(self, study, trial, search_space):
+            return self._tpe.sample_relative(study, trial, search_space)
+
+        def sample_independent(self, study, trial, param_name, param_distribution):
+            return self._tpe.sample_independent(study, trial, param_name,
+                                                param_distribution)
+
+        def after_trial(self, study, trial, state, values) -> None:
+            self._tpe.after_trial(study, trial, state, values)
+
+    return TrialSeededTPE()
 
 
 def _spec_for(plan: TuningPlan, params: dict[str, float]) -> ControllerSpec:
@@ -151,25 +216,75 @@ def _spec_for(plan: TuningPlan, params: dict[str, float]) -> ControllerSpec:
     return spec
 
 
-def _load(plan: TuningPlan, worker: int = 0):
+def _load(plan: TuningPlan):
     import optuna
 
     return optuna.load_study(study_name=plan.study_name, storage=open_storage(plan.storage),
-                             sampler=_sampler(plan, worker))
+                             sampler=_sampler(plan))
 
 
 def _finished(study) -> list:
+    """The trials that count: COMPLETE with their errors stored, by number."""
     import optuna
 
-    done = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.FAIL)
-    return sorted((t for t in study.get_trials(deepcopy=False) if t.state in done),
-                  key=lambda t: t.number)
+    return sorted((t for t in study.get_trials(deepcopy=False)
+                   if t.state == optuna.trial.TrialState.COMPLETE
+                   and "errors_mm" in t.user_attrs), key=lambda t: t.number)
+
+
+def _owner() -> str:
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def _gone(owner: str) -> bool:
+    """Whether ``owner`` (``host:pid``) is a process of this host that no longer runs."""
+    host, _, pid = owner.rpartition(":")
+    if host != socket.gethostname() or not pid.isdigit():
+        return False
+    try:
+        os.kill(int(pid), 0)
+    except ProcessLookupError:
+        return True
+    except PermissionError:  # alive, another user's
+        return False
+    return False
+
+
+def fail_abandoned(study) -> int:
+    """Fail the RUNNING trials whose process, on this host, is gone; how many."""
+    import optuna
+
+    running = optuna.trial.TrialState.RUNNING
+    failed = 0
+    for trial in study.get_trials(deepcopy=False, states=(running,)):
+        if _gone(trial.user_attrs.get("owner", "")):
+            with contextlib.suppress(Exception):  # another process failed it first
+                study._storage.set_trial_state_values(trial._trial_id,
+                                                      optuna.trial.TrialState.FAIL)
+                failed += 1
+    return failed
+
+
+def _ensure_hand_rule(study, plan: TuningPlan) -> None:
+    """Enqueue the hand rule unless a hand-rule trial is finished, waiting or running."""
+    import optuna
+
+    live = (optuna.trial.TrialState.WAITING, optuna.trial.TrialState.RUNNING)
+    for trial in study.get_trials(deepcopy=False):
+        if trial.user_attrs.get(HAND_RULE) and (
+                trial.state in live or (trial.state == optuna.trial.TrialState.COMPLETE
+                                        and "errors_mm" in trial.user_attrs)):
+            return
+    resolved = plan.config.setup.controller(plan.label).resolved()
+    study.enqueue_trial({d.name: min(max(float(resolved[d.name]), d.low), d.high)
+                         for d in plan.dimensions}, user_attrs={HAND_RULE: True})
 
 
 def _objective(plan: TuningPlan):
     limit = torque_limit(plan.config)
 
     def objective(trial) -> float | tuple[float, ...]:
+        trial.set_user_attr("owner", _owner())
         params = {d.name: trial.suggest_float(d.name, d.low, d.high, log=d.log)
                   for d in plan.dimensions}
         outcome = evaluate(plan.config, _spec_for(plan, params), plan.seeds, plan.objectives,
@@ -184,7 +299,7 @@ def _objective(plan: TuningPlan):
 def _work(plan: TuningPlan, worker: int, progress: bool) -> None:
     """One process's share: trials until the storage holds ``plan.trials`` finished ones."""
     _quiet_optuna()
-    study = _load(plan, worker)
+    study = _load(plan)
     objective = _objective(plan)
     bar = Progress(f"{plan.label} trials", plan.trials, progress and worker == 0, unit="trial")
     bar.update(len(_finished(study)))
@@ -196,7 +311,7 @@ def _work(plan: TuningPlan, worker: int, progress: bool) -> None:
 
 def _worker_main(plan: TuningPlan, worker: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    from ..study.executors import prepare_worker
+    from ..study.local_pool import prepare_worker
 
     prepare_worker(os.getppid())
     try:
@@ -258,8 +373,6 @@ def tune(config: StudyConfig, label: str, out: str | Path, trials: int = 30, see
         TuningError: when every trial failed (the storage is kept).
 
     """
-    import optuna
-
     _quiet_optuna()
     if label not in config.controllers:
         raise ParameterError("--controller", label, f"one of the study's controllers "
@@ -278,32 +391,75 @@ def tune(config: StudyConfig, label: str, out: str | Path, trials: int = 30, see
     url = storage or f"sqlite:///{(out / 'tuning.db').resolve()}"
     plan = TuningPlan(config, label, dimensions, trials, tuning_seeds(config, seeds), objectives,
                       url, f"{config.name}/{label}", config.seed if seed is None else seed)
-    store = open_storage(url)
-    study = optuna.create_study(study_name=plan.study_name, storage=store,
-                                directions=["minimize"] * len(objectives),
-                                sampler=_sampler(plan), load_if_exists=True)
+    study = _create(plan, len(objectives))
     _check_same_plan(study, plan)
-    if not study.trials:  # the hand rule first: the tuning can only improve on it
-        resolved = spec.resolved()
-        study.enqueue_trial({d.name: min(max(float(resolved[d.name]), d.low), d.high)
-                             for d in dimensions})
+    abandoned = fail_abandoned(study)
+    _ensure_hand_rule(study, plan)  # the tuning can only improve on the hand rule
     done = len(_finished(study))
+    again = f"; {abandoned} abandoned trial(s) failed, to run again" if abandoned else ""
     note(f"tuning {label}: {done} of {trials} trials stored, {max(trials - done, 0)} to run, "
          f"{len(plan.seeds)} seeds each, {len(dimensions)} parameters "
-         f"({', '.join(d.name for d in dimensions)}), objective {objective}; storage {url}")
-    _run_workers(plan, workers, progress)
+         f"({', '.join(d.name for d in dimensions)}), objective {objective}; storage {url}"
+         f"{again}")
+    with signals_raise() as seen:
+        try:
+            _run_workers(plan, workers, progress)
+        except Signalled as sig:
+            raise _interrupted(plan, sig.signum, study) from None
+        except Exception:
+            if seen:  # an error the signal caused inside Optuna (its tell's UnboundLocalError)
+                raise _interrupted(plan, seen[0], study) from None
+            raise
     return result_of(plan, study)
 
 
+def _create(plan: TuningPlan, objectives: int):
+    """The plan's Optuna study, created or loaded (two processes may create it at once)."""
+    import optuna
+
+    for attempt in range(2):
+        try:
+            return optuna.create_study(study_name=plan.study_name,
+                                       storage=open_storage(plan.storage),
+                                       directions=["minimize"] * objectives,
+                                       sampler=_sampler(plan), load_if_exists=True)
+        except optuna.exceptions.DuplicatedStudyError:
+            if attempt:
+                raise
+        except Exception as exc:  # "already exists" from a table or row created meanwhile
+            if attempt or "already exists" not in str(exc) and "UNIQUE" not in str(exc):
+                raise
+    raise AssertionError("unreachable")
+
+
+def _interrupted(plan: TuningPlan, signum: int, study):
+    """The interruption a stopped tuning ends in, saying what is stored."""
+    from ..exceptions import StudyInterrupted
+
+    try:
+        done = len(_finished(study))
+    except Exception:  # the storage itself may be what the signal cut
+        done = -1
+    stored = f"{done} of {plan.trials} trials are stored" if done >= 0 else "finished trials " \
+        "are stored"
+    return StudyInterrupted(f"tuning of {plan.label} stopped by "
+                            f"{signal.Signals(signum).name}: {stored} in {plan.storage}; run "
+                            "the same command again to resume", 128 + signum, max(done, 0))
+
+
 def _check_same_plan(study, plan: TuningPlan) -> None:
+    """Record the plan in the storage, or refuse one that holds another.
+
+    Key by key: a key not there yet is written (two processes creating one storage at once
+    write the same values), a key there must be this plan's.
+    """
     attrs = study.user_attrs
     mine = {"seeds": list(plan.seeds), "objectives": list(plan.objectives),
             "dimensions": [dataclasses.asdict(d) for d in plan.dimensions]}
-    if not attrs:
-        for key, value in mine.items():
-            study.set_user_attr(key, value)
-        return
     for key, value in mine.items():
+        if key not in attrs:
+            study.set_user_attr(key, value)
+            continue
         if attrs.get(key) != value:
             raise ParameterError("--out", plan.storage, f"a storage of the same tuning; it holds "
                                                         f"another {key} ({attrs.get(key)}); use "
@@ -345,11 +501,16 @@ def _run_workers(plan: TuningPlan, workers: int, progress: bool) -> None:
 
 def result_of(plan: TuningPlan, study) -> TuningResult:
     """The result of a stored tuning (the first ``plan.trials`` finished trials)."""
-    import optuna
-
-    trials = tuple(_finished(study)[:plan.trials])
-    complete = [t for t in trials if t.state == optuna.trial.TrialState.COMPLETE
-                and t.user_attrs.get("failure") is None]
+    finished = _finished(study)
+    hands = [t for t in finished if t.user_attrs.get(HAND_RULE)]
+    if not hands:
+        raise TuningError(f"the hand-rule trial of {plan.label} has not finished (another "
+                          f"process may still run it); the trials are kept in "
+                          f"{plan.storage}; run the same command again")
+    hand = hands[0]
+    others = [t for t in finished if t is not hand][:plan.trials - 1]
+    trials = tuple(sorted([hand, *others], key=lambda t: t.number))
+    complete = [t for t in trials if t.user_attrs.get("failure") is None]
     if not complete:
         raise TuningError(f"every one of the {len(trials)} trials of {plan.label} failed "
                           f"(first: {trials[0].user_attrs.get('failure') if trials else '-'}); "
@@ -362,7 +523,6 @@ def result_of(plan: TuningPlan, study) -> TuningResult:
             all(a <= b for a, b in zip(o.values, t.values, strict=True)) and o.values != t.values
             for o in complete)]
         best = tuple(sorted(front, key=lambda t: t.values[0]))
-    hand = trials[0]
     return TuningResult(plan, trials, best, hand)
 
 
