@@ -46,6 +46,7 @@ nav:
   - How-to:
       - When something goes wrong: how-to/when-something-goes-wrong.md
       - Seeing a run in 3D: how-to/see-a-run.md
+      - Running a controller on a robot: deploy.md
       - Developing delta-pin: how-to/develop.md
   - Explanations:
       - Reading the paper: reading-the-paper.md

@@ -95,3 +95,37 @@ class Progress:
         if self._bar is not None:
             self._bar.close()
             self._bar = None
+
+
+def run_showing_elapsed(cmd: list[str], label: str, enabled: bool = True,
+                        every: float = 10.0):
+    """``subprocess.run(cmd, capture_output=True, text=True)``, saying how long it has run.
+
+    For a child that prints nothing for minutes (a compiler): on a terminal one line
+    redrawn every ``every`` seconds, in a log a plain line every three times that.
+    """
+    import subprocess
+
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    start, shown = time.perf_counter(), False
+    terminal = interactive()
+    period = every if terminal else 3 * every
+    while True:
+        try:
+            out, err = proc.communicate(timeout=period)
+            break
+        except subprocess.TimeoutExpired:
+            if enabled:
+                elapsed = _seconds(time.perf_counter() - start)
+                end = "\r" if terminal else "\n"
+                print(f"delta-pin: {label}: {elapsed} elapsed", end=end, file=sys.stderr,
+                      flush=True)
+                shown = True
+        except BaseException:  # Ctrl-C or a signal: the child goes too
+            proc.kill()
+            proc.wait()
+            raise
+    if shown and terminal:
+        print(file=sys.stderr, flush=True)  # past the redrawn line
+    return subprocess.CompletedProcess(cmd, proc.returncode, out, err)
+

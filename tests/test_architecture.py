@@ -21,7 +21,7 @@ LAYERS = (
     ("simulation",),
     ("analysis", "reports"),
     ("identification", "study"),
-    ("tuning",),
+    ("tuning", "export"),
     ("reproduction", "bench"),
     ("cli", "__main__", "__init__"),
 )

@@ -230,6 +230,8 @@ def test_a_model_without_joint_names_reads_a_bags_three_joints_in_order(run, tmp
     bare = validate(bag, Bare()).summary
     named = validate(run.write_joint_bag(tmp_path / "named.mcap", NAMES), distributed).summary
     assert bare.pop("model") == "Bare" and named.pop("model") == "generated:distributed"
+    # A model of its own is used as it is (a Delta's dynamics come from the kernel).
+    assert bare.pop("dynamics") == "the model's own" and named.pop("dynamics")
     assert _close(_figures(bare), _figures(named))
     four = run.write_joint_bag(tmp_path / "four.mcap", ("a", "b", "c", "d"))
     with pytest.raises(LogError, match=r"name 4 joints \(a, b, c, d\)"):

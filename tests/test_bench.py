@@ -6,7 +6,7 @@ import pytest
 
 mujoco = pytest.importorskip("mujoco")
 
-from delta_pin import DeltaParameters, FrictionParameters, ModelError  # noqa: E402
+from delta_pin import DeltaParameters, FrictionParameters, ModelError, ParameterError  # noqa: E402
 from delta_pin.bench.crosscheck import OPEN_LOOP_AGREEMENT_RAD, cross_check  # noqa: E402
 from delta_pin.bench.mjcf import mjcf_text  # noqa: E402
 from delta_pin.bench.mujoco_plant import MujocoPlant  # noqa: E402
@@ -340,3 +340,37 @@ def test_the_replay_harness_moves_every_engine_as_the_simulator_does(distributed
     theta, gap = precision.replay(precision._plant(ours, distributed, friction), distributed,
                                   bad, settings)
     assert theta is None and np.isnan(gap)
+
+
+@pytest.mark.slow
+@needs_drake
+def test_drake_takes_every_step_of_every_period():
+    """1000 periods of 1 ms in steps of 0.1 ms: exactly 10 updates each, and the clock at
+    k dt exactly (an accumulated t + dt drifts below it, 0.99999999999991 s after 10000
+    steps here, and an expert set-up saw Drake take no update on a target that fell short)."""
+    from delta_pin.bench.drake_plant import DrakePlant
+
+    model, friction = DeltaModel.from_parameters(), FrictionParameters()
+    plant = DrakePlant(model, friction, timestep=1e-4)
+    state = model.full_state(np.zeros(3))
+    q, v = state.q, state.v
+    for _ in range(1000):
+        out = plant.advance(q, v, np.zeros(3), 1e-3)
+        q, v = out.q, out.v
+    assert plant.simulator.get_num_unrestricted_updates() == 10000  # how MbP steps
+    assert plant.simulator.get_context().get_time() == 10000 * 1e-4
+
+
+@pytest.mark.slow
+def test_mujoco_set_up_as_its_experts_would_closes_its_loops_and_follows_closer():
+    """Stiff connects and 1e-10 kg placeholders (an outside expert's set-up): the gap falls
+    from MuJoCo's default 0.8 mm to nanometres, and at 0.25 ms the joints follow the exact
+    plant an order of magnitude closer (measured 2.8e-5 against 2.6e-6 rad over 1 s)."""
+    from delta_pin.bench.mjcf import EXPERT_SETUP, MujocoSetup
+
+    soft = cross_check(duration=0.5, mujoco_timestep=2.5e-4)
+    stiff = cross_check(duration=0.5, mujoco_timestep=2.5e-4, setup=EXPERT_SETUP)
+    assert soft.closure_violation_mujoco_m > 1e-4 > 1e-8 > stiff.closure_violation_mujoco_m
+    assert stiff.max_joint_difference_rad < 0.2 * soft.max_joint_difference_rad
+    with pytest.raises(ParameterError, match="solref_steps"):
+        MujocoSetup("stiff", solref_steps=1.0)

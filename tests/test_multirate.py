@@ -258,7 +258,7 @@ def test_computed_torque_gives_the_same_torque_compiled_or_not(distributed, lump
     from delta_pin.controllers import ComputedTorqueController
 
     _kernel_plant(distributed)
-    for model, compiled in ((distributed, True), (lumped, False)):  # lumped: massless links
+    for model, compiled in ((distributed, True), (lumped, True)):  # lumped: massless links
         ctl = ComputedTorqueController(model, FrictionParameters())
         ctl.reset(1e-3)
         assert (ctl._terms is not None) == compiled

@@ -156,7 +156,7 @@ def test_cli_compare(tmp_path, capsys):
                  "--quiet"]) == 0
     assert (tmp_path / "o" / "report.html").exists()
     report = (tmp_path / "o" / "report.md").read_text()
-    assert assert_tables_parse(report) == 2
+    assert assert_tables_parse(report) == 3  # ranking, how sure (IQM), cells
     assert "plant_backend" in (tmp_path / "o" / "results.csv").read_text().splitlines()[0]
     out = capsys.readouterr().out
     assert "1. pd_only" in out and f"report: {tmp_path / 'o' / 'report.md'}" in out

@@ -182,3 +182,78 @@ def test_cli_tune_errors_are_one_line(tmp_path, capsys):
         status = main(["tune", "--config", str(study), "--out", str(tmp_path / "o"), *argv])
         err = capsys.readouterr().err.strip()
         assert status == 2 and len(err.splitlines()) == 1 and needle in err, err
+
+
+def test_the_torque_limit_is_a_constraint_that_keeps_the_measured_error():
+    """An excess scales as 1 / limit (peak / L - 1), and the objective does not move."""
+    from delta_pin.tuning.objective import evaluate
+
+    config = _config()
+    spec = config.setup.controller("pd_only")
+    free = evaluate(config, spec, (1,), ("error",), np.full(3, np.inf))
+    one = evaluate(config, spec, (1,), ("error",), np.full(3, 1.0))
+    two = evaluate(config, spec, (1,), ("error",), np.full(3, 2.0))
+    assert free.failure is one.failure is None
+    assert one.values == free.values == two.values  # no cliff: the error stays the error
+    assert free.torque_excess == -1.0 and free.over_limit is None
+    peak = one.torque_excess + 1.0  # [N m] against a 1 N m limit
+    assert two.torque_excess == pytest.approx(peak / 2.0 - 1.0, rel=1e-12)
+    assert one.torque_excess > 0 and "exceeds the motor limit 1 N m" in one.over_limit
+
+
+def test_the_result_is_the_best_trial_within_the_limit(tmp_path):
+    import optuna
+
+    from delta_pin.tuning.tuner import HAND_RULE, TuningPlan, result_of
+
+    def trial(value, excess, **attrs):
+        return optuna.trial.create_trial(
+            params={"kp": value}, distributions={"kp": optuna.distributions.FloatDistribution(
+                1.0, 100.0)}, value=value,
+            user_attrs={"errors_mm": [value], "failure": None, "torque_excess": excess,
+                        **attrs})
+
+    study = optuna.create_study()
+    study.add_trials([trial(5.0, -0.2, **{HAND_RULE: True}), trial(1.0, 0.3),
+                      trial(3.0, 0.0), trial(2.0, 1e-9)])
+    plan = TuningPlan(_config(), "pd_only", (), 4, (1,), ("error",), "memory", "t", 0)
+    result = result_of(plan, study)
+    assert result.best[0].value == 3.0  # 1.0 and 2.0 exceed the limit, 3.0 is at it
+
+
+@pytest.mark.slow
+def test_repeats_differ_only_in_the_sampler_seed_and_report_their_spread(tmp_path):
+    """Repeat k is the single tuning seeded seed + k; the spread is over their scores."""
+    import statistics
+
+    from delta_pin.tuning import tune_repeated
+
+    config = _config()
+    repeated = tune_repeated(config, "pd_only", tmp_path / "r", 3, trials=6, seeds=1,
+                             params=("kp",), seed=11, progress=False)
+    alone = tune(config, "pd_only", tmp_path / "alone", trials=6, seeds=1, params=("kp",),
+                 seed=12, progress=False)
+    assert [r.plan.seed for r in repeated.results] == [11, 12, 13]
+    assert [t.params for t in repeated.results[1].trials] == [t.params for t in alone.trials]
+    scores = [min(t.value for t in r.trials  # within the torque limit, not failed
+                  if not t.user_attrs["failure"] and t.user_attrs["torque_excess"] <= 0)
+              for r in repeated.results]
+    assert repeated.spread()["sd"] == pytest.approx(statistics.stdev(scores))
+    assert repeated.best.best_error_ci()[0] == min(scores)
+    from _figures import hidden_pixels
+
+    import delta_pin.tuning.outputs as outputs
+
+    drawn, real = {}, outputs.save
+    with pytest.MonkeyPatch.context() as patch:  # keep each figure to look at it
+        patch.setattr(outputs, "save", lambda fig, out, name, *a, **k: drawn.setdefault(
+            name, fig) and real(fig, out, name, *a, **k))
+        paths = write_tuning(repeated, tmp_path / "r")
+    assert tmp_path / "r" / "convergence.png" in paths
+    for name in ("history", "convergence"):  # every series drawn shows
+        shown = hidden_pixels(drawn[name])
+        assert len(shown) >= 3 and min(shown.values()) > 30, (name, shown)
+    tuned = tomllib.loads((tmp_path / "r" / "tuned.toml").read_text())
+    provenance = tuned["controllers"]["pd_only"]["tuned"]
+    assert provenance["repeat_errors_mm"] == pytest.approx(scores)
+    assert tuned["controllers"]["pd_only"]["kp"] == repeated.best.best_params["kp"]

@@ -151,3 +151,26 @@ def test_two_tunings_started_together_on_one_storage_draw_no_trial_twice(tmp_pat
     assert len(drawn) >= 6
     assert len(set(drawn)) == len(drawn)
     assert sum(bool(t.user_attrs.get(HAND_RULE)) for t in study.trials) == 1
+
+
+def test_a_hand_rule_enqueued_twice_by_two_processes_runs_once(tmp_path, monkeypatch):
+    """The race above made certain: a second copy is enqueued after the first is."""
+    import optuna
+
+    import delta_pin.tuning.tuner as tuner
+
+    real = tuner._ensure_hand_rule
+
+    def racing(study, plan):
+        real(study, plan)  # this process enqueues the hand rule; another that looked
+        # before this one wrote enqueues it too
+        study.enqueue_trial({"kp": _hand_rule_kp()}, user_attrs={HAND_RULE: True})
+
+    monkeypatch.setattr(tuner, "_ensure_hand_rule", racing)
+    result = tune(_config(), "pd_only", tmp_path, trials=3, seeds=1, params=("kp",),
+                  progress=False)
+    drawn = [t.params["kp"] for t in result.trials]
+    assert len(set(drawn)) == len(drawn) == 3
+    study = optuna.load_study(study_name="tuning/pd_only", storage=result.plan.storage)
+    completed = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    assert sum(t.params["kp"] == pytest.approx(_hand_rule_kp()) for t in completed) == 1

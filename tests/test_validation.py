@@ -130,7 +130,7 @@ def test_write_validation_makes_nested_folders_and_writes_again_over_its_files(t
     out = tmp_path / "a" / "b"
     for _ in range(2):
         paths = write_validation(result, out)
-    assert [p.name for p in paths] == ["summary.json", "zeta.csv", "zeta.png"]
+    assert [p.name for p in paths] == ["summary.json", "zeta.csv", "zeta.png", "zeta.pdf"]
     assert json.loads(paths[0].read_text()) == json.loads(json.dumps(result.summary))
 
 
@@ -479,3 +479,25 @@ def test_condition_15_is_read_off_eq15_where_the_conditions_disagree(lumped, par
         assert conditions["paper_eq15"]["holds"] is eq15
         assert not conditions["levant_1998"]["holds"]
         assert not conditions["davila_2005"]["holds"]
+
+
+def test_the_validator_figure_shows_the_truth_under_a_perfect_estimate_and_the_error():
+    """The worst case for the truth's visibility: an estimate equal to it, drawn on top."""
+    from _figures import hidden_pixels
+
+    from delta_pin.analysis.validation import ValidationResult
+    from delta_pin.reports.validation_figure import zeta_figure
+
+    t = np.linspace(0.0, 1.0, 400)
+    zeta = np.stack([np.sin(2 * np.pi * (k + 1) * t) for k in range(3)], axis=1)
+    error = 0.05 * np.cos(7 * t)[:, None]
+    result = ValidationResult(t, zeta, zeta + 0 * error, zeta * 0, {"rho_measured": 1.0})
+    shown = hidden_pixels(zeta_figure(result))
+    assert "true ζ (model)" in shown and "ζ̂ (log)" in shown
+    assert sum(k.startswith("ζ̂ − ζ") for k in shown) == 3
+    assert min(shown.values()) > 200, shown  # every series, the truth included, shows
+    wrong = ValidationResult(t, zeta, zeta + error, zeta * 0, {"rho_measured": 1.0})
+    fig = zeta_figure(wrong)
+    panels = [ax for ax in fig.axes if ax.get_ylabel().startswith("error")]
+    assert len(panels) == 3  # an error panel per joint, with the error itself
+    assert np.allclose(panels[0].lines[0].get_ydata(), error[:, 0])

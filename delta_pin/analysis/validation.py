@@ -14,8 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
+from ..console import Progress
 from ..exceptions import ParameterError
 from ..io.logs import TIME_UNITS, JointLog, read_log, write_log
+from ..kernel.reduced_terms import served_dynamics
 from ..observers.gain_conditions import assess_gains
 from ..robot.convention import IDENTITY, log_in_model_convention
 from ..robot.parameters import FrictionParameters
@@ -71,8 +73,12 @@ def _n_joints(model: object) -> int:
 
 def validate(log: JointLog | str | Path, model: object,
              friction: FrictionParameters | None = None,
-             settings: ValidationSettings | None = None) -> ValidationResult:
+             settings: ValidationSettings | None = None, progress: bool = False
+             ) -> ValidationResult:
     """True zeta along ``log`` from ``model`` (a DeltaModel or SerialModel) and ``friction``.
+
+    A Delta's dynamics come from the compiled kernel where it builds (equal to Pinocchio's
+    to 1e-12; ``summary["dynamics"]`` says which served them); ``progress`` shows a bar.
 
     Args:
         log: a :class:`JointLog`, the path of a CSV/NPZ log, or of a ROS 2 bag (read with
@@ -82,6 +88,7 @@ def validate(log: JointLog | str | Path, model: object,
             ``known_inertia``.
         friction: the joints' friction; None for none.
         settings: convergence time, assumed rho, observer gains, differentiator.
+        progress: show a progress bar (or lines, in a log) over the samples.
 
     """
     settings = settings or ValidationSettings()
@@ -122,18 +129,22 @@ def validate(log: JointLog | str | Path, model: object,
     samples = len(log.t)
     zeta = np.empty((samples, n))
     residual = np.empty((samples, n))
-    for k in range(samples):
-        mass, coriolis, grav = model.dynamics(log.theta[k], theta_dot[k])  # type: ignore
-        tau_f = friction.torque(theta_dot[k])
-        # Eq. (4) with its sign fixed (docs/reading-the-paper.md, errata): M~ = M - I.
-        zeta[k] = -((mass - inertia) @ theta_ddot[k] + coriolis + grav + tau_f)
-        residual[k] = log.tau[k] - (mass @ theta_ddot[k] + coriolis + grav + tau_f)
+    served = served_dynamics(model)  # a Delta's through the kernel: the same to 1e-12
+    with Progress("validate", samples, progress, unit="sample") as bar:
+        for k in range(samples):
+            mass, coriolis, grav = served.dynamics(log.theta[k], theta_dot[k])  # type: ignore
+            tau_f = friction.torque(theta_dot[k])
+            # Eq. (4) with its sign fixed (docs/reading-the-paper.md, errata): M~ = M - I.
+            zeta[k] = -((mass - inertia) @ theta_ddot[k] + coriolis + grav + tau_f)
+            residual[k] = log.tau[k] - (mass @ theta_ddot[k] + coriolis + grav + tau_f)
+            bar.advance()
 
     diag = np.diag(inertia)
     rho = float(np.max(np.abs(zeta) / diag))
     gains = assess_gains(settings.lambda1, settings.lambda2, rho)
     summary: dict = {
         "log": log.source,
+        "dynamics": "compiled kernel" if served is not model else "the model's own",
         "log_notes": list(log.notes),
         "resampled": log.resampled,
         "samples": samples,
@@ -171,17 +182,16 @@ def validate(log: JointLog | str | Path, model: object,
 
 
 def write_validation(result: ValidationResult, out: str | Path) -> list[Path]:
-    """Write ``summary.json``, ``zeta.csv`` and ``zeta.png`` into ``out``."""
+    """Write ``summary.json``, ``zeta.csv``, ``zeta.png`` and ``zeta.pdf`` into ``out``."""
     from ..reports.validation_figure import plot_zeta
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    paths = [out / "summary.json", out / "zeta.csv", out / "zeta.png"]
+    paths = [out / "summary.json", out / "zeta.csv"]
     paths[0].write_text(json.dumps(result.summary, indent=2) + "\n")
     write_log(paths[1], result.t, zeta=result.zeta, zeta_hat=result.zeta_hat,
               residual=result.residual)
-    plot_zeta(result, paths[2])
-    return paths
+    return paths + plot_zeta(result, out / "zeta.png")
 
 
 def measured_rho(log: JointLog | str | Path, model: object,

@@ -68,8 +68,14 @@ class CrossCheck:
         return self.max_joint_difference_rad < OPEN_LOOP_AGREEMENT_RAD
 
 
-def cross_check(duration: float = 1.0, mujoco_timestep: float = 1e-3) -> CrossCheck:
-    """Replay :func:`replay_torques` on both plants and compare the joint trajectories."""
+def cross_check(duration: float = 1.0, mujoco_timestep: float = 1e-3,
+                setup=None) -> CrossCheck:
+    """Replay :func:`replay_torques` on both plants and compare the joint trajectories.
+
+    ``setup`` is MuJoCo's (:class:`~delta_pin.bench.mjcf.MujocoSetup`; its default when
+    None).
+    """
+    from .mjcf import DEFAULT_SETUP
     from .mujoco_plant import MujocoPlant
 
     model = DeltaModel.from_parameters()
@@ -79,7 +85,8 @@ def cross_check(duration: float = 1.0, mujoco_timestep: float = 1e-3) -> CrossCh
     ours = simulate(model, TorqueReplay(torques), None, settings, friction)
     loose = dataclasses.replace(settings, closure_bound=0.1)
     theirs = simulate(model, TorqueReplay(torques), None, loose, friction,
-                      plant=MujocoPlant(model, friction, timestep=mujoco_timestep))
+                      plant=MujocoPlant(model, friction, timestep=mujoco_timestep,
+                                        setup=setup or DEFAULT_SETUP))
     diff = np.abs(ours.theta - theirs.theta)
     return CrossCheck(duration, mujoco_timestep, float(diff.max()), float(diff[-1].max()),
                       float(np.max(ours.closure_residual)),

@@ -105,6 +105,11 @@ class DrakePlant:
         x[nq + self._v_map] = v
         self.plant.SetPositionsAndVelocities(self.context, x)
         self.simulator.Initialize()
+        # Step targets are origin + k dt with k counted, never a time accumulated in floats:
+        # AdvanceTo(t + dt) on an accumulated t lands just short of a step now and then and
+        # Drake then takes no update there (1 call in about 4000 at 0.25 ms).
+        self._origin = self.simulator.get_context().get_time()
+        self._taken = 0
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         """Drake's state in Pinocchio's order."""
@@ -141,7 +146,8 @@ class DrakePlant:
             generalized = np.zeros(nv)
             generalized[self._act] = -self.friction.torque(v0[self._act])
             self._applied.FixValue(ctx, generalized)
-            sim.AdvanceTo(sim.get_context().get_time() + self.timestep)
+            self._taken += 1
+            sim.AdvanceTo(self._origin + self._taken * self.timestep)
             if a_start is None:
                 a_start = ((plant.GetVelocities(ctx) - v0) / self.timestep)[self._v_map]
         q1, v1 = self.state()

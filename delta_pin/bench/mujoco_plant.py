@@ -17,7 +17,7 @@ from ..exceptions import ModelError, NonFiniteError, ParameterError
 from ..robot.model import DeltaModel
 from ..robot.parameters import DeltaParameters, FrictionParameters
 from ..simulation.plant import PeriodOutcome, sharp_rates
-from .mjcf import mjcf_text
+from .mjcf import DEFAULT_SETUP, MujocoSetup, mjcf_text
 from .mujoco_friction import CompiledFriction, library_error, load_library
 
 #: Where the friction law is evaluated: each way, and what it means.
@@ -46,12 +46,14 @@ class MujocoPlant:
         friction_in: ``compiled`` (the default; Python when the callback cannot be built,
             which is said on stderr and in :meth:`integration_info`) or ``python``
             (``FRICTION_PATHS``).
+        setup: the MJCF's closures and placeholder masses (:class:`MujocoSetup`; the
+            default keeps MuJoCo's soft closures, ``EXPERT_SETUP`` is stiff).
 
     """
 
     def __init__(self, model: DeltaModel, friction: FrictionParameters | None = None,
                  params: DeltaParameters | None = None, timestep: float = 1e-3,
-                 friction_in: str = "compiled") -> None:
+                 friction_in: str = "compiled", setup: MujocoSetup = DEFAULT_SETUP) -> None:
         if friction_in not in FRICTION_PATHS:
             raise ParameterError("friction_in", friction_in, f"one of {tuple(FRICTION_PATHS)}")
         mujoco = _mujoco()
@@ -60,7 +62,8 @@ class MujocoPlant:
         self.friction = friction or FrictionParameters()
         self.timestep = timestep
         params = params or model.parameters or DeltaParameters()
-        self.mj_model = mujoco.MjModel.from_xml_string(mjcf_text(params, timestep))
+        self.setup = setup
+        self.mj_model = mujoco.MjModel.from_xml_string(mjcf_text(params, timestep, setup))
         self.mj_data = mujoco.MjData(self.mj_model)
         pm = model.model
         self._q_map = np.empty(pm.nq, dtype=int)  # pinocchio q index -> mujoco qpos index
@@ -94,7 +97,8 @@ class MujocoPlant:
         """How this plant integrates, for the run's record (the settings' steps are unused)."""
         return {"scheme": "mujoco", "timestep": self.timestep,
                 "integrator": self._mj.mjtIntegrator(self.mj_model.opt.integrator).name,
-                "friction": self._friction_note}
+                "friction": self._friction_note, "closure": self.setup.closure,
+                "placeholder_mass": self.setup.placeholder_mass}
 
     def set_state(self, q: np.ndarray, v: np.ndarray) -> None:
         """Put the MuJoCo state at Pinocchio's (q, v)."""

@@ -139,7 +139,9 @@ ROW_KEYS = (
     "multirate_fine_pass_16_cpp_s", "plant_period_ours_s", "plant_period_ours_kernel_s",
     "plant_period_mujoco_s", "mj_step_s", "dynamics_s", "reduced_terms_s", "paper_run_ours_s",
     "paper_run_ct_s", "paper_run_ours_rk4_s", "paper_run_mujoco_1ms_s",
-    "paper_run_mujoco_05ms_s", "paper_run_chain_s")
+    "paper_run_mujoco_05ms_s", "paper_run_chain_s", "paper_run_python_loop_s",
+    "paper_run_compiled_loop_s", "paper_run_compiled_multistep_s", "user_dynamics_s",
+    "user_mass_matrix_s", "user_gravity_s", "user_coriolis_matrix_s")
 
 #: The realistic sensor and actuator chain (studies/realistic.toml) the bench's chain run
 #: adds to the paper's scenario, its noise kept.
@@ -176,6 +178,13 @@ class _Bench:
         self.loose = dataclasses.replace(self.settings, closure_bound=0.1)
         self.rk4 = dataclasses.replace(self.settings, scheme="rk4")
         self.chain = dataclasses.replace(self.settings, **REALISTIC_CHAIN)
+        # The same run in the two loops (issue 29's figures), and the compiled multistep.
+        self.loops = {"paper_run_python_loop_s": dataclasses.replace(self.settings,
+                                                                     loop="python"),
+                      "paper_run_compiled_loop_s": dataclasses.replace(self.settings,
+                                                                       loop="native"),
+                      "paper_run_compiled_multistep_s": dataclasses.replace(
+                          self.settings, loop="native", scheme="multistep")}
 
     def time_evaluations(self) -> None:
         """One plant evaluation against raw constraintDynamics, from Python and in C++."""
@@ -198,9 +207,18 @@ class _Bench:
     def time_model_calls(self) -> None:
         """DeltaModel.dynamics() from Python, and the kernel's reduced terms."""
         self.rows["dynamics_s"].append(per_call(self.model.dynamics, self.warm, 3))
-        if self.native is not None:
-            self.rows["reduced_terms_s"].append(per_call(ReducedTerms(self.model), self.warm,
-                                                         30))
+        if self.native is None:
+            return
+        self.rows["reduced_terms_s"].append(per_call(ReducedTerms(self.model), self.warm, 30))
+        # What a user's own controller calls: DeltaModel's methods served by the kernel
+        # (ControllerContext.model_dynamics), along a path of nearby states.
+        terms, warm = ReducedTerms(self.model), self.warm
+        at = [(t,) for t, _ in warm]
+        for key, fn, args in (("user_dynamics_s", terms.dynamics, warm),
+                              ("user_mass_matrix_s", terms.mass_matrix, at),
+                              ("user_gravity_s", terms.gravity, at),
+                              ("user_coriolis_matrix_s", terms.coriolis_matrix, warm)):
+            self.rows[key].append(per_call(fn, args, 30))
 
     def _plant(self, timestep: float | None, settings: SimulationSettings):
         """MuJoCo's plant at ``timestep``, or ours (made here so its work can be counted)."""
@@ -232,6 +250,16 @@ class _Bench:
                 self.counts[key] = {
                     "dynamics_evaluations_per_sample": plant.evaluations / r.n,
                     "fine_steps_per_sample": getattr(plant, "fine_steps", 0) / r.n}
+
+    def time_loops(self) -> None:
+        """The paper scenario in the Python loop and in the compiled one, back to back."""
+        if self.native is None:
+            return
+        for key, settings in self.loops.items():
+            start = time.perf_counter()
+            simulate(self.model, VirtualSensorController(self.model.known_inertia), self.ref,
+                     settings, self.friction)
+            self.rows[key].append(time.perf_counter() - start)
 
     def time_plants_alone(self) -> None:
         """The plants alone inside the same closed loop, and MuJoCo's bare engine step."""
@@ -287,6 +315,13 @@ class _Bench:
         out["chain_cost_ratio"] = statistics.median(
             c / o for c, o in zip(rows["paper_run_chain_s"], rows["paper_run_ours_s"],
                                   strict=True))
+        if rows["paper_run_compiled_loop_s"]:  # issue 29's targets: >= 1.8x, >= 100x
+            out["rtf_python_loop"] = duration / med["paper_run_python_loop_s"]
+            out["rtf_compiled_loop"] = duration / med["paper_run_compiled_loop_s"]
+            out["rtf_compiled_loop_multistep"] = duration / med["paper_run_compiled_multistep_s"]
+            out["compiled_over_python_loop"] = statistics.median(
+                p / c for p, c in zip(rows["paper_run_python_loop_s"],
+                                      rows["paper_run_compiled_loop_s"], strict=True))
         out["closure_violation_ours_m"] = self.violations["paper_run_ours_s"]
         out["closure_violation_ours_rk4_m"] = self.violations["paper_run_ours_rk4_s"]
         out["work_per_sample"] = self.counts
@@ -334,6 +369,7 @@ def run_bench(rounds: int = 5, full: bool = False, mujoco: bool = True) -> dict:
         bench.time_evaluations()
         bench.time_model_calls()
         bench.time_paper_runs()
+        bench.time_loops()
         bench.time_plants_alone()
     out = bench.summary(rounds)
     progress.close()
@@ -375,7 +411,11 @@ _TABLE: tuple[tuple[str, tuple[tuple[str, str, str, float], ...]], ...] = (
         ("multirate_assembly_cpp_s", "assembly on the closures", "us", 1e6),
         ("multirate_fine_pass_16_cpp_s", "friction pass, 16 steps", "us", 1e6),
         ("dynamics_s", "DeltaModel.dynamics()", "us", 1e6),
-        ("reduced_terms_s", "ReducedTerms (computed torque's model)", "us", 1e6))),
+        ("reduced_terms_s", "ReducedTerms (computed torque's model)", "us", 1e6),
+        ("user_dynamics_s", "DeltaModel.dynamics() through the kernel", "us", 1e6),
+        ("user_mass_matrix_s", "DeltaModel.mass_matrix()", "us", 1e6),
+        ("user_gravity_s", "DeltaModel.gravity()", "us", 1e6),
+        ("user_coriolis_matrix_s", "DeltaModel.coriolis_matrix()", "us", 1e6))),
     ("One 1 ms period inside the closed loop", (
         ("plant_period_ours_s", "our plant", "us", 1e6),
         ("plant_period_ours_kernel_s", "  of which inside the kernel", "us", 1e6),
@@ -385,6 +425,9 @@ _TABLE: tuple[tuple[str, tuple[tuple[str, str, str, float], ...]], ...] = (
         ("paper_run_ours_s", "ours, multirate", "s", 1.0),
         ("paper_run_ours_rk4_s", "ours, rk4", "s", 1.0),
         ("paper_run_ct_s", "ours, computed torque", "s", 1.0),
+        ("paper_run_python_loop_s", "ours, the Python loop", "s", 1.0),
+        ("paper_run_compiled_loop_s", "ours, the compiled loop", "s", 1.0),
+        ("paper_run_compiled_multistep_s", "ours, the compiled loop, multistep", "s", 1.0),
         ("paper_run_mujoco_1ms_s", "MuJoCo at 1 ms", "s", 1.0),
         ("paper_run_mujoco_05ms_s", "MuJoCo at 0.5 ms", "s", 1.0))),
 )
@@ -412,6 +455,11 @@ _DERIVED: tuple[tuple[str, tuple[tuple[str, str, str, float], ...]], ...] = (
         ("rtf_ours", "ours, multirate", "x", 1.0),
         ("rtf_ours_rk4", "ours, rk4", "x", 1.0),
         ("rtf_computed_torque", "ours, computed torque", "x", 1.0),
+        ("rtf_python_loop", "the Python loop", "x", 1.0),
+        ("rtf_compiled_loop", "the compiled loop", "x", 1.0),
+        ("rtf_compiled_loop_multistep", "the compiled loop, multistep", "x", 1.0),
+        ("compiled_over_python_loop", "compiled loop / Python loop (paired rounds)", "x",
+         1.0),
         ("rtf_mujoco", "MuJoCo at 1 ms", "x", 1.0),
         ("rtf_mujoco_05ms", "MuJoCo at 0.5 ms", "x", 1.0),
         ("rtf_ours_over_mujoco", "ours / MuJoCo at 1 ms (median of paired rounds)", "x", 1.0),

@@ -20,6 +20,7 @@ from . import (
     bench,
     compare,
     excite,
+    export,
     gains,
     identify,
     kernel,
@@ -33,8 +34,8 @@ from .command import Command
 
 #: The commands, in the order ``delta-pin --help`` lists them.
 COMMANDS: tuple[Command, ...] = tuple(m.COMMAND for m in (
-    model_check, reproduce, validate, gains, compare, animate, excite, identify, tune, bench,
-    urdf, kernel))
+    model_check, reproduce, validate, gains, compare, animate, excite, identify, tune, export,
+    bench, urdf, kernel))
 
 
 class _Parser(argparse.ArgumentParser):

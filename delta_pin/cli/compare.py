@@ -36,6 +36,9 @@ def _arguments(p: argparse.ArgumentParser) -> None:
                    help="with --tune-first: trials per controller")
     p.add_argument("--seeds", type=POSITIVE_INT, default=3,
                    help="with --tune-first: noise seeds per trial")
+    p.add_argument("--repeats", type=POSITIVE_INT, default=1,
+                   help="with --tune-first: sampler seeds per tuning (the best is kept, the "
+                        "spread reported)")
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -48,7 +51,8 @@ def _run(args: argparse.Namespace) -> int:
     out = folder("--out", args.out)
     command = command_line(args)
     tune_first = (functools.partial(tune_all, out=out, trials=args.trials, seeds=args.seeds,
-                                    workers=args.workers, progress=not args.quiet,
+                                    repeats=args.repeats, workers=args.workers,
+                                    progress=not args.quiet,
                                     command=command) if args.tune_first else None)
     done = compare_study(config, out, workers=args.workers, scheduler=args.scheduler,
                          progress=not args.quiet, confirm=args.yes, overwrite=args.overwrite,

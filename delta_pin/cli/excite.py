@@ -30,6 +30,7 @@ def _arguments(p: argparse.ArgumentParser) -> None:
                    help="with --simulate: the plant's friction levels times this")
     p.add_argument("--noise", type=NON_NEGATIVE, default=0.0,
                    help="with --simulate: noise variance of the logged angles [rad^2]")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
     p.add_argument("--with-rates", action="store_true",
                    help="with --simulate: also log the true rates and accelerations")
 
@@ -62,7 +63,8 @@ def _run(args: argparse.Namespace) -> int:
                  if args.model in MASS_MODELS else model)
         result = simulate_excitation(design.trajectory, plant,
                                      friction.scaled(args.friction_scale), args.duration,
-                                     args.noise, args.seed, args.sample_period)
+                                     args.noise, args.seed, args.sample_period,
+                                     progress=not args.quiet)
         log = result.write_joint_log(args.simulate, measured=not args.with_rates)
         print(f"wrote {log}: the excitation on the exact plant (payload {args.payload:g} kg, "
               f"friction x {args.friction_scale:g}, angle noise {args.noise:g} rad^2)")

@@ -26,6 +26,9 @@ def _arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--range", action="append", metavar="NAME=LOW:HIGH",
                    help="a search range inside the parameter's declared one (repeatable)")
     p.add_argument("--seed", type=NATURAL_INT, help="the sampler's seed (default: the study's)")
+    p.add_argument("--repeats", type=POSITIVE_INT, default=1,
+                   help="repeat the tuning under this many sampler seeds (SEED, SEED+1, ...) "
+                        "and report the spread of the tuned score; the best repeat is kept")
     p.add_argument("--quiet", action="store_true", help="no progress output")
 
 
@@ -44,16 +47,23 @@ def parse_ranges(text: list[str] | None) -> dict[str, tuple[float, float]]:
 
 def _run(args: argparse.Namespace) -> int:
     from ..study import load_config
-    from ..tuning import tune, write_tuning
+    from ..tuning import tune_repeated, write_tuning
 
     config = load_config(args.config)
     out = folder("--out", args.out)
     params = tuple(p.strip() for p in args.params.split(",")) if args.params else None
-    result = tune(config, args.controller, out, trials=args.trials, seeds=args.seeds,
-                  workers=args.workers, storage=args.storage, objective=args.objective,
-                  params=params, ranges=parse_ranges(args.range), seed=args.seed,
-                  progress=not args.quiet)
-    paths = write_tuning(result, out, command_line(args))
+    repeated = tune_repeated(config, args.controller, out, args.repeats, trials=args.trials,
+                             seeds=args.seeds, workers=args.workers, storage=args.storage,
+                             objective=args.objective, params=params,
+                             ranges=parse_ranges(args.range), seed=args.seed,
+                             progress=not args.quiet)
+    paths = write_tuning(repeated, out, command_line(args))
+    result = repeated.best
+    if args.repeats > 1:
+        spread = repeated.spread()
+        print(f"{args.controller}: tuned error over {args.repeats} sampler seeds "
+              f"{spread['mean']:.3f} ± {spread['sd']:.3f} mm (mean ± SD; "
+              f"{spread['min']:.3f} to {spread['max']:.3f}); the best is kept")
     best, half = result.best_error_ci()
     print(f"{args.controller}: {len(result.trials)} trials; last-second error {best:.3f} "
           f"± {half:.3f} mm tuned; with its own parameters {result.hand_rule_text()}")

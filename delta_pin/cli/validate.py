@@ -27,6 +27,7 @@ def _arguments(p: argparse.ArgumentParser) -> None:
                                          "order (default: the model's actuated joints)")
     p.add_argument("--estimate-topic", help="bags: a std_msgs/Float64MultiArray topic of "
                                             "zeta_hat")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
     p.add_argument("--resample", action="store_true",
                    help="bags: put irregular stamps on a uniform grid (linear interpolation "
                         "at the median step) instead of refusing them")
@@ -70,7 +71,8 @@ def _run(args: argparse.Namespace) -> int:
                                   lambda1=args.lambda1, lambda2=args.lambda2,
                                   time_unit=args.time_unit)
     log = read_joint_log(args, model)
-    result = validate(log, model, friction, settings)  # all checks before any file
+    result = validate(log, model, friction, settings,  # all checks before any file
+                      progress=not args.quiet)
     for note in log.notes:
         print(note)
     for path in write_validation(result, out):

@@ -79,6 +79,31 @@ class Controller(ABC):
         """The controller's configuration, for records."""
         return {"name": self.name}
 
+    def native_parameters(self) -> dict[str, object] | None:
+        """The fields of its C form (``dp_params`` of ``kernel/c/dp_controllers.h``), or None.
+
+        A controller with a C form runs in the compiled loop (``SimulationSettings.loop``)
+        and can be exported (``delta-pin export``); the tests hold the two equal. None (the
+        default, and every user's controller) runs in the Python loop. A class has a C form
+        only where its own body says so (:func:`declares_native`): a subclass that changes
+        a method runs its own Python.
+        """
+        return None
+
+    def native_computed_torque(self) -> dict[str, object] | None:
+        """Computed torque's form in the kernel (its model's plant, gains, filter), or None.
+
+        Only :class:`~delta_pin.controllers.ComputedTorqueController` has one, after
+        :meth:`reset`, when its model's terms come from the kernel: it then runs in the
+        compiled loop too.
+        """
+        return None
+
+
+def declares_native(obj: object, cls: type) -> bool:
+    """Whether ``obj`` is exactly of class ``cls``, whose C form is therefore its own."""
+    return type(obj) is cls
+
 
 def gains_dict(obj: object) -> dict[str, object]:
     """A frozen dataclass as a JSON-ready dictionary."""

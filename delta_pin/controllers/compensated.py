@@ -19,7 +19,7 @@ from ..declarations import declared, param
 from ..exceptions import ParameterError
 from ..observers.adaptive_gain import AdaptiveGain
 from ..observers.base import Estimator, check_estimator
-from .base import Controller, gains_dict
+from .base import Controller, declares_native, gains_dict
 from .pd import PDGains, PDLaw
 
 COMPENSATION_SIGNS = ("corrected", "as_printed")
@@ -86,6 +86,20 @@ class CompensatedPD(Controller):
         est.propagate(tau)  # Eq. (5) for the virtual sensor
         self.telemetry = {"zeta_hat": zeta_hat, "gain": k, **before}
         return tau
+
+    def native_parameters(self) -> dict[str, object] | None:
+        """PD, gain and sign, with the estimator's C form (None if it has none)."""
+        return self.native_fields() if declares_native(self, CompensatedPD) else None
+
+    def native_fields(self) -> dict[str, object] | None:
+        """The C form of this update: the PD, the gain, the sign and the estimator's."""
+        estimator = self.estimator.native_parameters()
+        if estimator is None:
+            return None
+        a = self.adaptive
+        return {**self.pd.native_parameters(), **estimator, "sign": self.sign,
+                "adaptive": int(a.enabled), "kt": a.kt, "e_max": a.e_max,
+                "inertia": np.asarray(self.estimator.inertia).tolist()}
 
     def describe(self) -> dict[str, object]:
         info = self.estimator.describe()

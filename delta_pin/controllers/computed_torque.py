@@ -21,7 +21,7 @@ from ..kernel import ReducedTerms
 from ..observers.base import diagonal_inertia
 from ..robot.model import DeltaModel
 from ..robot.parameters import FrictionParameters
-from .base import Controller, DirtyDerivative, gains_dict
+from .base import Controller, DirtyDerivative, declares_native, gains_dict
 from .context import ControllerContext
 from .pd import PDGains
 from .registry import ControllerKind, register_kind
@@ -30,8 +30,9 @@ from .registry import ControllerKind, register_kind
 def _compiled_terms(model: DeltaModel):
     """The kernel's reduced terms for ``model``, or None (then DeltaModel.dynamics is used).
 
-    None for a serial arm, without the kernel (or with ``DELTA_PIN_NO_NATIVE``), and for a
-    tree with massless links (the lumped model), which ``ReducedTerms`` refuses.
+    None for a serial arm and without the kernel (or with ``DELTA_PIN_NO_NATIVE``); the
+    lumped model is served too (its reduced terms need no solve with the tree's singular
+    mass matrix).
     """
     if not isinstance(model, DeltaModel):
         return None
@@ -89,6 +90,18 @@ class ComputedTorqueController(Controller):
             tau = tau + self.friction.torque(w)
         self.telemetry = {"theta_dot_hat": w.copy()}
         return tau
+
+    def native_computed_torque(self) -> dict[str, object] | None:
+        if not declares_native(self, ComputedTorqueController) or self._terms is None:
+            return None
+        friction = self.friction
+        return {"model": self._terms._kernel.handle, "kp": self.kp.tolist(),
+                "kd": self.kd.tolist(), "fa": self._rate._a, "fb": self._rate._b,
+                "friction": None if friction is None else [
+                    np.broadcast_to(g, (3,)).tolist() for g in friction._arrays],
+                "stribeck": bool(friction is not None and friction._stribeck),
+                "assemble": lambda theta: self.model.full_state(theta).q,
+                "nv": self.model.model.nv}
 
     def describe(self) -> dict[str, object]:
         return {"name": self.name, "pd": gains_dict(self.pd),

@@ -45,6 +45,21 @@ class ControllerContext:
         """The controller's belief of the robot (distributed masses)."""
         return self.belief_model("distributed")
 
+    @cached_property
+    def model_dynamics(self):
+        """The belief's reduced dynamics, fast: the kernel's where it is available.
+
+        ``dynamics(theta, theta_dot)`` (M, C theta_dot, G), ``mass_matrix(theta)``,
+        ``gravity(theta)`` and ``coriolis_matrix(theta, theta_dot)``, as
+        :class:`DeltaModel` has them: from the compiled kernel (about 25 µs a call;
+        the same values to round-off) when it can be built, else the model itself
+        (Pinocchio from Python, milliseconds a call). For a controller that needs the
+        robot's dynamics every sample (a gravity compensation, say).
+        """
+        from ..kernel.reduced_terms import served_dynamics
+
+        return served_dynamics(self.model)
+
     def belief_model(self, mass_model: str) -> DeltaModel:
         """The belief with the ``distributed`` or ``lumped`` mass model."""
         if self.belief_parameters is not None:

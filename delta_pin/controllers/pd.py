@@ -9,7 +9,7 @@ import numpy as np
 
 from ..declarations import param
 from ..exceptions import ParameterError
-from .base import DISCRETISATIONS, Controller, DirtyDerivative, gains_dict
+from .base import DISCRETISATIONS, Controller, DirtyDerivative, declares_native, gains_dict
 from .registry import ControllerKind, register_kind
 
 
@@ -87,6 +87,13 @@ class PDLaw:
         r = theta_d - theta
         return self._kp * r + self._kd * self._derivative.update(r)  # Eq. (19)
 
+    def native_parameters(self) -> dict[str, object]:
+        """The PD's fields of its C form (kp, kd per joint, N, the discretisation)."""
+        g = self.gains
+        return {"kp": np.broadcast_to(g.kp, (3,)).tolist(),
+                "kd": np.broadcast_to(g.kd, (3,)).tolist(), "n": g.n,
+                "discretisation": g.discretisation}
+
 
 class PDController(Controller):
     """PD only: the paper's baseline without disturbance compensation (Fig. 6)."""
@@ -106,6 +113,11 @@ class PDController(Controller):
 
     def describe(self) -> dict[str, object]:
         return {"name": self.name, "pd": gains_dict(self.pd.gains)}
+
+    def native_parameters(self) -> dict[str, object] | None:
+        if not declares_native(self, PDController):
+            return None
+        return {"kind": "pd", **self.pd.native_parameters()}
 
 
 register_kind(ControllerKind("pd", "PD alone (Eq. (19))", PDGains,

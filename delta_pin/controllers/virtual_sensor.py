@@ -15,7 +15,7 @@ import numpy as np
 from ..declarations import declared
 from ..observers.adaptive_gain import AdaptiveGain
 from ..observers.super_twisting import ObserverGains, SuperTwistingObserver
-from .base import Controller, DirtyDerivative
+from .base import Controller, DirtyDerivative, declares_native
 from .compensated import CompensatedPD, CompensationParameters
 from .context import ControllerContext
 from .pd import PDGains
@@ -57,6 +57,10 @@ class VirtualSensorController(CompensatedPD):
     """
 
     name = "virtual_sensor"
+
+    def native_parameters(self) -> dict[str, object] | None:
+        # This update is CompensatedPD's on the observer, computed joint by joint.
+        return self.native_fields() if declares_native(self, VirtualSensorController) else None
 
     def __init__(self, known_inertia: np.ndarray, pd: PDGains | None = None,
                  observer: ObserverGains | None = None, adaptive: AdaptiveGain | None = None,

@@ -315,11 +315,11 @@ def write_trajectory(traj: FourierTrajectory, duration: float, sample_period: fl
 
 def simulate_excitation(traj: FourierTrajectory, plant, friction: FrictionParameters,
                         duration: float, noise_variance: float = 0.0, seed: int = 0,
-                        sample_period: float = 1e-3):
+                        sample_period: float = 1e-3, progress: bool = False):
     """Run the excitation on the exact ``plant``; return the SimulationResult.
 
     Under computed torque with the plant's own model (the best tracking), with measured
-    angles of ``noise_variance`` [rad^2].
+    angles of ``noise_variance`` [rad^2]; ``progress`` shows the run's bar.
     """
     settings = SimulationSettings(duration=duration, sample_period=sample_period,
                                   noise_variance=noise_variance, seed=seed,
@@ -331,4 +331,5 @@ def simulate_excitation(traj: FourierTrajectory, plant, friction: FrictionParame
     controller = ComputedTorqueController(plant.__class__(plant.urdf_text,
                                                           source=plant.source),
                                           friction)
-    return simulate(plant, controller, reference, settings, friction, label="excitation")
+    return simulate(plant, controller, reference, settings, friction, label="excitation",
+                    progress=progress)

@@ -13,6 +13,8 @@
 #include <pinocchio/algorithm/constrained-dynamics.hpp>
 #include <pinocchio/algorithm/kinematics.hpp>
 
+#include "c/dp_controllers.c"  // the built-in controllers, C99 (one source with the export)
+
 #include <Eigen/Cholesky>
 #include <Eigen/LU>
 #include <algorithm>
@@ -980,6 +982,40 @@ int dp_plant_reduced_terms(void* handle, double* q, const double* theta, const d
   return 0;
 }
 
+// The reduced dynamics split, from one assembly: M (3x3, row-major), c = C(theta, w) w (3)
+// and G(theta) (3). G = S^T g(q): the tree's gravity torques (one pass over the subtrees, the
+// node's bias at rest) projected on the null space S the node left; c = h - G.
+// Arguments and statuses as dp_plant_reduced_terms.
+int dp_plant_reduced_dynamics(void* handle, double* q, const double* theta, const double* w,
+                              double* M, double* c, double* G, double* rcond) {
+  Plant& P = *static_cast<Plant*>(handle);
+  double h[3];
+  const int status = dp_plant_reduced_terms(handle, q, theta, w, M, h, rcond);
+  if (status != 0) return status;
+  // dp_plant_reduced_terms left the node's kinematics and S at the assembled configuration.
+  NodeWork& N = P.nw;
+  const pin::Model& m = P.model;
+  const int nj = m.njoints;
+  for (int j = 1; j < nj; ++j) {
+    if (N.massive[j])
+      N.F[j] = N.Io[j] * (-m.gravity);
+    else
+      N.F[j].setZero();
+  }
+  Eigen::VectorXd& g = P.w.v0;
+  g.setZero(m.nv);
+  for (int j = nj - 1; j >= 1; --j) {
+    g[m.idx_vs[j]] = N.S[j].dot(N.F[j]);
+    if (m.parents[j] > 0) N.F[m.parents[j]] += N.F[j];
+  }
+  const Eigen::Vector3d grav = N.S_.transpose() * g;
+  for (int i = 0; i < 3; ++i) {
+    G[i] = grav[i];
+    c[i] = h[i] - grav[i];
+  }
+  return 0;
+}
+
 // Timing in C++, side by side: `n` raw constraintDynamics calls and `n` plant evaluations
 // (constraintDynamics plus friction) at (q, v, tau), interleaved in `rounds` blocks.
 // out[0] and out[1] receive the median seconds per call of each.
@@ -1064,3 +1100,5 @@ void dp_plant_time_multirate(void* handle, const double* q, const double* v, con
 }
 
 }  // extern "C"
+
+#include "_compiled_loop.cpp"  // the whole sampled loop, on the functions above

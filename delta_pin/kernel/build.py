@@ -31,10 +31,15 @@ from pathlib import Path
 
 import pinocchio as pin
 
-from ..console import note
+from ..console import note, run_showing_elapsed
 from ..exceptions import KernelUnavailable
 
 SOURCE = Path(__file__).with_name("_plant_kernel.cpp")
+#: The files the kernel's source includes: the compiled loop and the C controllers (the
+#: same files ``delta-pin export`` copies).
+INCLUDED = (Path(__file__).with_name("_compiled_loop.cpp"),
+            Path(__file__).parent / "c" / "dp_controllers.h",
+            Path(__file__).parent / "c" / "dp_controllers.c")
 _DEFINES = ["-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
             "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION"]
 # No -march=native: it changes Eigen's vectorisation and alignment, so the kernel's Eigen
@@ -87,7 +92,8 @@ def _command(output: Path) -> list[str]:
 
 def kernel_path() -> Path:
     """The cached kernel's path for this source, Pinocchio version and flags."""
-    key = hashlib.sha256(SOURCE.read_bytes() + pin.__version__.encode()
+    key = hashlib.sha256(SOURCE.read_bytes() + b"".join(p.read_bytes() for p in INCLUDED)
+                         + pin.__version__.encode()
                          + " ".join(_FLAGS + _DEFINES).encode()).hexdigest()[:16]
     return cache_dir() / f"plant_kernel_{key}.so"
 
@@ -193,7 +199,7 @@ def build_library(target: Path, command: Callable[[Path], list[str]], what: str,
                                              prefix=_build_prefix(target)) as tmp:
                 out = Path(tmp) / target.name
                 cmd[cmd.index(str(target))] = str(out)
-                proc = subprocess.run(cmd, capture_output=True, text=True)
+                proc = run_showing_elapsed(cmd, f"building {what}", verbose)
                 if proc.returncode != 0:
                     raise KernelUnavailable(
                         f"compiling {what} with {cmd[0]} failed (exit status "
@@ -285,8 +291,14 @@ def _declare(lib: ctypes.CDLL) -> None:
     lib.dp_plant_time.argtypes = [p, dp, dp, dp, i, i, dp]
     lib.dp_plant_reduced_terms.argtypes = [p, dp, dp, dp, dp, dp, dp]
     lib.dp_plant_reduced_terms.restype = i
+    lib.dp_plant_reduced_dynamics.argtypes = [p, dp, dp, dp, dp, dp, dp, dp]
+    lib.dp_plant_reduced_dynamics.restype = i
     lib.dp_plant_time_multirate.argtypes = [p, dp, dp, dp, i, i, dp]
     lib.dp_plant_node.argtypes = [p, dp, dp, i, dp, dp]
+    from . import compiled_loop, native_controller
+
+    native_controller.declare(lib)
+    compiled_loop.declare(lib)
 
 
 def load_kernel(announce: bool = True) -> ctypes.CDLL | None:

@@ -42,15 +42,20 @@ class KernelModel:
 
     Raises:
         KernelUnavailable: when the kernel cannot be built or a joint type is unsupported.
-        ModelError: for a tree with massless links (its mass matrix is singular).
+        ModelError: for a tree with massless links (its mass matrix is singular) when
+            ``plant`` is True: the plant's accelerations factor the tree's mass matrix. The
+            reduced terms alone (``plant`` False) need only the reduced M, which the lumped
+            model has.
 
     """
 
-    def __init__(self, model: DeltaModel, friction: FrictionParameters | None = None) -> None:
+    def __init__(self, model: DeltaModel, friction: FrictionParameters | None = None,
+                 plant: bool = True) -> None:
         lib = load_kernel()
         if lib is None:
             raise KernelUnavailable(kernel_error() or "unknown reason")
-        require_regular_tree(model)
+        if plant:
+            require_regular_tree(model)
         self.model = model
         self.friction = friction or FrictionParameters()
         m = model.model

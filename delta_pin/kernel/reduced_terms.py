@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..exceptions import NonFiniteError
-from ..robot.model import DeltaModel
+from ..robot.model import DeltaModel, coriolis_by_polarisation
 from ..robot.parameters import FrictionParameters
 from .handle import KernelModel, pointer
 
@@ -16,7 +16,9 @@ class ReducedTerms:
     The same quantities as :meth:`DeltaModel.dynamics` (M and the sum of the other two),
     from one multirate node at the tree assembled on the closures, about 40 times faster;
     the last assembly is the next call's warm start. For controllers that hold a model
-    (computed torque).
+    (computed torque, a user's gravity compensation): :meth:`dynamics`,
+    :meth:`mass_matrix`, :meth:`gravity` and :meth:`coriolis_matrix` are
+    :class:`DeltaModel`'s, served by the kernel.
 
     Raises:
         KernelUnavailable: when the kernel cannot be built.
@@ -24,7 +26,7 @@ class ReducedTerms:
     """
 
     def __init__(self, model: DeltaModel) -> None:
-        self._kernel = KernelModel(model, FrictionParameters.none())
+        self._kernel = KernelModel(model, FrictionParameters.none(), plant=False)
         self.model = model
         self._started = False
         self._q = np.zeros(model.model.nv)
@@ -32,6 +34,8 @@ class ReducedTerms:
         self._mass, self._h, self._rcond = np.zeros((3, 3)), np.zeros(3), np.zeros(1)
         self._ptrs = tuple(pointer(a) for a in (
             self._q, self._theta, self._w, self._mass, self._h, self._rcond))
+        self._c, self._g = np.zeros(3), np.zeros(3)
+        self._c_ptr, self._g_ptr = pointer(self._c), pointer(self._g)
 
     def _call(self) -> int:
         return self._kernel.lib.dp_plant_reduced_terms(self._kernel.handle, *self._ptrs)
@@ -53,3 +57,54 @@ class ReducedTerms:
             if self._call() != 0:
                 raise NonFiniteError("reduced dynamics", f"no closed assembly at theta={theta}")
         return self._mass.copy(), self._h.copy()
+
+    def dynamics(self, theta: np.ndarray, theta_dot: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """M (3, 3), C theta_dot (3,) and G (3,), as :meth:`DeltaModel.dynamics`.
+
+        One assembly: G from the node at the same configuration with no velocity.
+        """
+        self._theta[:], self._w[:] = theta, theta_dot
+        if not self._started:
+            self._q[:] = self.model.full_state(theta).q
+            self._started = True
+        call = self._kernel.lib.dp_plant_reduced_dynamics
+        args = (self._kernel.handle, self._ptrs[0], self._ptrs[1], self._ptrs[2],
+                self._ptrs[3], self._c_ptr, self._g_ptr, self._ptrs[5])
+        if call(*args) != 0:
+            self._q[:] = self.model.full_state(theta).q
+            if call(*args) != 0:
+                raise NonFiniteError("reduced dynamics", f"no closed assembly at theta={theta}")
+        return self._mass.copy(), self._c.copy(), self._g.copy()
+
+    def mass_matrix(self, theta: np.ndarray) -> np.ndarray:
+        """M(theta) (3, 3) [kg m^2]."""
+        return self(theta, np.zeros(3))[0]
+
+    def gravity(self, theta: np.ndarray) -> np.ndarray:
+        """G(theta) (3,) [N m]."""
+        return self.dynamics(theta, np.zeros(3))[2]
+
+    def coriolis_matrix(self, theta: np.ndarray, theta_dot: np.ndarray) -> np.ndarray:
+        """C(theta, theta_dot) (3, 3), as :meth:`DeltaModel.coriolis_matrix`."""
+        return coriolis_by_polarisation(lambda w: self.dynamics(theta, w)[1],
+                                        np.asarray(theta_dot, dtype=float))
+
+
+def served_dynamics(model):
+    """``model``'s reduced dynamics for calls at every sample: the kernel's when it can.
+
+    A :class:`DeltaModel` is served by :class:`ReducedTerms` (the same ``dynamics``,
+    ``mass_matrix``, ``gravity`` and ``coriolis_matrix``, about 25 µs a call instead of
+    1-3 ms, equal to 1e-12) when the kernel builds; anything else (a serial arm, a lumped
+    closed form, a user's model) is returned as it is.
+    """
+    from ..exceptions import KernelUnavailable, ModelError
+
+    if type(model) is not DeltaModel:
+        return model
+    try:
+        return ReducedTerms(model)
+    except (KernelUnavailable, ModelError):
+        return model
+

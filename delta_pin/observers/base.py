@@ -102,6 +102,14 @@ class Estimator(ABC):
                 out[key] = np.array(value, dtype=float)
         return out
 
+    def native_parameters(self) -> dict[str, object] | None:
+        """The fields of its C form (``dp_params``: the kind and its own), or None.
+
+        As :meth:`delta_pin.controllers.Controller.native_parameters`: only the class whose
+        body the C form mirrors has one, not a subclass of it.
+        """
+        return None
+
     def describe(self) -> dict[str, object]:
         """The estimator's configuration, for records."""
         info: dict[str, object] = {"name": self.name}

@@ -61,6 +61,12 @@ class FilteredSuperTwisting(SuperTwistingObserver):
                "(Davila et al. 2005)")
     tunable = ("bandwidth", "rho")
 
+    def native_parameters(self) -> dict[str, object] | None:
+        if type(self) is not FilteredSuperTwisting:
+            return None
+        t = self.tuning
+        return {"kind": "sto_filtered", "bandwidth": t.bandwidth, "rho": t.rho}
+
     def __init__(self, known_inertia: np.ndarray, tuning: EstimatorTuning | None = None
                  ) -> None:
         self.tuning = tuning or EstimatorTuning()
@@ -105,6 +111,12 @@ class LevantDifferentiatorObserver(Estimator):
     parameters = EstimatorTuning
     summary = "third-order sliding-mode observer (Levant 2003)"
     tunable = ("bandwidth", "rho")
+
+    def native_parameters(self) -> dict[str, object] | None:
+        if type(self) is not LevantDifferentiatorObserver:
+            return None
+        t = self.tuning
+        return {"kind": "levant_third_order", "bandwidth": t.bandwidth, "rho": t.rho}
 
     def __init__(self, known_inertia: np.ndarray, tuning: EstimatorTuning | None = None
                  ) -> None:
@@ -190,6 +202,12 @@ class LinearESO(_LinearEstimator):
     summary = "linear extended-state observer (ADRC, Gao)"
     tunable = ("bandwidth",)
 
+    def native_parameters(self) -> dict[str, object] | None:
+        if type(self) is not LinearESO:
+            return None
+        t = self.tuning
+        return {"kind": "linear_eso", "bandwidth": t.bandwidth}
+
     def _clear(self) -> None:
         self.z = None  # the first measurement initialises it (and _theta)
 
@@ -232,6 +250,12 @@ class TimeDelayEstimator(_LinearEstimator):
     name = "time_delay"
     summary = "time-delay estimation (Hsia; Youcef-Toumi and Ito)"
     tunable = ("bandwidth",)
+
+    def native_parameters(self) -> dict[str, object] | None:
+        if type(self) is not TimeDelayEstimator:
+            return None
+        t = self.tuning
+        return {"kind": "time_delay", "bandwidth": t.bandwidth}
 
     def _clear(self) -> None:
         self._angles: list[np.ndarray] = []

@@ -113,6 +113,14 @@ class SuperTwistingObserver(Estimator):
     z1 = _FloatState("_z1", "The first injection z1 of the last estimate (n,) [rad/s].")
     z2 = _FloatState("_z2", "The second injection z2 of the last estimate (n,) [rad/s^2].")
 
+    def native_parameters(self) -> dict[str, object] | None:
+        if type(self) is not SuperTwistingObserver:
+            return None
+        g = self.gains
+        return {"kind": "virtual_sensor", "lambda1": g.lambda1, "lambda2": g.lambda2,
+                "z2_standard": int(g.z2_form == "standard"), "x1_hat0": g.x1_hat0,
+                "x2_hat0": g.x2_hat0}
+
     def reset(self, sample_period: float) -> None:
         """Back to the initial estimates, for a run sampled every ``sample_period`` [s]."""
         self.start(sample_period)

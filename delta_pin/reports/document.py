@@ -40,6 +40,19 @@ def plant_backend_text(backends: set, reason: str | None) -> str:
             "4-5x more slowly.")
 
 
+def loop_text(loops: set) -> str:
+    """Where the sampled loop ran, for a report: compiled, Python, or both (per run)."""
+    if not loops:
+        return ""
+    if loops == {"native"}:
+        return "Loop: compiled (the whole sampled loop in the kernel)."
+    if loops == {"python"}:
+        return ("Loop: Python (a controller without a C form, or the Python plant; the "
+                "compiled loop gives the same records).")
+    return ("Loop: compiled where the controller has a C form, Python for the others (the "
+            "same records either way; `results.csv` says which for each run).")
+
+
 def to_markdown(blocks: list[tuple], image_source=None, view_source=None) -> str:
     """Blocks as Markdown.
 

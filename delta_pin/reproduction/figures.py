@@ -72,8 +72,17 @@ def _fig5(rep, out: Path) -> list[Path]:
 
 
 def _tracking(rep, out: Path, run: str, name: str, title: str) -> list[Path]:
+    """The path in the plane beside the joint errors and, beneath them, the platform's.
+
+    Two axes of their own, not one y axis on each side: radians and millimetres on one
+    panel invite reading one curve against the other's scale.
+    """
     rec = rep.runs.get(run)
-    fig, (ax_xy, ax_e) = subplots(1, 2, figsize=(12, 5))
+    fig = Figure(figsize=(12, 5.5))
+    grid = fig.add_gridspec(2, 2, width_ratios=(1, 1.25), height_ratios=(1.3, 1))
+    ax_xy = fig.add_subplot(grid[:, 0])
+    ax_e = fig.add_subplot(grid[0, 1])
+    ax_p = fig.add_subplot(grid[1, 1], sharex=ax_e)
     if rec is not None:
         r = rec.result
         ax_xy.plot(r.platform_ref[:, 0] * 1e3, r.platform_ref[:, 1] * 1e3, "k--", lw=1,
@@ -84,23 +93,23 @@ def _tracking(rep, out: Path, run: str, name: str, title: str) -> list[Path]:
         for i in range(3):
             ax_e.plot(r.t, err[:, i], lw=0.7, color=JOINT_COLOURS[i], label=f"e{i + 1}")
         ee = np.linalg.norm(r.platform - r.platform_ref, axis=1) * 1e3
-        twin = ax_e.twinx()
-        twin.plot(r.t, ee, color="0.5", lw=0.6, label="|p − p_d|")
-        twin.set_ylabel("platform error |p − p_d| [mm]")
-        twin.legend(loc="upper center", fontsize=8)
+        ax_p.plot(r.t, ee, color="0.3", lw=0.7, label="|p − p_d|")
+        ax_p.legend(loc="upper right", fontsize=8)
         if rec.error:
             ax_e.set_title(f"stopped: {rec.error[:60]}", fontsize=8, color="red")
     ax_xy.set_xlabel("x [mm]")
     ax_xy.set_ylabel("y [mm]")
     ax_xy.set_aspect("equal")
     ax_xy.grid(alpha=0.3)
-    # Below the axes: inside, the legend covers the start of the path (at the origin).
-    ax_xy.legend(fontsize=8, ncol=3, loc="upper center", bbox_to_anchor=(0.5, -0.13),
-                 frameon=False)
-    ax_e.set_xlabel("time [s]")
-    ax_e.set_ylabel("joint error e = θ − θd [rad]")
+    # In a corner: the path starts at the origin and runs along the circle.
+    ax_xy.legend(fontsize=7, loc="upper left", framealpha=0.9)
+    ax_e.set_ylabel("joint error θ − θd [rad]")
     ax_e.grid(alpha=0.3)
-    ax_e.legend(loc="upper right", fontsize=8)
+    ax_e.legend(loc="upper right", fontsize=8, ncol=3)
+    ax_e.tick_params(labelbottom=False)
+    ax_p.set_xlabel("time [s]")
+    ax_p.set_ylabel("platform error [mm]")
+    ax_p.grid(alpha=0.3)
     fig.suptitle(title, fontsize=10)
     return _save(fig, out, name)
 

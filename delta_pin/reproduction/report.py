@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..reports.document import plant_backend_text, write_markdown_and_html
+from ..reports.document import loop_text, plant_backend_text, write_markdown_and_html
 
 #: Verdict thresholds, named for what they compare.
 ESTIMATE_GOOD_FRACTION = 0.10  # zeta error RMS below 10 % of zeta's own RMS: "converged"
@@ -253,7 +253,9 @@ def _blocks(rep, command: str) -> list[tuple]:
         ("h1", "Reproduction of the virtual-sensor paper on an exact Delta plant"),
         ("p", f"Every figure and number below was produced by `{command}` from the "
               "logged runs in `runs/`; rerun it to regenerate them. "
-              + plant_backend_text(backends, kernel_error())),
+              + plant_backend_text(backends, kernel_error()) + " "
+              + loop_text({rec.result.config.get("loop") for rec in rep.runs.values()
+                           if rec.result.config.get("loop")})),
         ("h2", "Choices made"),
         ("ul", _choices(rep)),
         ("h2", "Claims"),

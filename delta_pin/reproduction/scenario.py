@@ -102,6 +102,7 @@ class Reproduction:
             entry["error"] = rec.error
             entry["description"] = rec.spec.description
             entry["plant_backend"] = rec.result.config.get("plant_backend")
+            entry["loop"] = rec.result.config.get("loop")
             out[name] = entry
         return out
 

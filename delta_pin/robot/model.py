@@ -470,6 +470,26 @@ class DeltaModel:
         mass, coriolis, grav = self.dynamics(theta, theta_dot)
         return np.linalg.solve(mass, tau - coriolis - grav)
 
+    def mass_matrix(self, theta: np.ndarray) -> np.ndarray:
+        """The reduced M(theta) (3, 3) [kg m^2]."""
+        return self.dynamics(theta, np.zeros(3))[0]
+
+    def gravity(self, theta: np.ndarray) -> np.ndarray:
+        """The reduced G(theta) (3,) [N m]."""
+        return self.dynamics(theta, np.zeros(3))[2]
+
+    def coriolis_matrix(self, theta: np.ndarray, theta_dot: np.ndarray) -> np.ndarray:
+        """The Coriolis matrix C(theta, theta_dot) (3, 3) [N m s/rad], Christoffel's.
+
+        C theta_dot is the Coriolis and centrifugal torque of :meth:`dynamics`, and
+        M_dot - 2 C is skew-symmetric. The reduced system is Lagrangian in theta, so its
+        Coriolis torque c(w) is a quadratic form whose Christoffel symbols are symmetric in
+        their first two indices: C e_j is that form's polarisation,
+        (c(theta_dot + e_j) - c(theta_dot - e_j)) / 4, exact for a quadratic.
+        """
+        theta_dot = _check_theta(theta_dot)
+        return coriolis_by_polarisation(lambda w: self.dynamics(theta, w)[1], theta_dot)
+
     def inverse_dynamics(self, theta: np.ndarray, theta_dot: np.ndarray,
                          theta_ddot: np.ndarray) -> np.ndarray:
         """Joint torques tau from Eq. (1) with no friction: M theta_ddot + C theta_dot + G."""
@@ -538,3 +558,13 @@ def require_regular_tree(model: DeltaModel) -> None:
                          "its tree mass matrix is singular (massless links), so "
                          "constraintDynamics cannot run it as a plant; use the distributed "
                          "mass model as the plant (the lumped one can be a controller's model)")
+
+
+def coriolis_by_polarisation(coriolis, theta_dot: np.ndarray) -> np.ndarray:
+    """C(theta_dot) from c(w) = C(w) w, a quadratic form in w: its polarisation.
+
+    Column j is (c(theta_dot + e_j) - c(theta_dot - e_j)) / 4 [N m s/rad].
+    """
+    eye = np.eye(len(theta_dot))
+    return np.column_stack([(coriolis(theta_dot + e) - coriolis(theta_dot - e)) / 4.0
+                            for e in eye])

@@ -30,6 +30,9 @@ TREE_FK_AGREEMENT_M = 1e-12  # yourdfpy against Pinocchio link origins [m]
 SYMMETRY_REL = 1e-14  # |M - M^T| / |M|
 ROUND_TRIP_DYNAMICS_REL = 1e-12  # |ID(FD(tau)) - tau| / |tau|
 JACOBIAN_CLOSED_FORM_REL = 1e-10  # Pinocchio J against the closed-form J
+#: Pinocchio's loop-constrained ABA is proximal (mu = 1e-6, 10 iterations): it agrees with
+#: constraintDynamics to a few 1e-9 relative on this tree, bounded here with margin.
+LCABA_VS_CONSTRAINT_DYNAMICS_REL = 1e-7
 KINETIC_ENERGY_REL = 1e-12
 #: M positive definite and well conditioned: bound on lambda_max / lambda_min.
 MASS_MATRIX_CONDITION = 1e8
@@ -163,6 +166,25 @@ def _yourdfpy_agreement(text: str, model: DeltaModel, q: np.ndarray) -> float:
     return worst
 
 
+class _Lcaba:
+    """``pin.lcaba`` (Pinocchio's loop-constrained ABA) on a model's tree and closures."""
+
+    def __init__(self, model: DeltaModel) -> None:
+        self.model = model
+        self.data = model.model.createData()
+        self.datas = pin.StdVec_RigidConstraintData()
+        for cm in model.constraint_models:
+            self.datas.append(cm.createData())
+        pin.computeJointMinimalOrdering(model.model, self.data, model.constraint_models)
+        self.prox = pin.ProximalSettings(1e-12, 1e-6, 10)
+
+    def __call__(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        tau_tree = np.zeros(self.model.model.nv)
+        tau_tree[self.model.idx_act] = tau
+        return pin.lcaba(self.model.model, self.data, q, v, tau_tree,
+                         self.model.constraint_models, self.datas, self.prox)
+
+
 def run_model_check(n: int = 1000, seed: int = 0, params: DeltaParameters | None = None
                     ) -> ModelCheckReport:
     """Run every check over ``n`` seeded random states of the Table II robot (or ``params``).
@@ -190,6 +212,7 @@ def run_model_check(n: int = 1000, seed: int = 0, params: DeltaParameters | None
         worst[key] = max(worst.get(key, 0.0), float(value))
 
     h = FD_STEP
+    lcaba = _Lcaba(dist)
     for k, (theta, w, tau) in enumerate(states):
         ml, cl, gl = lump.dynamics(theta, w)
         mc, cc, gc = closed.dynamics(theta, w)
@@ -204,6 +227,7 @@ def run_model_check(n: int = 1000, seed: int = 0, params: DeltaParameters | None
         state = dist.full_state(theta, w)
         ddq = dist.constraint_dynamics(state.q, state.v, tau)
         note("b", _rel(dist.forward_dynamics(theta, w, tau), ddq[dist.idx_act]))
+        note("lcaba", _rel(lcaba(state.q, state.v, tau), ddq))
         note("closure", state.closure_residual)
         note("ik_fk", np.max(np.abs(dist.inverse_kinematics(dist.forward_kinematics(theta))
                                     - theta)))
@@ -251,6 +275,8 @@ def run_model_check(n: int = 1000, seed: int = 0, params: DeltaParameters | None
             LUMPED_VS_CLOSED_FORM_REL),
         req("b", "(b) reduced dynamics vs pin.constraintDynamics: theta_ddot, relative",
             REDUCED_VS_CONSTRAINT_DYNAMICS_REL),
+        req("lcaba", "pin.lcaba (loop-constrained ABA, proximal) vs pin.constraintDynamics: "
+                     "tree accelerations, relative", LCABA_VS_CONSTRAINT_DYNAMICS_REL),
         info("c_M", "(c) distributed vs lumped model: M, relative (model error)"),
         info("c_C", "(c) distributed vs lumped model: C theta_dot, relative (model error)"),
         info("c_G", "(c) distributed vs lumped model: G, relative (model error)"),

@@ -24,6 +24,8 @@ from .chain import (
 from .multirate import FRICTION_BAND, FRICTION_REFINE, FRICTION_RESOLUTION, FRICTION_STEPS
 
 BACKENDS = ("auto", "native", "python")
+#: Where the sampled loop runs (see SimulationSettings.loop).
+LOOPS = ("auto", "native", "python")
 
 
 @dataclass(frozen=True)
@@ -102,6 +104,11 @@ class SimulationSettings:
             (0.5), within the cap ``friction_refine``.
         backend: ``auto`` (the compiled kernel when it can be built, else Python),
             ``native`` or ``python``; both run the same scheme.
+        loop: where the sampled loop (sensor chain, controller, actuator chain, plant,
+            guards, logging) runs: ``auto`` (compiled, :mod:`.compiled`, where the
+            controller has a C form and the plant is the kernel's; else Python),
+            ``native`` (compiled, or an error saying why not) or ``python``. Both give the
+            same records; the run's ``config["loop"]`` says which ran.
         noise_variance: variance of the Gaussian noise on each measured angle [rad^2]
             (Section 6: 0.001; 0 for none).
         seed: seed of the noise generator.
@@ -134,6 +141,8 @@ class SimulationSettings:
     friction_band: float = FRICTION_BAND
     friction_resolution: float = FRICTION_RESOLUTION
     backend: str = "auto"
+    loop: str = param("auto", "-", LOOPS, "where the sampled loop runs: compiled where it "
+                      "can (auto), native or python")
     noise_variance: float = param(1e-3, "rad^2", (0.0, 1e-2),
                                   "variance of the angle noise")  # Section 6
     seed: int = 0
@@ -174,6 +183,8 @@ class SimulationSettings:
             raise ParameterError("friction_band", self.friction_band, "a non-negative number")
         if self.backend not in BACKENDS:
             raise ParameterError("backend", self.backend, f"one of {BACKENDS}")
+        if self.loop not in LOOPS:
+            raise ParameterError("loop", self.loop, f"one of {LOOPS}")
         if not (math.isfinite(self.noise_variance) and self.noise_variance >= 0):
             raise ParameterError("noise_variance", self.noise_variance,
                                  "a non-negative variance in rad^2")

@@ -42,6 +42,7 @@ from ..robot.kinematics import SINGULARITY_CONDITION_BOUND
 from ..robot.parameters import FrictionParameters
 from ..trajectories import Circle, JointReference, Trajectory, joint_reference
 from .chain import Actuator, Sensor
+from .compiled import CompiledLoop, choose_loop
 from .outcome import PeriodOutcome
 from .plants import check_plant, make_plant, period_call
 from .result import SimulationResult
@@ -104,7 +105,7 @@ def _reference(trajectory: Trajectory | JointReference | None, model: RobotModel
 
 def _run_record(label: str, controller: Controller, settings: SimulationSettings,
                 model: RobotModel, friction: FrictionParameters, trajectory: object,
-                inertia: np.ndarray, backend: str, integration: dict) -> dict:
+                inertia: np.ndarray, backend: str, integration: dict, loop: str) -> dict:
     """What a run's ``config`` records: who ran, on what, how."""
     traj_info = (trajectory.describe() if isinstance(trajectory, Trajectory)
                  else Circle().describe() if trajectory is None else {"name": "joint_reference"})
@@ -124,6 +125,7 @@ def _run_record(label: str, controller: Controller, settings: SimulationSettings
         "known_inertia_kg_m2": inertia.tolist(),
         "versions": versions(),
         "plant_backend": backend,
+        "loop": loop,
         "integration": integration,
     }
 
@@ -289,8 +291,10 @@ def simulate(plant_model: RobotModel, controller: Controller,
     # A plant with an integrator of its own (MuJoCo's) describes it; ours follow plan.
     integration = plant.integration_info() if hasattr(plant, "integration_info") else plan
     label = label or controller.name
+    controller.reset(settings.sample_period)  # before the loop is chosen: it builds its terms
+    loop_kind = choose_loop(settings, controller, plant)
     config = _run_record(label, controller, settings, plant_model, friction, trajectory,
-                         inertia, backend, integration)
+                         inertia, backend, integration, loop_kind)
     out = SimulationResult.empty(len(t), config, n_joints)
     sensor = Sensor(settings, measurement_noise(settings, len(t), n_joints))
     actuator = Actuator(settings, n_joints)
@@ -301,9 +305,10 @@ def simulate(plant_model: RobotModel, controller: Controller,
     start = (trajectory.initial_theta(plant_model.geometry)
              if isinstance(trajectory, Trajectory) and hasattr(plant_model, "geometry") else None)
     state = plant_model.full_state(_initial_theta(settings, n_joints, start))
-    controller.reset(settings.sample_period)
     bar = Progress(label, len(t), progress, unit="sample", fractions=(1.0,))
-    loop = _Loop(out, controller, plant_model, settings, advance, steps, sensor, actuator)
+    loop = (CompiledLoop(out, controller, plant_model, settings, plant, integration, sensor,
+                         actuator) if loop_kind == "native"
+            else _Loop(out, controller, plant_model, settings, advance, steps, sensor, actuator))
 
     def finish(n: int) -> SimulationResult:
         if actuator.limit is not None:

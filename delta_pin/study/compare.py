@@ -12,9 +12,11 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..console import note
 from ..exceptions import ParameterError
 from ..reports.animation import write_animation
 from .config import StudyConfig
+from .provenance import override_notes
 from .records import check_folder_study, stored_records
 from .replay import replay
 from .report import write_study_report
@@ -55,6 +57,8 @@ def compare_study(config: StudyConfig, out: str | Path, workers: int = 1,
         find_task(config, animate)
     if tune_first is not None:
         config = tune_first(config)
+    for text in override_notes(config):  # said before any run, and again in the report
+        note(f"{config.name}: {text}")
     if report_only:
         check_folder_study(config, out)
         records = stored_records(config, out)

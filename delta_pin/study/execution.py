@@ -10,8 +10,8 @@ from functools import lru_cache
 import numpy as np
 
 from ..analysis.metrics import compute_metrics
-from ..controllers import ControllerContext, ControllerSpec
-from ..exceptions import ConfigError, DeltaPinError
+from ..controllers import Controller, ControllerContext, ControllerSpec
+from ..exceptions import ConfigError, DeltaPinError, ParameterError
 from ..robot.parameters import FrictionParameters
 from ..robot.robot_file import RobotSpec
 from ..simulation.settings import SimulationSettings
@@ -19,7 +19,7 @@ from ..simulation.simulator import simulate
 from ..trajectories import Trajectory, joint_reference
 from .config import DEFAULT_SETUP, StudyConfig, StudySetup
 from .sweeps import task_settings
-from .tasks import RunTask, iter_tasks, task_dict
+from .tasks import RunTask, iter_tasks, nominal_task, task_dict
 
 
 @lru_cache(maxsize=16)
@@ -65,6 +65,24 @@ def _context(task: RunTask, setup: StudySetup, plant, plant_friction: FrictionPa
                              belief_parameters=belief, friction=robot.friction_parameters,
                              plant_model=plant, plant_friction=plant_friction,
                              belief_urdf=robot.urdf)
+
+
+def nominal_controller(config: StudyConfig, label: str) -> tuple[Controller, float]:
+    """``label``'s controller at the study's nominal point, and its sample period [s].
+
+    Raises:
+        ParameterError: for a label that is not one of the study's controllers.
+
+    """
+    if label not in config.controllers:
+        raise ParameterError("--controller", label, f"one of the study's controllers "
+                                                    f"{list(config.controllers)}")
+    task = nominal_task(config, label, config.seed, f"nominal-{label}")
+    setup = config.setup
+    plant = setup.robot.nominal_model
+    controller = controller_spec(task, setup).build(
+        _context(task, setup, plant, setup.robot.friction_parameters))
+    return controller, task.sample_period
 
 
 def check_controllers(config: StudyConfig) -> None:
@@ -145,6 +163,7 @@ def execute(task: RunTask, setup: StudySetup | None = None) -> dict:
         try:
             result, _ = simulate_task(task, setup)
             record["plant_backend"] = result.config["plant_backend"]
+            record["loop"] = result.config["loop"]
             if "saturated_samples" in result.config:  # a run under a torque limit
                 record["saturated_samples"] = result.config["saturated_samples"]
             record["metrics"] = compute_metrics(result).to_dict()

@@ -13,13 +13,16 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-import matplotlib
+import matplotlib.style
 import numpy as np
 
 from ..io.files import write_atomically
-from ..reports.document import plant_backend_text, write_markdown_and_html
-from ..reports.figure import save_as, subplots
+from ..reports.document import loop_text, plant_backend_text, write_markdown_and_html
+from ..reports.figure import save, subplots
 from .config import StudyConfig
+from .provenance import chain_text, gains_text, override_notes, robot_text, seeds_text
+from .statistics import study_statistics
+from .statistics_report import statistics_section
 from .tasks import RunTask, describe_task, used_optional
 
 HEADLINE = "ee_error_rms_last_second_mm"
@@ -106,6 +109,7 @@ def write_results_csv(records: list[dict], path: Path) -> Path:
         _flat("", r["metrics"] or {}, row)
         row["error"] = r["error"] or ""
         row["plant_backend"] = r.get("plant_backend") or ""
+        row["loop"] = r.get("loop") or ""
         if saturation:
             row["saturated_samples"] = r.get("saturated_samples", "")
         rows.append(row)
@@ -122,32 +126,70 @@ def write_results_csv(records: list[dict], path: Path) -> Path:
 _MARKERS = ("o", "s", "^", "D", "v", "P", "X", "<", ">", "*", "h", "p", "8")
 
 
-def controller_colours(controllers: tuple[str, ...]) -> dict[str, tuple]:
-    """One distinct colour per controller.
+#: Tableau's colour-blind-safe ten (matplotlib's ``tableau-colorblind10`` style).
+PALETTE = tuple(matplotlib.style.library["tableau-colorblind10"]["axes.prop_cycle"]
+                .by_key()["color"])
+#: Line styles that tell apart controllers sharing a colour (the eleventh onwards).
+_LINE_STYLES = ("-", "--", ":", "-.")
 
-    tab10's ten colours first, then tab20's light shades only beyond ten: tab20 alone
-    pairs each colour with a lighter twin (dark and light orange), which read as one.
+
+def controller_colours(controllers: tuple[str, ...]) -> dict[str, str]:
+    """One colour per controller, the same in every figure of a report.
+
+    A colour-blind-safe palette of ten; beyond ten the colours repeat with another line
+    style (:func:`controller_styles`) and marker.
     """
-    strong = matplotlib.colormaps["tab10"].colors
-    light = matplotlib.colormaps["tab20"].colors[1::2]
-    palette = list(strong) + list(light)
-    return {c: palette[i % len(palette)] for i, c in enumerate(controllers)}
+    return {c: PALETTE[i % len(PALETTE)] for i, c in enumerate(controllers)}
+
+
+def controller_styles(controllers: tuple[str, ...]) -> dict[str, dict]:
+    """The line style that goes with :func:`controller_colours` (solid for the first ten)."""
+    return {c: {"ls": _LINE_STYLES[(i // len(PALETTE)) % len(_LINE_STYLES)]}
+            for i, c in enumerate(controllers)}
+
+
+#: A cell's mean gets an interval only from this many finished runs: Student's t at two
+#: runs (12.7 standard errors) draws a band that says nothing and swamps a log axis.
+MIN_RUNS_FOR_INTERVAL = 3
+
+
+def _interval(cell: Cell) -> float:
+    """A cell's 95% half-width where its runs support one (NaN otherwise)."""
+    return cell.ci if len(cell.values) >= MIN_RUNS_FOR_INTERVAL else math.nan
 
 
 def _sweep_figure(all_cells: list[Cell], config: StudyConfig, sweep, colour: dict,
                   out: Path) -> tuple[str, str]:
-    """The headline error of every controller along one axis of the study."""
+    """The headline error of every controller along one axis of the study.
+
+    A continuous factor (a mass error, a period) as lines with 95% bands; a categorical one
+    (paths, grid cells) as dots with 95% bars, side by side, no line across categories.
+    """
     fig, ax = subplots(figsize=(9, 5.5))
     categorical = bool(sweep.labels)  # trajectories and grid cells: one tick each
-    for controller in config.controllers:
+    style = controller_styles(config.controllers)
+    n = len(config.controllers)
+    for k, controller in enumerate(config.controllers):
         cs = sorted((c for c in all_cells if c.kind == sweep.kind
                      and c.controller == controller), key=lambda c: c.level_index)
-        x = np.arange(len(cs)) if categorical else np.array([c.level for c in cs])
         mean = np.array([c.mean for c in cs])
-        ci = np.nan_to_num(np.array([c.ci for c in cs]))
-        ax.plot(x, mean, "o-", color=colour[controller], label=controller, lw=1.2, ms=4)
-        ax.fill_between(x, np.maximum(mean - ci, 1e-3), mean + ci, color=colour[controller],
-                        alpha=0.15)
+        ci = np.array([_interval(c) for c in cs])
+        marker = _MARKERS[k % len(_MARKERS)]
+        if categorical:
+            x = np.array([c.level_index for c in cs]) + 0.7 * ((k + 0.5) / n - 0.5)
+            upper = np.where(np.isfinite(ci), ci, 0.0)
+            lower = np.minimum(upper, 0.9 * np.nan_to_num(mean))  # above 0 on the log axis
+            ax.errorbar(x, mean, yerr=[lower, upper], fmt=marker, color=colour[controller],
+                        ms=4, elinewidth=1, capsize=2, label=controller)
+            continue
+        x = np.array([c.level for c in cs])
+        ax.plot(x, mean, marker=marker, color=colour[controller], label=controller, lw=1.2,
+                ms=4, **style[controller])
+        band = np.isfinite(ci)
+        if band.any():
+            ax.fill_between(x, np.where(band, np.maximum(mean - ci, 0.1 * mean), np.nan),
+                            np.where(band, mean + ci, np.nan), color=colour[controller],
+                            alpha=0.12, lw=0)
     ax.axhline(config.tolerance_mm, color="k", ls=":", lw=1, label="tolerance")
     ax.set_yscale("log")
     top = ax.get_ylim()[1]
@@ -165,12 +207,12 @@ def _sweep_figure(all_cells: list[Cell], config: StudyConfig, sweep, colour: dic
     ax.set_ylabel("platform error RMS, last second [mm]")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7, ncol=2)
-    ax.set_title(f"Error against {sweep.kind} (mean over {config.replicates} draws, "
-                 "95% confidence band; x on top: every run stopped)", fontsize=10)
-    fig.tight_layout()
-    name = f"error_{sweep.kind}.png"
-    save_as(fig, out / name, dpi=110)
-    return name, f"Error against {sweep.kind}"
+    ax.set_title(f"Error against {sweep.kind}: mean over {config.replicates} draws, 95% "
+                 f"interval where a cell has {MIN_RUNS_FOR_INTERVAL}+ finished runs; x on "
+                 "top: every run stopped", fontsize=9)
+    name = f"error_{sweep.kind}"
+    save(fig, out, name, ("png", "pdf"), dpi=110)
+    return f"{name}.png", f"Error against {sweep.kind}"
 
 
 def _heatmap(all_cells: list[Cell], config: StudyConfig, out: Path) -> tuple[str, str]:
@@ -192,11 +234,11 @@ def _heatmap(all_cells: list[Cell], config: StudyConfig, out: Path) -> tuple[str
     for i in range(grid.shape[0]):
         for j in range(grid.shape[1]):
             if np.isfinite(grid[i, j]):
-                ax.text(j, i, f"{grid[i, j]:.1f}", ha="center", va="center", fontsize=6)
+                ax.text(j, i, f"{grid[i, j]:.1f}", ha="center", va="center", fontsize=7,
+                        color="white" if abs(grid[i, j] - 0.5) > 0.35 else "black")
     fig.colorbar(im, ax=ax, label=f"share of runs within {config.tolerance_mm:g} mm")
     ax.set_title("Where each controller stays within tolerance", fontsize=10)
-    fig.tight_layout()
-    save_as(fig, out / "heatmap.png", dpi=110)
+    save(fig, out, "heatmap", ("png", "pdf"), dpi=110)
     return "heatmap.png", "Within-tolerance heat map"
 
 
@@ -220,8 +262,7 @@ def _cost_figure(all_cells: list[Cell], config: StudyConfig, colour: dict, out: 
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8, loc="center left", bbox_to_anchor=(1.01, 0.5), frameon=False)
     ax.set_title("What each controller costs in torque and chattering", fontsize=10)
-    fig.tight_layout()
-    save_as(fig, out / "cost.png", dpi=110)
+    save(fig, out, "cost", ("png", "pdf"), dpi=110)
     return "cost.png", "Torque and chattering cost"
 
 
@@ -292,6 +333,11 @@ def write_study_report(records: list[dict], config: StudyConfig, out: str | Path
     figures = _figures(all_cells, config, out)
     paths += [out / name for name, _ in figures]
     rank = ranking(all_cells, config)
+    how_sure, stats_paths = statistics_section(
+        study_statistics(records, HEADLINE, config.controllers, seed=config.seed),
+        controller_colours(config.controllers), controller_styles(config.controllers),
+        config.tolerance_mm, out)
+    paths += stats_paths
     failed = sum(r["error"] is not None for r in records)
     partial = ([("p", f"**Partial:** {len(records)} of the {planned} planned runs had finished "
                       "when this report was written; cells without runs are left out.")]
@@ -306,13 +352,18 @@ def write_study_report(records: list[dict], config: StudyConfig, out: str | Path
               f"Headline metric: platform error RMS in the last second; tolerance "
               f"{config.tolerance_mm:g} mm. Every row of `results.csv` is one run. "
               + plant_backend_text({r.get("plant_backend") for r in records
-                                    if r.get("plant_backend")}, kernel_error())),
+                                    if r.get("plant_backend")}, kernel_error())
+              + " " + loop_text({r.get("loop") for r in records if r.get("loop")})),
         ("h2", "Ranking"),
         ("table", ["rank", "controller", "share of runs within tolerance", "median error [mm]",
                    "worst cell mean [mm]", "runs stopped", "torque RMS [N·m]",
                    "chattering [N·m]"], rank),
-        ("h2", "Controllers"),
-        ("ul", [f"{c}: {config.describe_controller(c)}" for c in config.controllers]),
+        *how_sure,
+        ("h2", "What was run"),
+        ("ul", [robot_text(config), chain_text(config), seeds_text(config),
+                *(f"Note: {n}." for n in override_notes(config))]),
+        ("h2", "Controllers, their gains and where they came from"),
+        ("ul", [gains_text(config, c) for c in config.controllers]),
         ("h2", "Sweeps"),
         ("ul", [f"{s.kind}: {s.axis_label}; levels "
                 f"{'; '.join(s.label(i) for i in range(len(s.levels)))}"

@@ -154,6 +154,8 @@ register_sweep(setting_sweep("encoder_counts", "encoder_counts", integer=True))
 register_sweep(setting_sweep("measurement_delay", "measurement_delay", integer=True))
 register_sweep(setting_sweep("torque_limit", "torque_limit"))
 register_sweep(setting_sweep("actuator_bandwidth", "actuator_bandwidth"))
+# Where the loop runs (compiled or Python): the same records, a check of it as a factor.
+register_sweep(setting_sweep("loop", "loop"))
 
 __all__ = ["SWEEPS", "Draws", "SweepKind", "nominal_factors", "register_sweep",
            "setting_sweep", "task_settings"]

@@ -68,6 +68,7 @@ class RunTask:
     measurement_delay: int = 0
     torque_limit: float | tuple[float, ...] | None = None
     actuator_bandwidth: float | None = None
+    loop: str = "auto"
 
     @classmethod
     def from_dict(cls, data: dict) -> RunTask:
@@ -81,7 +82,7 @@ class RunTask:
 #: The fields left out of a record while at these values (a study that does not use them
 #: reads as before they existed).
 _OPTIONAL = {"gains": (), "cell": "", "encoder_counts": None, "measurement_delay": 0,
-             "torque_limit": None, "actuator_bandwidth": None}
+             "torque_limit": None, "actuator_bandwidth": None, "loop": "auto"}
 
 
 def _drop_unused(d: dict, keep: frozenset = frozenset()) -> dict:

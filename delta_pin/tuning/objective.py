@@ -4,8 +4,15 @@ A trial runs the controller at the study's nominal point (its robot, path, noise
 and scheme; no payload, no mismatch) once per seed. The seeds are the same for every trial
 and every controller (common random numbers), so trials differ only in their gains. The
 error objective is the last-second platform-error RMS averaged over the seeds [mm]. A run
-that stops, or whose torque exceeds the motors' limit (the URDF's ``effort``), fails the
-trial: its objectives are the stated penalties, so the optimiser learns to avoid it.
+that stops fails the trial: its objectives are the stated penalties, so the optimiser
+learns to avoid it.
+
+The motors' limit (the URDF's ``effort``) is a constraint, not a cliff: a trial keeps its
+measured objectives and records its torque excess, max over seeds and joints of
+peak / limit - 1 (feasible at or below 0). The trial hands it to Optuna
+(``Trial.set_constraint``), whose TPE ranks infeasible trials by how far they exceed, so
+the landscape the sampler sees has no step at the limit; the tuned result is the best
+feasible trial.
 """
 
 from __future__ import annotations
@@ -57,6 +64,8 @@ class TrialOutcome:
     values: tuple[float, ...]
     errors_mm: tuple[float, ...]
     failure: str | None
+    torque_excess: float = 0.0  # max over seeds and joints of peak / limit - 1 [-]
+    over_limit: str | None = None  # the worst excess in words, when above the limit
 
     @property
     def mean_error_mm(self) -> float:
@@ -70,6 +79,8 @@ def evaluate(config: StudyConfig, spec: ControllerSpec, seeds: tuple[int, ...],
     setup = dataclasses.replace(config.setup, controllers=tuple(
         s for s in config.setup.controllers if s.label != spec.label) + (spec,))
     errors, torques, chatter, failure = [], [], [], None
+    excess, over_limit = -math.inf, None
+    limited = np.isfinite(limit)  # an infinite limit is none; a zero one is exceeded by any
     for seed in seeds:
         record = execute(nominal_task(config, spec.label, seed,
                                       f"tune-{spec.label}-{seed}"), setup)
@@ -78,11 +89,15 @@ def evaluate(config: StudyConfig, spec: ControllerSpec, seeds: tuple[int, ...],
             failure = f"seed {seed}: {record['error'] or 'no metrics'}"
             break
         peak = np.asarray(metrics["torque_peak"])
-        if np.any(peak > limit):
-            j = int(np.argmax(peak - limit))
-            failure = (f"seed {seed}: joint {j + 1} torque {peak[j]:.3g} N m exceeds the "
-                       f"motor limit {limit[j]:.3g} N m")
-            break
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.where(limited, np.divide(peak, limit), 0.0) - 1.0
+        ratio = np.where(np.isnan(ratio), -1.0, ratio)  # 0 / 0: no torque against no limit
+        j = int(np.argmax(ratio))
+        if ratio[j] > excess:
+            excess = float(ratio[j])
+            if excess > 0:
+                over_limit = (f"seed {seed}: joint {j + 1} torque {peak[j]:.3g} N m exceeds "
+                              f"the motor limit {limit[j]:.3g} N m")
         errors.append(float(metrics["ee_error_rms_last_second_mm"]))
         torques.append(float(max(metrics["torque_rms"])))
         chatter.append(float(np.mean(metrics["chattering_index"])))
@@ -91,7 +106,8 @@ def evaluate(config: StudyConfig, spec: ControllerSpec, seeds: tuple[int, ...],
                             failure or "non-finite error")
     measured = {"error": float(np.mean(errors)), "torque": float(np.mean(torques)),
                 "chattering": float(np.mean(chatter))}
-    return TrialOutcome(tuple(measured[o] for o in objectives), tuple(errors), None)
+    return TrialOutcome(tuple(measured[o] for o in objectives), tuple(errors), None,
+                        min(excess, 1e300), over_limit)  # a zero limit: a finite excess
 
 
 def mean_ci95(values: tuple[float, ...]) -> tuple[float, float]:

@@ -15,8 +15,9 @@ import warnings
 from pathlib import Path
 
 from ..reports.document import write_markdown_and_html
-from ..reports.figure import subplots
-from .tuner import TuningResult
+from ..reports.figure import save, subplots
+from .repeats import RepeatedTuning
+from .tuner import TuningResult, feasible, torque_constraint
 
 #: TOML can hold these as they are.
 _PLAIN = (bool, int, float, str)
@@ -36,21 +37,28 @@ def _toml_value(value: object) -> str:
     raise TypeError(f"{value!r} cannot be written as TOML")
 
 
-def provenance(result: TuningResult) -> dict[str, object]:
-    """The ``tuned`` sub-table: where the parameters came from."""
+def provenance(result: TuningResult, repeats: RepeatedTuning | None = None
+               ) -> dict[str, object]:
+    """The ``tuned`` sub-table: where the parameters came from (and the repeats' spread)."""
     plan = result.plan
     best, half = result.best_error_ci()
     hand, hand_half = result.hand_rule_error_ci()
-    return {"objective": ",".join(plan.objectives), "error_mm": best,
-            "error_ci95_mm": half, "hand_rule_error_mm": hand,
-            "hand_rule_error_ci95_mm": hand_half,
-            "hand_rule_failure": result.hand_rule_failure or "", "trials": len(result.trials),
-            "seeds": list(plan.seeds), "sampler_seed": plan.seed,
-            "parameters": [d.name for d in plan.dimensions],
-            "source": f"delta-pin tune --controller {plan.label} ({plan.study_name})"}
+    out: dict[str, object] = {
+        "objective": ",".join(plan.objectives), "error_mm": best, "error_ci95_mm": half,
+        "hand_rule_error_mm": hand, "hand_rule_error_ci95_mm": hand_half,
+        "hand_rule_failure": result.hand_rule_failure or "", "trials": len(result.trials),
+        "seeds": list(plan.seeds), "sampler_seed": plan.seed,
+        "parameters": [d.name for d in plan.dimensions],
+        "source": f"delta-pin tune --controller {plan.label} ({plan.study_name})"}
+    if repeats is not None and len(repeats.results) > 1:
+        out.update({"repeats": len(repeats.results),
+                    "repeat_sampler_seeds": [r.plan.seed for r in repeats.results],
+                    "repeat_errors_mm": list(repeats.scores),
+                    "repeat_error_sd_mm": repeats.spread()["sd"]})
+    return out
 
 
-def tuned_fragment(result: TuningResult) -> str:
+def tuned_fragment(result: TuningResult, repeats: RepeatedTuning | None = None) -> str:
     """The ``[controllers.<label>]`` fragment of the best parameters."""
     plan = result.plan
     spec = plan.config.setup.controller(plan.label)
@@ -61,7 +69,7 @@ def tuned_fragment(result: TuningResult) -> str:
     lines += [f"{k} = {_toml_value(v)}" for k, v in params.items() if isinstance(v, _PLAIN)]
     lines.append("")
     lines.append(f"[controllers.{plan.label}.tuned]")
-    lines += [f"{k} = {_toml_value(v)}" for k, v in provenance(result).items()]
+    lines += [f"{k} = {_toml_value(v)}" for k, v in provenance(result, repeats).items()]
     return "\n".join(lines) + "\n"
 
 
@@ -71,26 +79,38 @@ def write_trials_csv(result: TuningResult, path: Path) -> Path:
     objectives = list(result.plan.objectives)
     with open(path, "w", newline="") as fh:
         writer = csv.writer(fh)
-        writer.writerow(["number", "state", *names, *objectives, "errors_mm", "failure"])
+        writer.writerow(["number", "state", *names, *objectives, "errors_mm",
+                         "torque_excess", "failure"])
         for t in result.trials:
             values = t.values or [math.nan] * len(objectives)
             writer.writerow([t.number, t.state.name, *(repr(t.params.get(n)) for n in names),
                              *(repr(v) for v in values),
                              " ".join(repr(e) for e in t.user_attrs.get("errors_mm", [])),
-                             t.user_attrs.get("failure") or ""])
+                             repr(torque_constraint(t)[0]),
+                             t.user_attrs.get("failure") or t.user_attrs.get("over_limit")
+                             or ""])
     return path
 
 
 def _save(fig, ax, out: Path, name: str, caption: str, title: str, legend: bool = True
           ) -> tuple[str, str]:
-    """Finish a figure (grid, legend, title), write it as PNG, close it."""
+    """Finish a figure (grid, legend, title), write it as PNG and PDF (``name`` the PNG)."""
     ax.grid(alpha=0.3, which="both")
     if legend:
         ax.legend(fontsize=8)
     ax.set_title(title, fontsize=10)
-    fig.tight_layout()
-    fig.savefig(out / name, dpi=110)
+    save(fig, out, name.removesuffix(".png"), ("png", "pdf"), dpi=110)
     return name, caption
+
+
+def best_so_far(result: TuningResult):
+    """Trial numbers and the lowest error so far among trials within the limit [mm]."""
+    import numpy as np
+
+    numbers = np.array([t.number for t in result.trials])
+    eligible = np.array([t.values[0] if t.values and not t.user_attrs.get("failure")
+                         and feasible(t) else np.inf for t in result.trials])
+    return numbers, np.minimum.accumulate(eligible)
 
 
 def _figures(result: TuningResult, out: Path) -> list[tuple[str, str]]:
@@ -102,14 +122,19 @@ def _figures(result: TuningResult, out: Path) -> list[tuple[str, str]]:
     numbers = np.array([t.number for t in result.trials])
     errors = np.array([t.values[0] if t.values else np.nan for t in result.trials])
     failed = np.array([bool(t.user_attrs.get("failure")) for t in result.trials])
+    over = np.array([not feasible(t) for t in result.trials]) & ~failed
+    fine = ~failed & ~over
     fig, ax = subplots(figsize=(8, 4.5))
-    ax.semilogy(numbers[~failed], errors[~failed], "o", ms=4, label="trial")
+    ax.semilogy(numbers[fine], errors[fine], "o", ms=4, label="trial")
+    if over.any():
+        ax.semilogy(numbers[over], errors[over], "^", ms=4, color="tab:orange",
+                    label="over the torque limit (not eligible)")
     if failed.any():
         ax.semilogy(numbers[failed], errors[failed], "x", color="tab:red",
                     label="failed (penalty)")
-    ax.semilogy(numbers, np.minimum.accumulate(np.where(np.isnan(errors), np.inf, errors)),
-                "k-", lw=1.2, label="best so far")
-    if not result.hand_rule_failure:
+    ax.semilogy(*best_so_far(result), "k-", lw=1.2, drawstyle="steps-post",
+                label="best so far (within the limit)")
+    if not result.hand_rule.user_attrs.get("failure"):
         ax.axhline(result.hand_rule.values[0], color="tab:gray", ls=":", label="hand rule")
     ax.set_xlabel("trial")
     ax.set_ylabel("last-second platform error RMS, mean over seeds [mm]")
@@ -149,19 +174,61 @@ def _figures(result: TuningResult, out: Path) -> list[tuple[str, str]]:
     return figures
 
 
-def write_tuning(result: TuningResult, out: str | Path, command: str = "delta-pin tune"
-                 ) -> list[Path]:
-    """``tuned.toml``, ``trials.csv``, the figures, ``report.md`` and ``report.html``."""
+def _repeat_figure(repeats: RepeatedTuning, out: Path) -> tuple[str, str]:
+    """Each repeat's best-so-far curve on one axis: convergence, and what the seed moves."""
+    best = repeats.best
+    fig, ax = subplots(figsize=(8, 4.5))
+    for result in repeats.results:
+        numbers, curve = best_so_far(result)
+        ax.semilogy(numbers - numbers[0], curve, lw=1.6 if result is best else 1.0,
+                    drawstyle="steps-post", label=f"sampler seed {result.plan.seed}"
+                    f"{' (kept)' if result is best else ''}")
+    if not best.hand_rule.user_attrs.get("failure"):
+        ax.axhline(best.hand_rule.values[0], color="tab:gray", ls=":", label="hand rule")
+    ax.set_xlabel("trials run")
+    ax.set_ylabel("best last-second platform error RMS so far [mm]")
+    return _save(fig, ax, out, "convergence.png", "Convergence under each sampler seed",
+                 f"{best.plan.label}: {len(repeats.results)} repeats of "
+                 f"{best.plan.trials} trials")
+
+
+def _repeat_blocks(repeats: RepeatedTuning, figure: tuple[str, str]) -> list[tuple]:
+    spread = repeats.spread()
+    names = [d.name for d in repeats.best.plan.dimensions]
+    rows = [[str(r.plan.seed), *(f"{x:.3f}" for x in r.best_error_ci()),
+             *(f"{r.best_params[n]:.4g}" for n in names),
+             "kept" if r is repeats.best else ""] for r in repeats.results]
+    return [("h2", "Repeats under other sampler seeds"),
+            ("p", f"The same tuning under {len(repeats.results)} sampler seeds: the tuned "
+                  f"error is {spread['mean']:.3f} ± {spread['sd']:.3f} mm (mean ± SD over "
+                  f"the repeats; {spread['min']:.3f} to {spread['max']:.3f}). The kept "
+                  "parameters are the lowest repeat's, whose score is therefore the "
+                  "optimistic end of that spread."),
+            ("table", ["sampler seed", "tuned error [mm]", "95% CI half-width [mm]", *names,
+                       ""], rows),
+            ("h3", figure[1]), ("img", *figure)]
+
+
+def write_tuning(result: TuningResult | RepeatedTuning, out: str | Path,
+                 command: str = "delta-pin tune") -> list[Path]:
+    """``tuned.toml``, ``trials.csv``, the figures, ``report.md`` and ``report.html``.
+
+    For a :class:`RepeatedTuning`, the kept repeat's, with every repeat's score, their
+    spread and ``convergence.png``.
+    """
     out = Path(out)
+    repeats = result if isinstance(result, RepeatedTuning) else None
+    result = repeats.best if repeats else result
     plan = result.plan
     paths = [out / "tuned.toml"]
-    paths[0].write_text(tuned_fragment(result))
+    paths[0].write_text(tuned_fragment(result, repeats))
     paths.append(write_trials_csv(result, out / "trials.csv"))
     figures = _figures(result, out)
     paths += [out / name for name, _ in figures]
     best, half = result.best_error_ci()
     hand, hand_half = result.hand_rule_error_ci()
     failed = sum(bool(t.user_attrs.get("failure")) for t in result.trials)
+    over = sum(not feasible(t) and not t.user_attrs.get("failure") for t in result.trials)
     rows = [[d.name, f"{d.low:g}", f"{d.high:g}", "log" if d.log else "linear", d.unit,
              f"{result.hand_rule.params[d.name]:.4g}", f"{result.best_params[d.name]:.4g}"]
             for d in plan.dimensions]
@@ -172,11 +239,14 @@ def write_tuning(result: TuningResult, out: str | Path, command: str = "delta-pi
               f"nominal scenario ({plan.config.duration:g} s, noise "
               f"{plan.config.noise_variance:g} rad², path {plan.config.trajectory}) on "
               f"{len(plan.seeds)} noise seeds shared by every trial. Objective: "
-              f"{', '.join(plan.objectives)}; {failed} trials failed (a run stopped or a "
-              "torque exceeded the motors' limit) and scored the penalty."),
+              f"{', '.join(plan.objectives)}; {failed} trials failed (a run stopped) and "
+              f"scored the penalty; {over} exceeded the motors' torque limit (a constraint "
+              "the sampler sees by how far; not eligible as the result)."),
         ("table", ["", "last-second error, mean over seeds [mm]", "95% CI half-width [mm]"],
-         [["hand rule", *((f"fails: {result.hand_rule_failure}", "-")
-                          if result.hand_rule_failure else (f"{hand:.3f}", f"{hand_half:.3f}"))],
+         [["hand rule", *((f"fails: {result.hand_rule_failure}", "-") if math.isnan(hand)
+                          else (f"{hand:.3f}" + (f" (over the limit: {result.hand_rule_failure})"
+                                                 if result.hand_rule_failure else ""),
+                                f"{hand_half:.3f}"))],
           ["tuned", f"{best:.3f}", f"{half:.3f}"]]),
         ("h2", "Parameters"),
         ("table", ["parameter", "low", "high", "scale", "unit", "hand rule", "tuned"], rows),
@@ -187,6 +257,10 @@ def write_tuning(result: TuningResult, out: str | Path, command: str = "delta-pi
                     [[str(t.number), *(f"{v:.4g}" for v in t.values),
                       *(f"{t.params[d.name]:.4g}" for d in plan.dimensions)]
                      for t in result.best])]
+    if repeats and len(repeats.results) > 1:
+        figure = _repeat_figure(repeats, out)
+        paths.append(out / figure[0])
+        blocks += _repeat_blocks(repeats, figure)
     blocks.append(("h2", "Figures"))
     for name, caption in figures:
         blocks += [("h3", caption), ("img", name, caption)]

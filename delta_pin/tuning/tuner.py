@@ -169,6 +169,21 @@ def trial_seed(seed: int, number: int) -> int:
     return int.from_bytes(digest[:4], "little")
 
 
+def torque_constraint(trial) -> tuple[float]:
+    """The trial's torque excess, peak / limit - 1 (feasible at or below 0).
+
+    The objective gives it to Optuna (``Trial.set_constraint``: TPE ranks infeasible trials
+    by it); a trial stored before the limit was a constraint, or one that failed, counts as
+    feasible.
+    """
+    return (float(trial.user_attrs.get("torque_excess", 0.0)),)
+
+
+def feasible(trial) -> bool:
+    """Whether a finished trial kept every joint within the motors' torque limit."""
+    return torque_constraint(trial)[0] <= 0.0
+
+
 def _sampler(plan: TuningPlan):
     import optuna
 
@@ -280,17 +295,39 @@ def _ensure_hand_rule(study, plan: TuningPlan) -> None:
                          for d in plan.dimensions}, user_attrs={HAND_RULE: True})
 
 
+def _earlier_hand_rule(trial) -> bool:
+    """Whether a hand-rule trial numbered before ``trial`` is live or finished."""
+    import optuna
+
+    failed = (optuna.trial.TrialState.FAIL,)
+    return any(t.user_attrs.get(HAND_RULE) and t.number < trial.number and t.state not in failed
+               for t in trial.study.get_trials(deepcopy=False))
+
+
+class _DuplicateHandRule(Exception):
+    """A trial that is a second copy of the hand rule: failed unrun, seen by no sampler."""
+
+
 def _objective(plan: TuningPlan):
     limit = torque_limit(plan.config)
 
     def objective(trial) -> float | tuple[float, ...]:
         trial.set_user_attr("owner", _owner())
+        if trial.user_attrs.get(HAND_RULE) and _earlier_hand_rule(trial):
+            # Two processes started together can each enqueue the hand rule (each looked
+            # before the other wrote); the later copy stops here, drawn by nobody.
+            trial.set_user_attr(HAND_RULE, False)
+            trial.set_user_attr("duplicate_of_hand_rule", True)
+            raise _DuplicateHandRule("a copy of the hand rule enqueued by another process")
         params = {d.name: trial.suggest_float(d.name, d.low, d.high, log=d.log)
                   for d in plan.dimensions}
         outcome = evaluate(plan.config, _spec_for(plan, params), plan.seeds, plan.objectives,
                            limit)
         trial.set_user_attr("errors_mm", list(outcome.errors_mm))
         trial.set_user_attr("failure", outcome.failure)
+        trial.set_user_attr("torque_excess", outcome.torque_excess)
+        trial.set_constraint("torque_excess", outcome.torque_excess)  # TPE's constraint
+        trial.set_user_attr("over_limit", outcome.over_limit)
         return outcome.values[0] if len(outcome.values) == 1 else outcome.values
 
     return objective
@@ -304,7 +341,7 @@ def _work(plan: TuningPlan, worker: int, progress: bool) -> None:
     bar = Progress(f"{plan.label} trials", plan.trials, progress and worker == 0, unit="trial")
     bar.update(len(_finished(study)))
     while len(_finished(study)) < plan.trials:
-        study.optimize(objective, n_trials=1, catch=())
+        study.optimize(objective, n_trials=1, catch=(_DuplicateHandRule,))
         bar.update(min(len(_finished(study)), plan.trials))
     bar.close()
 
@@ -341,30 +378,40 @@ class TuningResult:
         return mean_ci95(tuple(self.best[0].user_attrs["errors_mm"]))
 
     def hand_rule_error_ci(self) -> tuple[float, float]:
-        """The hand rule's error over the same seeds [mm] (NaN when it failed)."""
-        if self.hand_rule_failure:
+        """The hand rule's error over the same seeds [mm] (NaN when a run stopped)."""
+        if self.hand_rule.user_attrs.get("failure"):
             return math.nan, math.nan
         return mean_ci95(tuple(self.hand_rule.user_attrs["errors_mm"]))
 
     @property
     def hand_rule_failure(self) -> str | None:
-        """Why the controller's own parameters failed the nominal point, or None."""
-        return self.hand_rule.user_attrs.get("failure")
+        """Why the controller's own parameters failed the nominal point, or None.
+
+        A run that stopped, or one whose torque exceeded the motors' limit.
+        """
+        attrs = self.hand_rule.user_attrs
+        return attrs.get("failure") or attrs.get("over_limit")
 
     def hand_rule_text(self) -> str:
         """The hand rule's result in words."""
-        if self.hand_rule_failure:
-            return f"fails ({self.hand_rule_failure})"
+        attrs = self.hand_rule.user_attrs
+        if attrs.get("failure"):
+            return f"fails ({attrs['failure']})"
         hand, half = self.hand_rule_error_ci()
-        return f"{hand:.3f} ± {half:.3f} mm"
+        over = f", over the torque limit ({attrs['over_limit']})" if attrs.get("over_limit") \
+            else ""
+        return f"{hand:.3f} ± {half:.3f} mm{over}"
 
 
 def tune(config: StudyConfig, label: str, out: str | Path, trials: int = 30, seeds: int = 3,
          workers: int = 1, storage: str | None = None, objective: str = "error",
          params: tuple[str, ...] | None = None,
          ranges: dict[str, tuple[float, float]] | None = None, seed: int | None = None,
-         progress: bool = True) -> TuningResult:
+         progress: bool = True, study_suffix: str = "") -> TuningResult:
     """Tune ``label`` of ``config`` at its nominal point; trials are stored as they finish.
+
+    ``study_suffix`` is appended to the name the storage keeps the tuning under
+    (``<study>/<label>``), so that repeats can share one storage.
 
     Raises:
         ParameterError: for an unknown label (the message lists the study's), a parameter
@@ -390,7 +437,8 @@ def tune(config: StudyConfig, label: str, out: str | Path, trials: int = 30, see
     out.mkdir(parents=True, exist_ok=True)
     url = storage or f"sqlite:///{(out / 'tuning.db').resolve()}"
     plan = TuningPlan(config, label, dimensions, trials, tuning_seeds(config, seeds), objectives,
-                      url, f"{config.name}/{label}", config.seed if seed is None else seed)
+                      url, f"{config.name}/{label}{study_suffix}",
+                      config.seed if seed is None else seed)
     study = _create(plan, len(objectives))
     _check_same_plan(study, plan)
     abandoned = fail_abandoned(study)
@@ -478,7 +526,7 @@ def _run_workers(plan: TuningPlan, workers: int, progress: bool) -> None:
         # The enqueued hand rule runs here, alone: two workers popping one waiting trial
         # from SQLite can both claim it.
         _quiet_optuna()
-        study.optimize(_objective(plan), n_trials=1, catch=())
+        study.optimize(_objective(plan), n_trials=1, catch=(_DuplicateHandRule,))
     ctx = multiprocessing.get_context("fork" if sys.platform.startswith("linux") else "spawn")
     procs = [ctx.Process(target=_worker_main, args=(plan, k), daemon=True)
              for k in range(1, workers)]
@@ -510,11 +558,13 @@ def result_of(plan: TuningPlan, study) -> TuningResult:
     hand = hands[0]
     others = [t for t in finished if t is not hand][:plan.trials - 1]
     trials = tuple(sorted([hand, *others], key=lambda t: t.number))
-    complete = [t for t in trials if t.user_attrs.get("failure") is None]
+    complete = [t for t in trials if t.user_attrs.get("failure") is None and feasible(t)]
     if not complete:
-        raise TuningError(f"every one of the {len(trials)} trials of {plan.label} failed "
-                          f"(first: {trials[0].user_attrs.get('failure') if trials else '-'}); "
-                          f"the nominal point may be out of reach; the trials are kept in "
+        first = trials[0].user_attrs if trials else {}
+        raise TuningError(f"every one of the {len(trials)} trials of {plan.label} failed or "
+                          f"exceeded the torque limit (first: "
+                          f"{first.get('failure') or first.get('over_limit') or '-'}); the "
+                          f"nominal point may be out of reach; the trials are kept in "
                           f"{plan.storage}")
     if len(plan.objectives) == 1:
         best = (min(complete, key=lambda t: t.value),)
