@@ -165,6 +165,7 @@ def test_two_signals_close_together_end_in_one_line(tmp_path, second, gap):
 # --- 13, 14: planted links, two studies at once -------------------------------------------
 
 
+@pytest.mark.slow
 def test_planted_links_in_the_output_folder_are_never_written_through(tmp_path):
     from delta_pin.study.compare import compare_study
 
@@ -483,6 +484,7 @@ def _raising_parser(exc):
     return parser
 
 
+@pytest.mark.slow
 def test_a_controller_without_a_finished_run_warns_nothing_in_the_report(tmp_path):
     from delta_pin.study.report import ranking_summary, write_study_report
 

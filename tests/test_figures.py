@@ -9,6 +9,8 @@ from _figures import hidden_pixels
 
 from delta_pin.study import parse_config, run_study, write_study_report
 
+pytestmark = pytest.mark.slow  # a study is run and every figure drawn several times
+
 STUDY = {
     "study": {"name": "figures", "duration": 0.3, "replicates": 3, "seed": 3,
               "tolerance_mm": 50.0, "controllers": ["pd_only", "virtual_sensor", "linear_eso"]},

@@ -148,6 +148,7 @@ def test_dask_local_cluster(tmp_path):
     assert [r["metrics"] for r in local] == [r["metrics"] for r in remote]
 
 
+@pytest.mark.slow
 def test_cli_compare(tmp_path, capsys):
     study = tmp_path / "s.toml"
     study.write_text('[study]\nname = "cli"\nduration = 0.2\nreplicates = 1\n'

@@ -153,6 +153,7 @@ def test_two_tunings_started_together_on_one_storage_draw_no_trial_twice(tmp_pat
     assert sum(bool(t.user_attrs.get(HAND_RULE)) for t in study.trials) == 1
 
 
+@pytest.mark.slow
 def test_a_hand_rule_enqueued_twice_by_two_processes_runs_once(tmp_path, monkeypatch):
     """The race above made certain: a second copy is enqueued after the first is."""
     import optuna

@@ -118,6 +118,7 @@ def test_cli_validate_writes_summary(tmp_path, params):
         assert np.max(np.abs(table[f"residual_{i}"])) < 1e-9
 
 
+@pytest.mark.slow
 def test_write_validation_makes_nested_folders_and_writes_again_over_its_files(tmp_path, lumped,
                                                                              params):
     from delta_pin.analysis.validation import validate, write_validation
@@ -481,6 +482,7 @@ def test_condition_15_is_read_off_eq15_where_the_conditions_disagree(lumped, par
         assert not conditions["davila_2005"]["holds"]
 
 
+@pytest.mark.slow
 def test_the_validator_figure_shows_the_truth_under_a_perfect_estimate_and_the_error():
     """The worst case for the truth's visibility: an estimate equal to it, drawn on top."""
     from _figures import hidden_pixels
