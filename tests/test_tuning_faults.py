@@ -99,22 +99,18 @@ def test_a_hand_rule_killed_by_sigkill_is_failed_and_run_again(tmp_path):
 @pytest.mark.slow
 @pytest.mark.parametrize("where", ["trial", "tell"])
 def test_sigint_in_a_trial_or_in_optunas_tell_is_one_line_and_resumes(tmp_path, where):
-    fault = {"trial": """
-        real = tuner.evaluate
+    prelude, target = {"trial": ("", "tuner.evaluate"),
+                       "tell": ("import optuna.study._optimize as optimize",
+                                "optimize._tell_with_warning")}[where]
+    fault = f"""
+        {prelude}
+        real = {target}
         def interrupted(*args, **kwargs):
             os.kill(os.getpid(), signal.SIGINT)
             time.sleep(5)
             return real(*args, **kwargs)
-        tuner.evaluate = interrupted
-    """, "tell": """
-        import optuna.study._optimize as optimize
-        real = optimize._tell_with_warning
-        def interrupted(*args, **kwargs):
-            os.kill(os.getpid(), signal.SIGINT)
-            time.sleep(5)
-            return real(*args, **kwargs)
-        optimize._tell_with_warning = interrupted
-    """}[where]
+        {target} = interrupted
+    """
     done = _child(tmp_path, fault, "--trials", "3")
     assert done.returncode == 130, done.stderr
     lines = done.stderr.strip().splitlines()

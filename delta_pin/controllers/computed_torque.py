@@ -16,8 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..declarations import param
-from ..exceptions import KernelUnavailable, ModelError
-from ..kernel import ReducedTerms
+from ..kernel.reduced_terms import compiled_terms
 from ..observers.base import diagonal_inertia
 from ..robot.model import DeltaModel
 from ..robot.parameters import FrictionParameters
@@ -25,21 +24,6 @@ from .base import Controller, DirtyDerivative, declares_native, gains_dict
 from .context import ControllerContext
 from .pd import PDGains
 from .registry import ControllerKind, register_kind
-
-
-def _compiled_terms(model: DeltaModel):
-    """The kernel's reduced terms for ``model``, or None (then DeltaModel.dynamics is used).
-
-    None for a serial arm and without the kernel (or with ``DELTA_PIN_NO_NATIVE``); the
-    lumped model is served too (its reduced terms need no solve with the tree's singular
-    mass matrix).
-    """
-    if not isinstance(model, DeltaModel):
-        return None
-    try:
-        return ReducedTerms(model)
-    except (KernelUnavailable, ModelError):
-        return None
 
 
 class ComputedTorqueController(Controller):
@@ -71,7 +55,7 @@ class ComputedTorqueController(Controller):
 
     def reset(self, sample_period: float) -> None:
         self._rate = DirtyDerivative(self.pd.n, sample_period, self.pd.discretisation)
-        self._terms = _compiled_terms(self.model)  # fresh: no warm start carries between runs
+        self._terms = compiled_terms(self.model)  # fresh: no warm start carries between runs
 
     def model_terms(self, theta: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The model's M and C w + G at (theta, w): compiled when the kernel is there."""

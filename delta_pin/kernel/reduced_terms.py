@@ -91,20 +91,29 @@ class ReducedTerms:
                                         np.asarray(theta_dot, dtype=float))
 
 
-def served_dynamics(model):
-    """``model``'s reduced dynamics for calls at every sample: the kernel's when it can.
+def compiled_terms(model) -> ReducedTerms | None:
+    """The kernel's reduced terms of ``model``, or None where the kernel cannot serve it.
 
-    A :class:`DeltaModel` is served by :class:`ReducedTerms` (the same ``dynamics``,
-    ``mass_matrix``, ``gravity`` and ``coriolis_matrix``, about 25 µs a call instead of
-    1-3 ms, equal to 1e-12) when the kernel builds; anything else (a serial arm, a lumped
-    closed form, a user's model) is returned as it is.
+    None for anything but a :class:`DeltaModel` (a serial arm, a closed form, a user's
+    model) and without the kernel (or with ``DELTA_PIN_NO_NATIVE``); the lumped model is
+    served (its reduced terms need no solve with the tree's singular mass matrix).
     """
     from ..exceptions import KernelUnavailable, ModelError
 
-    if type(model) is not DeltaModel:
-        return model
+    if not isinstance(model, DeltaModel):
+        return None
     try:
         return ReducedTerms(model)
     except (KernelUnavailable, ModelError):
-        return model
+        return None
 
+
+def served_dynamics(model):
+    """``model``'s reduced dynamics for calls at every sample: the kernel's when it can.
+
+    :func:`compiled_terms` (the same ``dynamics``, ``mass_matrix``, ``gravity`` and
+    ``coriolis_matrix`` as :class:`DeltaModel`'s, about 15 µs a call instead of 1-3 ms,
+    equal to 1e-12) where it serves ``model``, else ``model`` itself.
+    """
+    terms = compiled_terms(model)
+    return model if terms is None else terms

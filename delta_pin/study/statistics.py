@@ -72,7 +72,7 @@ class Strata:
                      else float(r["metrics"][metric]))
             groups.setdefault((task["kind"], int(task["level_index"])), {}).setdefault(
                 task["controller"], []).append(value)
-        keys = tuple(sorted(k for k, by in groups.items()))
+        keys = tuple(sorted(groups))
         controllers = sorted({c for by in groups.values() for c in by})
         errors = {c: tuple(np.asarray(groups[k].get(c, []), dtype=float) for k in keys)
                   for c in controllers}

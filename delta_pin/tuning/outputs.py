@@ -134,7 +134,7 @@ def _figures(result: TuningResult, out: Path) -> list[tuple[str, str]]:
                     label="failed (penalty)")
     ax.semilogy(*best_so_far(result), "k-", lw=1.2, drawstyle="steps-post",
                 label="best so far (within the limit)")
-    if not result.hand_rule.user_attrs.get("failure"):
+    if not result.hand_rule_stopped:
         ax.axhline(result.hand_rule.values[0], color="tab:gray", ls=":", label="hand rule")
     ax.set_xlabel("trial")
     ax.set_ylabel("last-second platform error RMS, mean over seeds [mm]")
@@ -183,7 +183,7 @@ def _repeat_figure(repeats: RepeatedTuning, out: Path) -> tuple[str, str]:
         ax.semilogy(numbers - numbers[0], curve, lw=1.6 if result is best else 1.0,
                     drawstyle="steps-post", label=f"sampler seed {result.plan.seed}"
                     f"{' (kept)' if result is best else ''}")
-    if not best.hand_rule.user_attrs.get("failure"):
+    if not best.hand_rule_stopped:
         ax.axhline(best.hand_rule.values[0], color="tab:gray", ls=":", label="hand rule")
     ax.set_xlabel("trials run")
     ax.set_ylabel("best last-second platform error RMS so far [mm]")

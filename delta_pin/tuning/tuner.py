@@ -377,9 +377,14 @@ class TuningResult:
         """The best trial's error over the seeds: mean and 95 % half-width [mm]."""
         return mean_ci95(tuple(self.best[0].user_attrs["errors_mm"]))
 
+    @property
+    def hand_rule_stopped(self) -> str | None:
+        """Why a run of the hand rule stopped (it then has no error), or None."""
+        return self.hand_rule.user_attrs.get("failure")
+
     def hand_rule_error_ci(self) -> tuple[float, float]:
         """The hand rule's error over the same seeds [mm] (NaN when a run stopped)."""
-        if self.hand_rule.user_attrs.get("failure"):
+        if self.hand_rule_stopped:
             return math.nan, math.nan
         return mean_ci95(tuple(self.hand_rule.user_attrs["errors_mm"]))
 
@@ -395,8 +400,8 @@ class TuningResult:
     def hand_rule_text(self) -> str:
         """The hand rule's result in words."""
         attrs = self.hand_rule.user_attrs
-        if attrs.get("failure"):
-            return f"fails ({attrs['failure']})"
+        if self.hand_rule_stopped:
+            return f"fails ({self.hand_rule_stopped})"
         hand, half = self.hand_rule_error_ci()
         over = f", over the torque limit ({attrs['over_limit']})" if attrs.get("over_limit") \
             else ""
