@@ -149,7 +149,13 @@ def test_systemexit_or_keyboardinterrupt_from_a_controller_is_the_runs_failure(
                                          (signal.SIGTERM, 0.05)])
 def test_two_signals_close_together_end_in_one_line(tmp_path, second, gap):
     """Back to back, the second arrives while the first is handled (the pool stopping);
-    50 ms apart, after the study has stopped and while the command says so."""
+    50 ms apart, after the study has stopped and while the command says so.
+
+    Sent back to back (gap 0), SIGINT and SIGTERM are simultaneous for the process: the
+    kernel hands a process-directed signal to any thread not blocking it (numpy's BLAS
+    threads among them), so either may be the first one handled. What must hold then is
+    one line whose signal is the exit status's; 50 ms apart, the first sent decides.
+    """
     out = tmp_path / "out"
     proc = start_study(study_file(tmp_path, duration=8.0), out)
     wait_for_records(out, proc)
@@ -157,9 +163,16 @@ def test_two_signals_close_together_end_in_one_line(tmp_path, second, gap):
     time.sleep(gap)
     proc.send_signal(second)
     _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130, err
     assert "Traceback" not in err
-    assert "stopped by SIGINT" in err.strip().splitlines()[-1]
+    last = err.strip().splitlines()[-1]
+    if gap == 0.0 and second != signal.SIGINT:
+        decided = {130: "SIGINT", 143: "SIGTERM"}
+        assert proc.returncode in decided, err
+        assert f"stopped by {decided[proc.returncode]}" in last
+        assert sum("stopped by SIG" in line for line in err.splitlines()) == 1, err
+    else:
+        assert proc.returncode == 130, err
+        assert "stopped by SIGINT" in last
 
 
 # --- 13, 14: planted links, two studies at once -------------------------------------------
