@@ -12,9 +12,21 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 
 
 def _pixels(fig) -> np.ndarray:
+    """The figure's pixels, drawn without antialiasing.
+
+    Antialiased, a line drawn twice darkens its own edges: a series drawn exactly over
+    another of the same style would change those pixels when hidden, and pass.
+    """
+    artists = [a for ax in fig.axes for a in (*ax.lines, *ax.collections, *ax.patches)]
+    before = [a.get_antialiased() for a in artists]
+    for a in artists:
+        a.set_antialiased(False)
     canvas = FigureCanvasAgg(fig)
     canvas.draw()
-    return np.asarray(canvas.buffer_rgba())[..., :3].astype(int)
+    pixels = np.asarray(canvas.buffer_rgba())[..., :3].astype(int)
+    for a, aa in zip(artists, before, strict=True):
+        a.set_antialiased(aa)
+    return pixels
 
 
 def series(fig) -> list[tuple[str, list]]:

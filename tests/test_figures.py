@@ -4,8 +4,10 @@ Each labelled series is hidden in turn and the figure drawn again (tests/_figure
 series that changes no pixels is hidden under another, off its axes or not drawn.
 """
 
+import numpy as np
 import pytest
 from _figures import hidden_pixels
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 
 from delta_pin.study import parse_config, run_study, write_study_report
 
@@ -55,3 +57,24 @@ def test_a_categorical_factor_is_dots_with_no_line_across_categories(figures):
     points = [c[0] for c in ax.containers if c.get_label() in STUDY["study"]["controllers"]]
     assert len(points) == 3
     assert all(line.get_linestyle() in ("None", "none", "") for line in points)
+
+
+def _overlaps(boxes) -> list[tuple[int, int]]:
+    return [(i, j) for i in range(len(boxes)) for j in range(i + 1, len(boxes))
+            if boxes[i].overlaps(boxes[j])]
+
+
+def test_the_heat_map_labels_are_readable_and_every_cell_is_named(figures):
+    fig = figures["heatmap"]
+    renderer = FigureCanvasAgg(fig).get_renderer()
+    fig.draw(renderer)
+    ax = fig.axes[0]
+    for labels in (ax.get_xticklabels(), ax.get_yticklabels()):
+        boxes = [t.get_window_extent(renderer) for t in labels if t.get_text()]
+        assert boxes and not _overlaps(boxes)
+    assert [t.get_text() for t in ax.get_yticklabels()] == STUDY["study"]["controllers"]
+    cells = ax.images[0].get_array()
+    texts = [t for t in ax.texts if t.get_text()]
+    assert len(texts) == int(np.isfinite(cells).sum()) == cells.size  # every cell has its value
+    width = ax.get_window_extent(renderer).width / cells.shape[1]
+    assert all(t.get_window_extent(renderer).width < width for t in texts)

@@ -8,24 +8,16 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from ..controllers.catalogue import HIGH_KT
-from ..reports.figure import subplots
+from ..reports.figure import save, subplots
 
 JOINT_COLOURS = ("tab:blue", "tab:orange", "tab:green")
-
-
-def _save(fig: Figure, out: Path, name: str) -> list[Path]:
-    fig.tight_layout()
-    paths = [out / f"{name}.png", out / f"{name}.pdf"]
-    fig.savefig(paths[0], dpi=120)
-    fig.savefig(paths[1])
-    return paths
 
 
 #: Window of the moving average that makes Fig. 4 readable [samples at 1 ms: 20 ms].
 FIG4_WINDOW = 20
 
 
-def _fig4(rep, out: Path) -> list[Path]:
+def _fig4(rep) -> Figure:
     fig, axes = subplots(3, 1, figsize=(9, 7.5), sharex=True)
     kernel = np.ones(FIG4_WINDOW) / FIG4_WINDOW
     for name, label, style, width in (
@@ -48,10 +40,10 @@ def _fig4(rep, out: Path) -> list[Path]:
     fig.suptitle(f"Fig. 4: disturbance estimation error ζ̂ − ζ ({FIG4_WINDOW} ms moving average)\n"
                  "true ζ from the exact plant; raw RMS in the report; y clipped to ±1.5 N·m",
                  fontsize=10)
-    return _save(fig, out, "fig4")
+    return fig
 
 
-def _fig5(rep, out: Path) -> list[Path]:
+def _fig5(rep) -> Figure:
     fig, ax = subplots(figsize=(6.5, 5.5))
     for name, label in (("virtual_sensor_noiseless", "z2 as printed, no noise"),
                         ("virtual_sensor_standard_noiseless", "standard z2, no noise"),
@@ -68,10 +60,10 @@ def _fig5(rep, out: Path) -> list[Path]:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title("Fig. 5: observer phase portrait, joint 1", fontsize=10)
-    return _save(fig, out, "fig5")
+    return fig
 
 
-def _tracking(rep, out: Path, run: str, name: str, title: str) -> list[Path]:
+def _tracking(rep, run: str, title: str) -> Figure:
     """The path in the plane beside the joint errors and, beneath them, the platform's.
 
     Two axes of their own, not one y axis on each side: radians and millimetres on one
@@ -111,44 +103,72 @@ def _tracking(rep, out: Path, run: str, name: str, title: str) -> list[Path]:
     ax_p.set_ylabel("platform error [mm]")
     ax_p.grid(alpha=0.3)
     fig.suptitle(title, fontsize=10)
-    return _save(fig, out, name)
+    return fig
 
 
-def _fig8(rep, out: Path) -> list[Path]:
-    # One panel per kt: on shared axes the kt = 0.9 gains (>= 0.9 by Eq. (18)'s clip) hide
-    # under the kt = 0.1 ones, which stay in 0.77-1 under the paper's noise. Each panel's
-    # y axis fits its data.
+#: Window of the moving average drawn over Fig. 8's gains [samples at 1 ms: 50 ms].
+FIG8_WINDOW = 50
+
+
+def _fig8(rep) -> Figure:
+    """Each joint's gain in a panel of its own, one column per kt.
+
+    Under the paper's noise the three k_i jump over the same band sample by sample: on one
+    axis they merge into one grey band, and with both kt on shared axes the kt = 0.9 gains
+    (>= 0.9 by Eq. (18)'s clip) hide under the kt = 0.1 ones. Raw samples are drawn thin
+    and light, their moving average over them; each panel's y axis fits its data.
+    """
     runs = [(run, label) for run, label in (("virtual_sensor", "kt = 0.1"),
                                             ("virtual_sensor_high_kt", f"kt = {HIGH_KT:g}"))
             if run in rep.runs]
-    fig, axes = subplots(max(len(runs), 1), 1, figsize=(8, 2.6 * max(len(runs), 1) + 0.6),
-                             sharex=True, squeeze=False)
-    for ax, (run, label) in zip(axes[:, 0], runs, strict=False):
+    columns = max(len(runs), 1)
+    fig, axes = subplots(3, columns, figsize=(5.2 * columns, 7.0), sharex=True,
+                         squeeze=False)
+    kernel = np.ones(FIG8_WINDOW) / FIG8_WINDOW
+    for col, (run, label) in enumerate(runs):
         result = rep.runs[run].result
         for i in range(3):
-            ax.plot(result.t, result.gain[:, i], color=JOINT_COLOURS[i], lw=0.8,
-                    label=f"k{i + 1}")
-        lo = float(np.nanmin(result.gain)) if result.n else 0.0
-        pad = max(0.05 * (1.0 - lo), 0.005)
-        ax.set_ylim(lo - pad, 1.0 + pad)
-        ax.set_ylabel("k_i [-]")
-        ax.set_title(f"{label} (min {lo:.3f})", fontsize=9, loc="left")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8, ncol=3, loc="lower right")
-    axes[-1, 0].set_xlabel("time [s]")
+            ax = axes[i, col]
+            gain = result.gain[:, i]
+            ax.plot(result.t, gain, color=JOINT_COLOURS[i], lw=0.5, alpha=0.35,
+                    label=f"k{i + 1}, every sample")
+            if result.n > FIG8_WINDOW:
+                mean = np.convolve(gain, kernel, mode="valid")
+                ax.plot(result.t[FIG8_WINDOW - 1:], mean, color=JOINT_COLOURS[i], lw=1.4,
+                        label=f"k{i + 1}, {FIG8_WINDOW} ms mean")
+            lo = float(np.nanmin(gain)) if result.n else 0.0
+            pad = max(0.05 * (1.0 - lo), 0.005)
+            ax.set_ylim(lo - pad, 1.0 + pad)
+            ax.set_ylabel(f"k{i + 1} [-]")
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=7, loc="lower right")
+            if i == 0:
+                ax.set_title(f"{label}", fontsize=9, loc="left")
+        axes[-1, col].set_xlabel("time [s]")
     fig.suptitle("Fig. 8: tuning gains of Eq. (18), e_max = 1 rad (noise on)", fontsize=10)
-    return _save(fig, out, "fig8")
+    return fig
+
+
+def paper_figures(rep) -> dict[str, Figure]:
+    """Figs. 4-9 drawn from ``rep``'s runs, by file name (a run that is absent is left out
+    of its figure)."""
+    return {
+        "fig4": _fig4(rep),
+        "fig5": _fig5(rep),
+        "fig6": _tracking(rep, "pd_only",
+                          "Fig. 6: tracking without compensation (PD alone, noise on)"),
+        "fig7": _tracking(rep, "virtual_sensor",
+                          "Fig. 7: tracking with compensation (virtual sensor as printed, "
+                          "kt = 0.1, noise on)"),
+        "fig8": _fig8(rep),
+        "fig9": _tracking(rep, "virtual_sensor_high_kt",
+                          "Fig. 9: compensation with high kt = 0.9 (noise on)"),
+    }
 
 
 def write_paper_figures(rep, out: Path) -> list[Path]:
     """Write fig4 ... fig9 as PNG and PDF into ``out``."""
-    paths = _fig4(rep, out) + _fig5(rep, out)
-    paths += _tracking(rep, out, "pd_only", "fig6",
-                       "Fig. 6: tracking without compensation (PD alone, noise on)")
-    paths += _tracking(rep, out, "virtual_sensor", "fig7",
-                       "Fig. 7: tracking with compensation (virtual sensor as printed, "
-                       "kt = 0.1, noise on)")
-    paths += _fig8(rep, out)
-    paths += _tracking(rep, out, "virtual_sensor_high_kt", "fig9",
-                       "Fig. 9: compensation with high kt = 0.9 (noise on)")
+    paths: list[Path] = []
+    for name, fig in paper_figures(rep).items():
+        paths += save(fig, out, name, ("png", "pdf"), dpi=120)
     return paths

@@ -14,6 +14,8 @@ import math
 import warnings
 from pathlib import Path
 
+import numpy as np
+
 from ..reports.document import write_markdown_and_html
 from ..reports.figure import save, subplots
 from .repeats import RepeatedTuning
@@ -174,14 +176,27 @@ def _figures(result: TuningResult, out: Path) -> list[tuple[str, str]]:
     return figures
 
 
+#: One hollow marker shape per repeat of a tuning, in order.
+_REPEAT_MARKERS = ("o", "s", "^", "D", "v", "P", "X")
+
+
 def _repeat_figure(repeats: RepeatedTuning, out: Path) -> tuple[str, str]:
-    """Each repeat's best-so-far curve on one axis: convergence, and what the seed moves."""
+    """Each repeat's best-so-far curve on one axis: convergence, and what the seed moves.
+
+    Repeats that find the same values on the same trials draw the same steps: each is
+    drawn narrower than the one before it, over it, so the earlier ones show as coloured
+    edges, and each marks its improvements with a hollow shape of its own.
+    """
     best = repeats.best
     fig, ax = subplots(figsize=(8, 4.5))
-    for result in repeats.results:
+    n = len(repeats.results)
+    for k, result in enumerate(repeats.results):
         numbers, curve = best_so_far(result)
-        ax.semilogy(numbers - numbers[0], curve, lw=1.6 if result is best else 1.0,
-                    drawstyle="steps-post", label=f"sampler seed {result.plan.seed}"
+        improved = np.flatnonzero(np.r_[True, np.diff(curve) < 0])
+        ax.semilogy(numbers - numbers[0], curve, lw=1.0 + 1.5 * (n - 1 - k),
+                    drawstyle="steps-post", marker=_REPEAT_MARKERS[k % len(_REPEAT_MARKERS)],
+                    markevery=list(improved), mfc="none", ms=7,
+                    label=f"sampler seed {result.plan.seed}"
                     f"{' (kept)' if result is best else ''}")
     if not best.hand_rule_stopped:
         ax.axhline(best.hand_rule.values[0], color="tab:gray", ls=":", label="hand rule")
