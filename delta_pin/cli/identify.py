@@ -11,6 +11,15 @@ from .options import POSITIVE, POSITIVE_INT, command_line, folder, number
 #: The friction shape's exponents a user may fix, and how many values each takes.
 SHAPE_NAMES = ("gamma2", "gamma3", "gamma5")
 
+#: What a fit may change, by the name ``--parameters`` takes, with what it means.
+PARAMETERISATIONS = {
+    "base": "every base parameter of the model and the friction levels (a designed "
+            "excitation: delta-pin excite)",
+    "payload,friction": "the payload on the platform and the friction levels, the rest of "
+                        "the robot kept at its file's values (any log that moves the robot, "
+                        "a production cycle included)",
+}
+
 
 def _arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("log", help="the log (CSV or NPZ: t, theta_i, tau_i)")
@@ -33,6 +42,15 @@ def _arguments(p: argparse.ArgumentParser) -> None:
                    help="bounded least squares: masses, armatures, friction levels >= 0")
     p.add_argument("--time-unit", choices=("s", "ms", "us", "ns"), default=None,
                    help="the unit of the log's t column")
+    p.add_argument("--parameters", choices=tuple(PARAMETERISATIONS), default="base",
+                   help="what the fit changes: " + "; ".join(
+                       f"{k}: {v}" for k, v in PARAMETERISATIONS.items()))
+    p.add_argument("--cutoff", type=POSITIVE, default=None,
+                   help="payload,friction: the parallel filter's cut-off [Hz] (default: 5x "
+                        "the motion's bandwidth, reported)")
+    p.add_argument("--torques-sampled", action="store_true",
+                   help="payload,friction: the torques were sampled as measured, not "
+                        "commands held over the next period")
 
 
 def friction_shape(text: str | None, base):
@@ -66,6 +84,8 @@ def _run(args: argparse.Namespace) -> int:
     out = folder("--out", args.out)
     model, friction = closed_chain_model(args.model)
     shape = friction_shape(args.friction_shape, FrictionShape.of(friction))
+    if args.parameters == "payload,friction":
+        return _run_payload(args, out, model, friction, shape)
     settings = IdentificationSettings(decimate=args.decimate, holdout=args.holdout,
                                       max_relative_std=args.max_rel_std,
                                       keep_nominal=args.keep_nominal, bounded=args.bounded)
@@ -83,10 +103,36 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _run_payload(args: argparse.Namespace, out, model, friction, shape) -> int:
+    from ..console import interactive
+    from ..identification.filtering import ParallelFilter
+    from ..identification.payload import PayloadSettings, cutoff_sensitivity, identify_payload
+    from ..identification.payload_outputs import payload_lines, write_payload_identification
+    from ..io.logs import read_log
+
+    settings = PayloadSettings(
+        filtering=ParallelFilter(cutoff_hz=args.cutoff,
+                                 zero_order_hold=not args.torques_sampled),
+        holdout=args.holdout, bounded=args.bounded)
+    log = read_log(args.log, 3, args.time_unit)
+    show = interactive()
+    fit = identify_payload(log, model, friction, shape, settings, progress=show)
+    sweep = cutoff_sensitivity(log, model, friction, fit, shape, settings, progress=show)
+    paths = write_payload_identification(fit, model, out, command_line(args), sweep)
+    for line in payload_lines(fit):
+        print(line)
+    print(f"wrote {len(paths)} files to {out} (robot: {out / 'identified.toml'})")
+    return 0
+
+
 COMMAND = Command(
     "identify", "identify a Delta's inertial and friction parameters from a log",
-    "Fit the base parameters of the closed-chain regressor (and the friction levels) to a "
+    "With --parameters base (the default), fit the base parameters of the closed-chain "
+    "regressor (and the friction levels) to a "
     "joint log by weighted least squares, with their standard deviations and a held-out "
     "cross-validation; write the identified robot (identified.urdf, friction.json, robot.toml "
     "for compare and validate --model), base_parameters.csv, summary.json, residuals.png, "
-    "report.md/html.", _arguments, _run)
+    "report.md/html. With --parameters payload,friction, fit a known robot's payload and "
+    "friction (Butterworth zero-phase filtering, parallel filtering and decimation; "
+    "autocorrelation-consistent intervals; a sweep over the filter's cut-off) and write "
+    "identified.toml, summary.json, residuals.png, report.md/html.", _arguments, _run)

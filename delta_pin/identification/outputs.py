@@ -117,8 +117,12 @@ def _robot_toml(urdf_name: str, result: IdentificationResult, command: str,
             f"gamma4 = {vec(f.gamma4)}\ngamma5 = {vec(f.gamma5)}\ngamma6 = {vec(f.gamma6)}\n")
 
 
-def _residual_figure(result: IdentificationResult, path: Path) -> Path:
+def residual_figure(result, path: Path) -> Path:
+    """The log's torques against the model's, fitted and held-out parts.
 
+    Any fit with ``t_fit``, ``tau_fit``, ``tau_model_fit``, their holdout twins and
+    ``rms`` (the base-parameter fit and the known-robot one).
+    """
     fig, axes = subplots(3, 1, figsize=(10, 8), sharex=True)
     for j, ax in enumerate(axes):
         ax.plot(result.t_fit, result.tau_fit[:, j], lw=0.8, label="log (filtered)")
@@ -191,7 +195,7 @@ def write_identification(result: IdentificationResult, model, out: str | Path,
               f"{p['std']!r},{p['relative_std']!r},{p['status']}"
               for p in data["base_parameters"]]
     table.write_text("\n".join(lines) + "\n")
-    figure = _residual_figure(result, out / "residuals.png")
+    figure = residual_figure(result, out / "residuals.png")
     rows = [[p["name"], f"`{p['grouping']}`", f"{p['nominal']:.6g}", f"{p['estimate']:.6g}",
              f"{p['std']:.3g}", f"{100 * p['relative_std']:.2g}%", p["status"]]
             for p in data["base_parameters"]]

@@ -138,6 +138,11 @@ class ClosedChainRegressor:
                                [levels[kind][i] for kind, i in self._friction]])
 
     @property
+    def friction_names(self) -> tuple[str, ...]:
+        """The friction columns' names (``coulomb.1``, ``viscous.1``, ``offset.1``, ...)."""
+        return self.names[self.friction_slice]
+
+    @property
     def friction_slice(self) -> slice:
         """Where the friction columns are."""
         return slice(self.n_inertial + 3, self.n_parameters)

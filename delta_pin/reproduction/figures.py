@@ -150,8 +150,10 @@ def _fig8(rep) -> Figure:
 
 
 def paper_figures(rep) -> dict[str, Figure]:
-    """Figs. 4-9 drawn from ``rep``'s runs, by file name (a run that is absent is left out
-    of its figure)."""
+    """Figs. 4-9 drawn from ``rep``'s runs, by file name.
+
+    A run that is absent is left out of its figure.
+    """
     return {
         "fig4": _fig4(rep),
         "fig5": _fig5(rep),

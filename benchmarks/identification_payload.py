@@ -1,0 +1,106 @@
+"""Monte Carlo over seeds of the known-robot fit (``--parameters payload,friction``).
+
+In the spirit of BIRDy (Leboutet et al. 2021): for each log kind (a designed excitation
+under computed torque, a pick-and-place cycle under PD), noise variance and log length,
+the same robot (0.3 kg on the platform, friction 1.5 x Table I) is logged under several
+noise seeds and identified against the nominal robot. Printed per cell: the payload's
+and friction levels' errors (median and worst over seeds), the fit's own standard
+deviation beside the seed-to-seed spread, and how often the 95% intervals cover the truth.
+
+    python benchmarks/identification_payload.py [--seeds 40] [--kinds excitation,pick_and_place]
+        [--noise 0,1e-8,1e-6] [--durations 20] [--json out.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+
+from delta_pin import DeltaModel, DeltaParameters, FrictionParameters
+from delta_pin.identification import ClosedChainRegressor, FrictionShape
+from delta_pin.identification.payload import identify_payload
+from delta_pin.identification.production import simulate_production
+from delta_pin.io.logs import JointLog
+
+PAYLOAD = 0.3
+FRICTION = FrictionParameters().scaled(1.5)
+
+
+def _excitation_logger(truth):
+    from delta_pin.identification.excitation import (
+        ExcitationSettings,
+        design_excitation,
+        simulate_excitation,
+    )
+    from delta_pin.identification.fit import structure
+
+    nominal = DeltaModel.from_parameters()
+    regressor = ClosedChainRegressor(nominal, FrictionShape.of(FrictionParameters()))
+    design = design_excitation(regressor, structure(regressor), FrictionParameters(),
+                               ExcitationSettings())
+
+    def log(duration: float, noise: float, seed: int) -> JointLog:
+        run = simulate_excitation(design.trajectory, truth, FRICTION, duration, noise, seed)
+        return JointLog(run.t, run.theta_measured, run.tau)
+
+    return log
+
+
+def _cell(fits: list) -> dict:
+    payload = np.array([f.payload_mass for f in fits])
+    err = (payload / PAYLOAD - 1) * 100
+    coul = np.array([(np.array(f.friction.gamma4) / np.array(FRICTION.gamma4) - 1) * 100
+                     for f in fits])
+    visc = np.array([(np.array(f.friction.gamma6) / np.array(FRICTION.gamma6) - 1) * 100
+                     for f in fits])
+    covered = [f.interval("payload_mass")[0] <= PAYLOAD <= f.interval("payload_mass")[1]
+               for f in fits]
+    covered_iid = [abs(f.payload_mass - PAYLOAD) <= 1.959964 * f.std_iid[0] for f in fits]
+    return {"seeds": len(fits),
+            "payload_error_pct_median": float(np.median(err)),
+            "payload_error_pct_worst": float(err[np.argmax(np.abs(err))]),
+            "coulomb_error_pct_worst": float(np.max(np.abs(coul))),
+            "viscous_error_pct_worst": float(np.max(np.abs(visc))),
+            "payload_std_fit_kg_median": float(np.median([f.std[0] for f in fits])),
+            "payload_std_white_kg_median": float(np.median([f.std_iid[0] for f in fits])),
+            "payload_spread_kg": float(np.std(payload, ddof=1)) if len(fits) > 1 else None,
+            "coverage_95": float(np.mean(covered)),
+            "coverage_95_white": float(np.mean(covered_iid))}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--seeds", type=int, default=40)
+    parser.add_argument("--kinds", default="excitation,pick_and_place")
+    parser.add_argument("--noise", default="0,1e-8,1e-6")
+    parser.add_argument("--durations", default="20")
+    parser.add_argument("--json", default=None)
+    args = parser.parse_args()
+    truth = DeltaModel.from_parameters(DeltaParameters().replace(payload_mass=PAYLOAD))
+    nominal = DeltaModel.from_parameters()
+    loggers = {"pick_and_place": lambda d, n, s: simulate_production(truth, FRICTION, d, n, s)}
+    kinds = args.kinds.split(",")
+    if "excitation" in kinds:
+        loggers["excitation"] = _excitation_logger(truth)
+    rows = []
+    for kind in kinds:
+        for duration in (float(x) for x in args.durations.split(",")):
+            for noise in (float(x) for x in args.noise.split(",")):
+                start = time.perf_counter()
+                fits = [identify_payload(loggers[kind](duration, noise, seed), nominal,
+                                         FrictionParameters())
+                        for seed in range(args.seeds)]
+                cell = {"kind": kind, "duration_s": duration, "noise_rad2": noise,
+                        **_cell(fits), "seconds": time.perf_counter() - start}
+                rows.append(cell)
+                print(json.dumps(cell), flush=True)
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(rows, f, indent=2)
+
+
+if __name__ == "__main__":
+    main()

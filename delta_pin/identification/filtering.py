@@ -1,0 +1,193 @@
+"""The signal processing of Gautier's IDIM-LS: zero-phase low-pass, parallel filtering, decimation.
+
+Identification from a log needs rates and accelerations the log does not carry. The
+field's practice (Gautier, "Dynamic identification of robots with power model", ICRA
+1997; Gautier, Janot and Vandanjon, IEEE TCST 2013) is, in order:
+
+1. the angles through a zero-phase low-pass (a Butterworth run forward and backward,
+   ``scipy.signal.sosfiltfilt``: no lag), well above the motion's bandwidth, and the rates
+   and accelerations by central differences of what comes out;
+2. the torques and every column of the regressor built on those states through one more
+   zero-phase low-pass, the *parallel* filter, the same for both sides of tau = W pi so
+   the equation still holds sample by sample (a linear filter commutes with the
+   parameters);
+3. decimation of both sides, keeping samples far enough apart that the decimated
+   Nyquist frequency is above the parallel filter's cut-off.
+
+The cut-offs follow a stated rule from the log's own bandwidth: the motion's bandwidth
+``f_m`` is the frequency below which :data:`MOTION_SHARE` of the (mean-removed) angles'
+power lies; the parallel filter cuts at :data:`PARALLEL_FACTOR` x f_m and the angles'
+filter at :data:`ANGLE_FACTOR` x that (both below 0.4 of the sampling rate). A
+Savitzky-Golay differentiator of the same noise rejection attenuates accelerations inside
+the motion's band, and its smoothing of the torques cannot match that exactly: an
+independent check found the payload biased by its window (-5.6%, -3.8%, -0.4% at 15, 31,
+61 samples), which is why this is the known-robot fit's filtering
+(docs/explanation/identification.md).
+
+A sampled controller holds each torque over the period that follows it; a central
+difference at a sample averages the acceleration over the period before and after it.
+With ``zero_order_hold`` the torques are moved half a period (the mean of a sample and
+the one before), which removes a half-sample lag that alone biased the payload by about
+2% on a 20 s excitation. The factors were chosen on two kinds of log (a designed excitation
+and a pick-and-place cycle) at three noise levels; the report refits at other cut-offs to
+show how much the result depends on them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.signal
+
+from ..exceptions import IdentificationError, ParameterError
+
+#: The share of the angles' power below the motion's bandwidth.
+MOTION_SHARE = 0.999
+#: The parallel (torque and regressor) filter's cut-off over the motion's bandwidth.
+PARALLEL_FACTOR = 5.0
+#: The angles' filter's cut-off over the parallel filter's.
+ANGLE_FACTOR = 2.0
+#: No cut-off above this fraction of the sampling rate (0.5 is Nyquist).
+MAX_CUTOFF_FRACTION = 0.4
+#: The decimated Nyquist frequency over the parallel filter's cut-off.
+DECIMATED_NYQUIST_FACTOR = 2.5
+#: Samples dropped at each end, in periods of the parallel filter's cut-off: filtfilt's
+#: start-up transients die out within a few periods of a fourth-order Butterworth.
+EDGE_PERIODS = 3.0
+
+
+def motion_bandwidth(theta: np.ndarray, dt: float, share: float = MOTION_SHARE) -> float:
+    """The frequency below which ``share`` of the mean-removed angles' power lies [Hz]."""
+    x = np.asarray(theta, dtype=float)
+    x = x - x.mean(axis=0)
+    power = np.sum(np.abs(np.fft.rfft(x, axis=0)) ** 2, axis=1)
+    if not np.any(power[1:] > 0):
+        raise IdentificationError("the log's angles do not move: nothing to identify from "
+                                  "(an excitation: delta-pin excite)")
+    cumulative = np.cumsum(power) / np.sum(power)
+    freqs = np.fft.rfftfreq(len(x), dt)
+    return float(freqs[min(np.searchsorted(cumulative, share), len(freqs) - 1)])
+
+
+@dataclass(frozen=True)
+class ParallelFilter:
+    """How the log is filtered, by the rule in the module's text unless fixed here.
+
+    Attributes:
+        cutoff_hz: the parallel filter's cut-off [Hz]; None: PARALLEL_FACTOR x the motion's
+            bandwidth.
+        angle_cutoff_hz: the angles' filter's cut-off [Hz]; None: ANGLE_FACTOR x the
+            parallel one.
+        order: the Butterworth filters' order (doubled by running forward and backward).
+        zero_order_hold: the torques were held over the period after their sample (a
+            sampled controller's commands); False for torques sampled as measured.
+
+    """
+
+    cutoff_hz: float | None = None
+    angle_cutoff_hz: float | None = None
+    order: int = 4
+    zero_order_hold: bool = True
+
+    def __post_init__(self) -> None:
+        for name in ("cutoff_hz", "angle_cutoff_hz"):
+            value = getattr(self, name)
+            if value is not None and not (isinstance(value, int | float)
+                                          and math.isfinite(value) and value > 0):
+                raise ParameterError(name, value, "a cut-off frequency > 0 [Hz], or None "
+                                                  "for the rule")
+        if not (isinstance(self.order, int) and 1 <= self.order <= 8):
+            raise ParameterError("order", self.order, "a Butterworth order from 1 to 8")
+
+    def plan(self, theta: np.ndarray, dt: float) -> FilterPlan:
+        """The cut-offs, decimation and dropped ends for a log sampled every ``dt`` [s].
+
+        Raises:
+            IdentificationError: a cut-off at or above MAX_CUTOFF_FRACTION of the sampling
+                rate (named, with the largest allowed), or a log too short for its filter.
+
+        """
+        fs = 1.0 / dt
+        highest = MAX_CUTOFF_FRACTION * fs
+        band = motion_bandwidth(theta, dt)
+        cutoff = self.cutoff_hz if self.cutoff_hz is not None else min(
+            PARALLEL_FACTOR * max(band, 1.0 / (len(theta) * dt)), highest)
+        angle = self.angle_cutoff_hz if self.angle_cutoff_hz is not None else min(
+            ANGLE_FACTOR * cutoff, highest)
+        for name, value in (("cutoff_hz", cutoff), ("angle_cutoff_hz", angle)):
+            if value > highest:
+                raise ParameterError(name, value, f"a cut-off below {highest:g} Hz "
+                                                  f"({MAX_CUTOFF_FRACTION:g} of the log's "
+                                                  f"{fs:g} Hz sampling rate)")
+        decimation = max(1, int(fs / (2.0 * DECIMATED_NYQUIST_FACTOR * cutoff)))
+        edge = int(math.ceil(EDGE_PERIODS * fs / cutoff))
+        if len(theta) <= 4 * edge + decimation:
+            raise IdentificationError(
+                f"the log has {len(theta)} samples; its filter at {cutoff:.3g} Hz drops "
+                f"{edge} at each end of each of its two stages, leaving none (a longer log, "
+                "or a higher --cutoff)")
+        return FilterPlan(fs, band, cutoff, angle, decimation, edge, self.order,
+                          self.zero_order_hold)
+
+
+@dataclass(frozen=True)
+class FilterPlan:
+    """A :class:`ParallelFilter` fixed for one log (what the report states).
+
+    Attributes:
+        fs: sampling rate [Hz].
+        motion_hz: the motion's bandwidth (MOTION_SHARE of the angles' power) [Hz].
+        cutoff_hz: the parallel filter's cut-off [Hz].
+        angle_cutoff_hz: the angles' filter's cut-off [Hz].
+        decimation: one sample kept in this many.
+        edge: samples dropped at each end of each filtering stage.
+        order: Butterworth order.
+        zero_order_hold: torques moved half a period (see the module's text).
+
+    """
+
+    fs: float
+    motion_hz: float
+    cutoff_hz: float
+    angle_cutoff_hz: float
+    decimation: int
+    edge: int
+    order: int
+    zero_order_hold: bool
+
+    def _sos(self, cutoff: float) -> np.ndarray:
+        return scipy.signal.butter(self.order, cutoff, fs=self.fs, output="sos")
+
+    def states(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Filtered angles, their rates and accelerations by central differences."""
+        dt = 1.0 / self.fs
+        theta_f = scipy.signal.sosfiltfilt(self._sos(self.angle_cutoff_hz), theta, axis=0)
+        theta_dot = np.gradient(theta_f, dt, axis=0)
+        return theta_f, theta_dot, np.gradient(theta_dot, dt, axis=0)
+
+    def aligned_torques(self, tau: np.ndarray) -> np.ndarray:
+        """Torques at the samples' instants (half a period back when held; see the text)."""
+        tau = np.asarray(tau, dtype=float)
+        if not self.zero_order_hold:
+            return tau
+        return np.vstack([tau[:1], 0.5 * (tau[1:] + tau[:-1])])
+
+    def parallel(self, x: np.ndarray) -> np.ndarray:
+        """``x`` (time along axis 0) through the parallel filter."""
+        return scipy.signal.sosfiltfilt(self._sos(self.cutoff_hz), x, axis=0)
+
+    def kept(self, n: int) -> np.ndarray:
+        """The decimated samples kept of ``n``: both stages' ends dropped."""
+        return np.arange(2 * self.edge, n - 2 * self.edge, self.decimation)
+
+    def describe(self) -> str:
+        """One line for the report."""
+        hold = ("torques moved half a period (held by the controller)"
+                if self.zero_order_hold else "torques as sampled")
+        return (f"zero-phase Butterworth (order {self.order}, forward and backward): angles "
+                f"at {self.angle_cutoff_hz:.3g} Hz, then central differences; torques and "
+                f"every regressor column at {self.cutoff_hz:.3g} Hz (the motion's bandwidth "
+                f"{self.motion_hz:.3g} Hz x {PARALLEL_FACTOR:g} unless fixed); one sample in "
+                f"{self.decimation} kept; {2 * self.edge} samples dropped at each end; {hold}")

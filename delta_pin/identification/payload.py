@@ -1,0 +1,328 @@
+"""A known robot's payload and friction from its log (``--parameters payload,friction``).
+
+The full base-parameter fit (:mod:`.fit`) asks the log to excite all 48 base parameters;
+a production log (a pick-and-place cycle under PD) does not, and the platform's mass
+appears there only grouped with rod inertias. What a user of a known robot wants is
+narrower: the payload it carries and its joints' friction, the rest of the robot kept at
+its file's values. Then
+
+    tau - tau_rigid(theta, theta_dot, theta_ddot) = m_payload y(theta, ...) + F(theta_dot) gamma,
+
+with tau_rigid the known robot's reduced inverse dynamics M theta_ddot + C theta_dot + G
+(served by the compiled kernel), y the torque one kilogram on the platform needs,
+y = J^T (p_ddot - g) with p_ddot = J theta_ddot + J_dot theta_dot (virtual work of a point
+mass that only translates: a Delta's platform keeps its orientation, so a payload's
+centre and rotational inertia change no torque and are not identifiable), and F the
+friction law's columns at its fixed shape (:class:`.regressor.FrictionShape`).
+
+Every column and the torques go through the parallel filter (:mod:`.filtering`); samples
+near a joint's Coulomb band are left out (friction turns over there within milliseconds,
+faster than any filter that rejects the noise). The fit is Gautier's two-step weighted
+least squares, and the covariance accounts for the residual's autocorrelation
+(:mod:`.covariance`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.optimize
+
+from ..console import Progress
+from ..exceptions import IdentificationError, ParameterError
+from ..io.logs import JointLog
+from ..kernel.reduced_terms import served_dynamics
+from ..robot.convention import log_in_model_convention
+from ..robot.model import DeltaModel
+from ..robot.parameters import FrictionParameters
+from .covariance import hac_covariance
+from .filtering import FilterPlan, ParallelFilter
+from .regressor import ClosedChainRegressor, FrictionShape
+
+#: Two-sided 95% quantile of the normal distribution.
+Z95 = 1.959963984540054
+#: Samples evaluated between two updates of the progress bar.
+PROGRESS_CHUNK = 500
+
+
+@dataclass(frozen=True)
+class PayloadSettings:
+    """How a known robot's payload and friction are fitted.
+
+    Attributes:
+        filtering: the zero-phase filtering and decimation (:class:`.ParallelFilter`).
+        holdout: the fraction of the log, at its end, held out for cross-validation.
+        bounded: payload and friction levels >= 0 (bounded least squares).
+        coulomb_band: leave out samples whose filter window holds a joint inside its
+            Coulomb band |rate| < 3 / gamma5.
+
+    """
+
+    filtering: ParallelFilter = field(default_factory=ParallelFilter)
+    holdout: float = 0.2
+    bounded: bool = False
+    coulomb_band: bool = True
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.holdout, int | float) and 0.0 <= self.holdout < 0.9):
+            raise ParameterError("holdout", self.holdout, "a fraction from 0 to 0.9")
+
+
+@dataclass(frozen=True)
+class PayloadFit:
+    """The payload and friction a log shows, with what stands behind them (plots read it).
+
+    ``names`` label the fitted unknowns in order: ``payload_mass`` [kg], then the friction
+    columns (``coulomb.1`` [N m], ``viscous.1`` [N m s/rad], ``offset.1`` [N m], ...).
+    """
+
+    names: tuple[str, ...]
+    estimate: np.ndarray
+    covariance: np.ndarray  # autocorrelation-consistent (Newey-West)
+    covariance_iid: np.ndarray  # the textbook one, for comparison
+    lags: int
+    friction: FrictionParameters
+    offset: np.ndarray
+    nominal_friction: FrictionParameters
+    platform_mass: float  # the robot's own platform, without payload [kg]
+    plan: FilterPlan
+    sigma: np.ndarray  # per joint residual deviation of the unweighted fit [N m]
+    t_fit: np.ndarray
+    tau_fit: np.ndarray
+    tau_model_fit: np.ndarray
+    t_holdout: np.ndarray
+    tau_holdout: np.ndarray
+    tau_model_holdout: np.ndarray
+    notes: tuple[str, ...]
+
+    @property
+    def payload_mass(self) -> float:
+        """The payload on the platform [kg]."""
+        return float(self.estimate[0])
+
+    @property
+    def std(self) -> np.ndarray:
+        """Each unknown's standard deviation (autocorrelation-consistent)."""
+        return np.sqrt(np.maximum(np.diag(self.covariance), 0.0))
+
+    @property
+    def std_iid(self) -> np.ndarray:
+        """Each unknown's standard deviation as if the residual were white."""
+        return np.sqrt(np.maximum(np.diag(self.covariance_iid), 0.0))
+
+    def value(self, name: str) -> float:
+        """One unknown's estimate by its name."""
+        return float(self.estimate[self._index(name)])
+
+    def interval(self, name: str) -> tuple[float, float]:
+        """The 95% interval of one unknown (normal, autocorrelation-consistent)."""
+        i = self._index(name)
+        half = Z95 * self.std[i]
+        return float(self.estimate[i] - half), float(self.estimate[i] + half)
+
+    def _index(self, name: str) -> int:
+        if name not in self.names:
+            raise ParameterError("parameter", name, f"one of {', '.join(self.names)}")
+        return self.names.index(name)
+
+    def rms(self, part: str = "holdout") -> np.ndarray:
+        """Torque RMS error per joint on the ``fit`` or ``holdout`` part [N m]."""
+        tau = getattr(self, f"tau_{part}")
+        model = getattr(self, f"tau_model_{part}")
+        return np.sqrt(np.mean((tau - model) ** 2, axis=0)) if len(tau) else np.full(3, np.nan)
+
+
+def payload_column(model: DeltaModel, theta: np.ndarray, theta_dot: np.ndarray,
+                   theta_ddot: np.ndarray) -> np.ndarray:
+    """The motor torques one kilogram on the platform needs, J^T (p_ddot - g) [N m/kg]."""
+    geometry = model.geometry
+    jac = geometry.jacobian(theta)
+    p_ddot = jac @ theta_ddot + geometry.jacobian_drift(theta, theta_dot)
+    gravity = np.asarray(model.model.gravity.linear, dtype=float)
+    return jac.T @ (p_ddot - gravity)
+
+
+def _columns(model: DeltaModel, regressor: ClosedChainRegressor, theta, theta_dot,
+             theta_ddot, rows: np.ndarray, progress: bool) -> tuple[np.ndarray, np.ndarray]:
+    """tau_rigid (n, 3) and the unknowns' columns (n, 3, 1 + friction) at ``rows``."""
+    n = len(theta)
+    rigid = np.zeros((n, 3))
+    payload = np.zeros((n, 3))
+    dynamics = served_dynamics(model)
+    with Progress("identify: model along the log", len(rows), progress, unit="sample") as bar:
+        for start in range(0, len(rows), PROGRESS_CHUNK):
+            for k in rows[start:start + PROGRESS_CHUNK]:
+                mass, coriolis, grav = dynamics.dynamics(theta[k], theta_dot[k])
+                rigid[k] = mass @ theta_ddot[k] + coriolis + grav
+                payload[k] = payload_column(model, theta[k], theta_dot[k], theta_ddot[k])
+            bar.advance(len(rows[start:start + PROGRESS_CHUNK]))
+    friction = np.zeros((n, 3, len(regressor.friction_names)))
+    friction[rows] = regressor.friction_columns(theta_dot[rows])
+    return rigid, np.concatenate([payload[:, :, None], friction], axis=2)
+
+
+def identify_payload(log: JointLog, model: DeltaModel, nominal_friction: FrictionParameters,
+                     shape: FrictionShape | None = None,
+                     settings: PayloadSettings | None = None,
+                     progress: bool = False) -> PayloadFit:
+    """Fit the payload on ``model``'s platform and its joints' friction to ``log``.
+
+    Args:
+        log: a checked joint log (t, theta, tau as a robot records them).
+        model: the known robot, without the payload (its own payload, if any, is kept).
+        nominal_friction: the friction believed before the fit (reported beside the fit).
+        shape: the friction law's fixed shape (default: ``nominal_friction``'s).
+        settings: see :class:`PayloadSettings`.
+        progress: show progress on a terminal.
+
+    Raises:
+        IdentificationError: a log that does not move, is too short for its filter or
+            leaves too few samples outside the Coulomb bands (each says what to do).
+
+    """
+    settings = settings or PayloadSettings()
+    shape = shape or FrictionShape.of(nominal_friction)
+    log = log_in_model_convention(log, model.joint_convention)
+    regressor = ClosedChainRegressor(model, shape)
+    plan = settings.filtering.plan(log.theta, log.dt)
+    theta, theta_dot, theta_ddot = plan.states(log.theta)
+    tau = plan.parallel(plan.aligned_torques(log.tau))
+    inner = np.arange(plan.edge, len(theta) - plan.edge)
+    rigid, columns = _columns(model, regressor, theta, theta_dot, theta_ddot, inner, progress)
+    rigid, columns = plan.parallel(rigid), plan.parallel(columns)
+    idx = plan.kept(len(theta))
+    moving = len(idx)
+    if settings.coulomb_band:
+        idx = idx[_outside_coulomb_band(theta_dot, shape, plan)[idx]]
+    names = ("payload_mass", *regressor.friction_names)
+    if len(idx) < 3 * len(names):
+        band = ", ".join(f"{3.0 / g:.3g}" for g in shape.gamma5)
+        raise IdentificationError(
+            f"{len(idx)} of the log's {moving} decimated samples are clear of the joints' "
+            f"Coulomb bands (|rate| < {band} rad/s), too few for {len(names)} unknowns; a "
+            "longer log, or a motion with fewer stops (delta-pin excite)")
+    n_fit = int(round(len(idx) * (1.0 - settings.holdout)))
+    fit_idx, hold_idx = idx[:n_fit], idx[n_fit:]
+    a = columns[fit_idx].reshape(-1, len(names))
+    y = (tau[fit_idx] - rigid[fit_idx]).reshape(-1)
+    first = np.linalg.lstsq(a, y, rcond=None)[0]
+    resid = (y - a @ first).reshape(-1, 3)
+    sigma = np.sqrt(np.sum(resid**2, axis=0) / max(len(resid) - len(names) / 3, 1))
+    sigma = np.maximum(sigma, 1e-15 * max(1.0, float(np.max(np.abs(y)))))
+    weights = np.tile(1.0 / sigma, len(fit_idx))
+    aw, yw = a * weights[:, None], y * weights
+    if settings.bounded:
+        lower = np.where([n == "payload_mass" or n.split(".")[0] in ("coulomb", "viscous")
+                          for n in names], 0.0, -np.inf)
+        x = scipy.optimize.lsq_linear(aw, yw, bounds=(lower, np.inf)).x
+    else:
+        x = np.linalg.lstsq(aw, yw, rcond=None)[0]
+    residual = yw - aw @ x
+    dof = max(len(yw) - len(names), 1)
+    cov_iid = np.linalg.pinv(aw.T @ aw) * float(residual @ residual / dof)
+    cov, lags = hac_covariance(aw, residual, 3)
+    friction, offset = _friction(regressor, names, x, nominal_friction)
+    notes = [plan.describe(),
+             f"{len(fit_idx)} samples fitted, {len(hold_idx)} held out; {moving - len(idx)} "
+             f"of {moving} left out near a joint's Coulomb band",
+             f"covariance: Newey-West over {lags} lags (the residual's autocorrelation); "
+             "the textbook one beside it in summary.json",
+             "kept at the robot's values: every body's inertia, the platform's own mass "
+             f"({model_platform_mass(model):.6g} kg), the armature"]
+
+    def predict(rows: np.ndarray) -> np.ndarray:
+        return rigid[rows] + columns[rows] @ x
+
+    return PayloadFit(
+        names=names, estimate=x, covariance=cov, covariance_iid=cov_iid, lags=lags,
+        friction=friction, offset=offset, nominal_friction=nominal_friction,
+        platform_mass=model_platform_mass(model), plan=plan, sigma=sigma,
+        t_fit=log.t[fit_idx], tau_fit=tau[fit_idx], tau_model_fit=predict(fit_idx),
+        t_holdout=log.t[hold_idx], tau_holdout=tau[hold_idx],
+        tau_model_holdout=predict(hold_idx), notes=tuple(notes))
+
+
+def model_platform_mass(model: DeltaModel) -> float:
+    """The platform's mass in ``model``, its own payload included [kg]."""
+    params = model.parameters
+    if params is not None:
+        return float(params.moving_platform_mass)
+    regressor = ClosedChainRegressor(model)
+    return float(regressor.parameters()[regressor.names.index("platform.m")])
+
+
+def _outside_coulomb_band(theta_dot: np.ndarray, shape: FrictionShape,
+                          plan: FilterPlan) -> np.ndarray:
+    """Samples whose parallel filter's window holds no joint inside its Coulomb band."""
+    inside = np.any(np.abs(theta_dot) * np.asarray(shape.gamma5) < 3.0, axis=1)
+    window = int(2 * plan.fs / plan.cutoff_hz) + 1
+    return np.convolve(inside.astype(int), np.ones(window, dtype=int), "same") == 0
+
+
+def _friction(regressor: ClosedChainRegressor, names: tuple[str, ...], x: np.ndarray,
+              nominal: FrictionParameters) -> tuple[FrictionParameters, np.ndarray]:
+    values = dict(zip(names, x, strict=True))
+    s = regressor.shape
+    g1 = tuple(values.get(f"stribeck.{i + 1}", nominal.gamma1[i]) if s.stribeck(i)
+               else nominal.gamma1[i] for i in range(3))
+    g4 = tuple(values[f"coulomb.{i + 1}"] for i in range(3))
+    g6 = tuple(values[f"viscous.{i + 1}"] for i in range(3))
+    for what, levels in (("Coulomb", g4), ("viscous", g6)):
+        negative = [i for i, v in enumerate(levels) if v < 0]
+        if negative:
+            j = negative[0]
+            raise IdentificationError(
+                f"the fit gives joint {j + 1} a negative {what} level ({levels[j]:.4g}): "
+                "friction that drives the joint; check the torques' sign and units, or fit "
+                "with --bounded")
+    friction = FrictionParameters(gamma1=g1, gamma2=s.gamma2, gamma3=s.gamma3, gamma4=g4,
+                                  gamma5=s.gamma5, gamma6=g6)
+    offset = np.array([values.get(f"offset.{i + 1}", 0.0) for i in range(3)])
+    return friction, offset
+
+
+#: The parallel cut-offs, relative to the rule's, the report refits at.
+SENSITIVITY_FACTORS = (0.5, 0.7, 1.4)
+
+
+@dataclass(frozen=True)
+class CutoffPoint:
+    """The fit at one parallel cut-off (the angles' at ANGLE_FACTOR x it)."""
+
+    cutoff_hz: float
+    payload_mass: float
+    payload_std: float
+    coulomb: tuple[float, ...]
+    viscous: tuple[float, ...]
+
+
+def cutoff_sensitivity(log: JointLog, model: DeltaModel, nominal_friction: FrictionParameters,
+                       fit: PayloadFit, shape: FrictionShape | None = None,
+                       settings: PayloadSettings | None = None,
+                       factors: tuple[float, ...] = SENSITIVITY_FACTORS,
+                       progress: bool = False) -> list[CutoffPoint]:
+    """``fit`` refitted at its cut-off times each of ``factors`` (the fit itself included).
+
+    A cut-off the log cannot take (above 0.4 of its sampling rate, or leaving too few
+    samples) is left out of the sweep.
+    """
+    from dataclasses import replace
+
+    settings = settings or PayloadSettings()
+    points = [_point(fit)]
+    for factor in factors:
+        cutoff = factor * fit.plan.cutoff_hz
+        filtering = replace(settings.filtering, cutoff_hz=cutoff, angle_cutoff_hz=None)
+        try:
+            other = identify_payload(log, model, nominal_friction, shape,
+                                     replace(settings, filtering=filtering), progress)
+        except (IdentificationError, ParameterError):
+            continue
+        points.append(_point(other))
+    return sorted(points, key=lambda p: p.cutoff_hz)
+
+
+def _point(fit: PayloadFit) -> CutoffPoint:
+    return CutoffPoint(fit.plan.cutoff_hz, fit.payload_mass, float(fit.std[0]),
+                       fit.friction.gamma4, fit.friction.gamma6)

@@ -1,0 +1,142 @@
+"""A known robot's payload and friction: filtering, the fit, its intervals, the command.
+
+Expected values come from the truth the logs were simulated with (a 0.3 kg payload,
+friction 1.5 x Table I) and from independent derivations: the payload's column by
+virtual work on the platform against Pinocchio's regressor, the kernel's inverse
+dynamics against the regressor's, an AR(1) mean's variance in closed form.
+"""
+
+import numpy as np
+import pytest
+
+from delta_pin import DeltaModel, DeltaParameters, FrictionParameters
+from delta_pin.cli import main
+from delta_pin.exceptions import IdentificationError, ParameterError
+from delta_pin.identification import ClosedChainRegressor, FrictionShape
+from delta_pin.identification.covariance import hac_covariance
+from delta_pin.identification.filtering import ParallelFilter, motion_bandwidth
+from delta_pin.identification.payload import identify_payload, payload_column
+from delta_pin.identification.production import simulate_production
+from delta_pin.io.logs import JointLog
+from delta_pin.kernel.reduced_terms import served_dynamics
+
+PAYLOAD = 0.3
+FRICTION = FrictionParameters().scaled(1.5)
+
+
+def test_the_payload_column_is_the_regressors_platform_mass_column():
+    model = DeltaModel.from_parameters()
+    regressor = ClosedChainRegressor(model, FrictionShape.of(FrictionParameters()))
+    pi = regressor.parameters(FrictionParameters.none())
+    dynamics = served_dynamics(model)
+    rng = np.random.default_rng(4)
+    for _ in range(5):
+        theta, w, a = rng.uniform(-0.3, 0.5, 3), rng.normal(0, 2, 3), rng.normal(0, 20, 3)
+        rows = regressor.rows(theta, w, a)
+        np.testing.assert_allclose(payload_column(model, theta, w, a),
+                                   rows[:, regressor.names.index("platform.m")], atol=1e-12)
+        mass, coriolis, grav = dynamics.dynamics(theta, w)
+        np.testing.assert_allclose(mass @ a + coriolis + grav, rows @ pi, atol=1e-12)
+
+
+def test_the_motion_bandwidth_of_a_sinusoid_is_its_frequency():
+    t = np.arange(4000) * 1e-3
+    theta = np.stack([0.2 * np.sin(2 * np.pi * 3.0 * t)] * 3, axis=1)
+    assert motion_bandwidth(theta, 1e-3) == pytest.approx(3.0, abs=0.25)
+    with pytest.raises(IdentificationError, match="do not move"):
+        motion_bandwidth(np.zeros((100, 3)), 1e-3)
+
+
+def test_a_cutoff_the_log_cannot_take_is_refused_with_the_largest_allowed():
+    t = np.arange(4000) * 1e-3
+    theta = np.stack([0.2 * np.sin(2 * np.pi * 3.0 * t)] * 3, axis=1)
+    with pytest.raises(ParameterError, match=r"cutoff_hz.*600.*below 400 Hz"):
+        ParallelFilter(cutoff_hz=600.0).plan(theta, 1e-3)
+    with pytest.raises(ParameterError, match="cutoff_hz"):
+        ParallelFilter(cutoff_hz=-1.0)
+    plan = ParallelFilter().plan(theta, 1e-3)
+    assert plan.cutoff_hz == pytest.approx(5 * 3.0, rel=0.1)  # the rule: 5 x the band
+    assert 1e3 / (2 * plan.decimation) >= 2.5 * plan.cutoff_hz  # decimated Nyquist
+
+
+def test_the_sandwich_covariance_sees_an_autocorrelated_residual():
+    """The mean of an AR(1) series: var = s^2 / n (1 + rho) / (1 - rho) for large n."""
+    rng = np.random.default_rng(0)
+    rho, n, s = 0.8, 40000, 1.0
+    e = np.zeros(n)
+    shocks = rng.normal(0, s * np.sqrt(1 - rho**2), n)
+    for k in range(1, n):
+        e[k] = rho * e[k - 1] + shocks[k]
+    a = np.ones((n, 1))
+    truth = s**2 / n * (1 + rho) / (1 - rho)
+    cov, lags = hac_covariance(a, e - e.mean(), rows_per_sample=1)
+    assert cov[0, 0] == pytest.approx(truth, rel=0.25)
+    white = s**2 / n
+    assert cov[0, 0] > 4 * white and lags > 5
+
+
+@pytest.fixture(scope="module")
+def truth():
+    return DeltaModel.from_parameters(DeltaParameters().replace(payload_mass=PAYLOAD))
+
+
+@pytest.fixture(scope="module")
+def excitation_runs(truth):
+    from delta_pin.identification.excitation import (
+        ExcitationSettings,
+        design_excitation,
+        simulate_excitation,
+    )
+    from delta_pin.identification.fit import structure
+
+    nominal = DeltaModel.from_parameters()
+    regressor = ClosedChainRegressor(nominal, FrictionShape.of(FrictionParameters()))
+    design = design_excitation(regressor, structure(regressor), FrictionParameters(),
+                               ExcitationSettings(iterations=60, restarts=4))
+    return {noise: simulate_excitation(design.trajectory, truth, FRICTION, 20.0, noise, 3)
+            for noise in (0.0, 1e-8)}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("noise", [0.0, 1e-8])
+def test_an_excitation_gives_the_payload_to_half_a_percent_and_friction_to_two(
+        excitation_runs, noise):
+    run = excitation_runs[noise]
+    fit = identify_payload(JointLog(run.t, run.theta_measured, run.tau),
+                           DeltaModel.from_parameters(), FrictionParameters())
+    assert fit.payload_mass == pytest.approx(PAYLOAD, rel=0.005)
+    np.testing.assert_allclose(fit.friction.gamma4, FRICTION.gamma4, rtol=0.02)
+    np.testing.assert_allclose(fit.friction.gamma6, FRICTION.gamma6, rtol=0.02)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("noise, tolerance", [(0.0, 0.01), (1e-8, 0.03)])
+def test_a_pick_and_place_log_gives_the_payload_through_the_command(
+        truth, tmp_path, capsys, noise, tolerance):
+    log = simulate_production(truth, FRICTION, 6.0, noise, 3)
+    path = tmp_path / "log.csv"
+    header = "t,theta_1,theta_2,theta_3,tau_1,tau_2,tau_3"
+    np.savetxt(path, np.column_stack([log.t, log.theta, log.tau]), delimiter=",",
+               header=header, comments="")
+    out = tmp_path / "out"
+    assert main(["identify", str(path), "--out", str(out),
+                 "--parameters", "payload,friction"]) == 0
+    said = capsys.readouterr().out
+    assert said.startswith("payload ") and "95% interval" in said
+    from delta_pin.robot.loading import closed_chain_model
+
+    identified, friction = closed_chain_model(str(out / "identified.toml"))
+    assert identified.parameters.payload_mass == pytest.approx(PAYLOAD, rel=tolerance)
+    np.testing.assert_allclose(friction.gamma6, FRICTION.gamma6, rtol=0.05)
+    import json
+
+    summary = json.loads((out / "summary.json").read_text())
+    assert len(summary["cutoff_sensitivity"]) >= 3
+    assert summary["filter"]["cutoff_hz"] > summary["filter"]["motion_bandwidth_hz"]
+
+
+def test_a_log_that_does_not_move_is_refused_with_what_to_do():
+    t = np.arange(3000) * 1e-3
+    log = JointLog(t, np.zeros((3000, 3)), np.ones((3000, 3)))
+    with pytest.raises(IdentificationError, match="delta-pin excite"):
+        identify_payload(log, DeltaModel.from_parameters(), FrictionParameters())
