@@ -140,3 +140,17 @@ def test_a_log_that_does_not_move_is_refused_with_what_to_do():
     log = JointLog(t, np.zeros((3000, 3)), np.ones((3000, 3)))
     with pytest.raises(IdentificationError, match="delta-pin excite"):
         identify_payload(log, DeltaModel.from_parameters(), FrictionParameters())
+
+
+@pytest.mark.slow
+def test_the_base_fits_refusal_of_a_production_log_names_a_fix_that_works(truth, tmp_path):
+    log = simulate_production(truth, FRICTION, 6.0, 1e-8, 3)
+    path = tmp_path / "log.csv"
+    np.savetxt(path, np.column_stack([log.t, log.theta, log.tau]), delimiter=",",
+               header="t,theta_1,theta_2,theta_3,tau_1,tau_2,tau_3", comments="")
+    from delta_pin.identification.fit import identify
+
+    with pytest.raises(IdentificationError, match=r"--parameters payload,friction"):
+        identify(log, DeltaModel.from_parameters(), FrictionParameters())
+    assert main(["identify", str(path), "--out", str(tmp_path / "out"),
+                 "--parameters", "payload,friction"]) == 0

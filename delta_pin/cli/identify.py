@@ -11,6 +11,15 @@ from .options import POSITIVE, POSITIVE_INT, command_line, folder, number
 #: The friction shape's exponents a user may fix, and how many values each takes.
 SHAPE_NAMES = ("gamma2", "gamma3", "gamma5")
 
+#: How rates and accelerations come from the logged angles, by ``--filter``'s name.
+FILTERS = {
+    "butterworth": "Gautier's zero-phase Butterworth, the same filter in parallel on the "
+                   "torques and every regressor column, decimation (its own, replacing "
+                   "--decimate)",
+    "savitzky-golay": "the validator's centred Savitzky-Golay differentiator, the torques "
+                      "smoothed by its kernel, every --decimate-th sample",
+}
+
 #: What a fit may change, by the name ``--parameters`` takes, with what it means.
 PARAMETERISATIONS = {
     "base": "every base parameter of the model and the friction levels (a designed "
@@ -45,12 +54,16 @@ def _arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--parameters", choices=tuple(PARAMETERISATIONS), default="base",
                    help="what the fit changes: " + "; ".join(
                        f"{k}: {v}" for k, v in PARAMETERISATIONS.items()))
+    p.add_argument("--filter", choices=tuple(FILTERS), default=None,
+                   help="how rates come from the angles when the log has none (default: "
+                        "butterworth for payload,friction, savitzky-golay for base): "
+                        + "; ".join(f"{k}: {v}" for k, v in FILTERS.items()))
     p.add_argument("--cutoff", type=POSITIVE, default=None,
-                   help="payload,friction: the parallel filter's cut-off [Hz] (default: 5x "
-                        "the motion's bandwidth, reported)")
+                   help="butterworth: the parallel filter's cut-off [Hz] (default: 5x the "
+                        "motion's bandwidth, reported)")
     p.add_argument("--torques-sampled", action="store_true",
-                   help="payload,friction: the torques were sampled as measured, not "
-                        "commands held over the next period")
+                   help="butterworth: the torques were sampled as measured, not commands "
+                        "held over the next period")
 
 
 def friction_shape(text: str | None, base):
@@ -75,6 +88,7 @@ def friction_shape(text: str | None, base):
 
 
 def _run(args: argparse.Namespace) -> int:
+    from ..console import interactive
     from ..identification import FrictionShape
     from ..identification.fit import IdentificationSettings, identify
     from ..identification.outputs import write_identification
@@ -88,9 +102,11 @@ def _run(args: argparse.Namespace) -> int:
         return _run_payload(args, out, model, friction, shape)
     settings = IdentificationSettings(decimate=args.decimate, holdout=args.holdout,
                                       max_relative_std=args.max_rel_std,
-                                      keep_nominal=args.keep_nominal, bounded=args.bounded)
+                                      keep_nominal=args.keep_nominal, bounded=args.bounded,
+                                      filtering=_filtering(args))
     log = read_log(args.log, 3, args.time_unit)
-    result = identify(log, model, friction, shape, settings)  # every check before a file
+    result = identify(log, model, friction, shape, settings,  # every check before a file
+                      progress=interactive())
     paths = write_identification(result, model, out, command_line(args))
     hold = ", ".join(f"{x:.3g}" for x in result.rms("holdout"))
     print(f"{result.base.rank} base parameters ({len(result.kept_nominal)} kept nominal); "
@@ -103,17 +119,29 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _filtering(args: argparse.Namespace):
+    """The --filter, --cutoff and --torques-sampled options as a ParallelFilter (or None)."""
+    from ..identification.filtering import ParallelFilter
+
+    chosen = args.filter or ("butterworth" if args.parameters == "payload,friction"
+                             else "savitzky-golay")
+    if chosen != "butterworth":
+        return None
+    return ParallelFilter(cutoff_hz=args.cutoff, zero_order_hold=not args.torques_sampled)
+
+
 def _run_payload(args: argparse.Namespace, out, model, friction, shape) -> int:
     from ..console import interactive
-    from ..identification.filtering import ParallelFilter
     from ..identification.payload import PayloadSettings, cutoff_sensitivity, identify_payload
     from ..identification.payload_outputs import payload_lines, write_payload_identification
     from ..io.logs import read_log
 
-    settings = PayloadSettings(
-        filtering=ParallelFilter(cutoff_hz=args.cutoff,
-                                 zero_order_hold=not args.torques_sampled),
-        holdout=args.holdout, bounded=args.bounded)
+    if args.filter not in (None, "butterworth"):
+        raise ParameterError("--filter", args.filter, "butterworth with --parameters "
+                                                      "payload,friction (its filtering is "
+                                                      "Gautier's)")
+    settings = PayloadSettings(filtering=_filtering(args), holdout=args.holdout,
+                               bounded=args.bounded)
     log = read_log(args.log, 3, args.time_unit)
     show = interactive()
     fit = identify_payload(log, model, friction, shape, settings, progress=show)

@@ -182,6 +182,16 @@ class FilterPlan:
         """The decimated samples kept of ``n``: both stages' ends dropped."""
         return np.arange(2 * self.edge, n - 2 * self.edge, self.decimation)
 
+    def clear_of_coulomb(self, theta_dot: np.ndarray, gamma5) -> np.ndarray:
+        """Samples whose parallel filter's window holds no joint inside its Coulomb band.
+
+        Inside |rate| < 3 / gamma5 the friction torque turns over within milliseconds,
+        faster than a filter that rejects the noise can follow.
+        """
+        inside = np.any(np.abs(theta_dot) * np.asarray(gamma5) < 3.0, axis=1)
+        window = int(2 * self.fs / self.cutoff_hz) + 1
+        return np.convolve(inside.astype(int), np.ones(window, dtype=int), "same") == 0
+
     def describe(self) -> str:
         """One line for the report."""
         hold = ("torques moved half a period (held by the controller)"

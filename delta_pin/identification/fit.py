@@ -25,12 +25,14 @@ import numpy as np
 import scipy.optimize
 
 from ..analysis.differentiation import SavitzkyGolay
+from ..console import Progress
 from ..exceptions import IdentificationError, ParameterError
 from ..io.logs import JointLog
 from ..robot.convention import log_in_model_convention
 from ..robot.model import DeltaModel
 from ..robot.parameters import FrictionParameters
 from .base import BaseParameters, base_parameters
+from .filtering import ParallelFilter
 from .regressor import ClosedChainRegressor, FrictionShape
 
 #: A torque within this fraction of the motor's limit, flat over SATURATED_SAMPLES samples
@@ -63,9 +65,17 @@ class IdentificationSettings:
         keep_nominal: keep poorly identified base parameters at their nominal values
             (reported as such) instead of refusing the log.
         bounded: bounded least squares (single masses, armatures, friction levels >= 0).
-        differentiator: for rates and accelerations the log does not carry.
+        differentiator: for rates and accelerations the log does not carry, when
+            ``filtering`` is None (the validator's centred Savitzky-Golay filter).
         differentiated_band: when the rates are differentiated, leave out the samples
             near a joint's Coulomb band (see :func:`_away_from_coulomb`).
+        filtering: Gautier's zero-phase and parallel filtering with decimation
+            (:mod:`.filtering`; its decimation replaces ``decimate``), for rates the log
+            does not carry; None (the default here) for the Savitzky-Golay
+            differentiator. On a 20 s excitation at 1e-8 rad^2 the parallel filter's
+            Coulomb-band exclusion and decimation leave 158 samples for 48 base
+            parameters (45 then undetermined) where the Savitzky-Golay path keeps 1890
+            (11): the known-robot fit (:mod:`.payload`) is where it is the default.
 
     """
 
@@ -76,6 +86,7 @@ class IdentificationSettings:
     bounded: bool = False
     differentiator: SavitzkyGolay = field(default_factory=SavitzkyGolay)
     differentiated_band: bool = True
+    filtering: ParallelFilter | None = None
 
     def __post_init__(self) -> None:
         if not (isinstance(self.decimate, int) and self.decimate >= 1):
@@ -193,6 +204,28 @@ def _signals(log: JointLog, settings: IdentificationSettings, regressor: ClosedC
             friction[keep], [note])
 
 
+def _parallel_signals(log: JointLog, settings: IdentificationSettings,
+                      regressor: ClosedChainRegressor, progress: bool
+                      ) -> tuple[np.ndarray, ...]:
+    """t, the torques and every regressor row through the parallel filter, the samples
+    clear of the Coulomb bands, and the note that says how (:mod:`.filtering`)."""
+    plan = settings.filtering.plan(log.theta, log.dt)
+    theta, theta_dot, theta_ddot = plan.states(log.theta)
+    tau = plan.parallel(plan.aligned_torques(log.tau))
+    rows = np.zeros((len(theta), 3, regressor.n_parameters))
+    inner = np.arange(plan.edge, len(theta) - plan.edge)
+    chunk = 500
+    with Progress("identify: regressor along the log", len(inner), progress,
+                  unit="sample") as bar:
+        for start in range(0, len(inner), chunk):
+            for k in inner[start:start + chunk]:
+                rows[k] = regressor.rows(theta[k], theta_dot[k], theta_ddot[k])
+            bar.advance(len(inner[start:start + chunk]))
+    rows = plan.parallel(rows)
+    clear = plan.clear_of_coulomb(theta_dot, regressor.shape.gamma5)
+    return log.t, tau, rows, clear, [plan.describe()]
+
+
 def _away_from_coulomb(theta_dot: np.ndarray, shape: FrictionShape,
                        settings: IdentificationSettings) -> np.ndarray:
     """Samples whose filter window holds no joint inside its Coulomb band.
@@ -234,7 +267,8 @@ def _nonnegative(base: BaseParameters) -> np.ndarray:
 def identify(log: JointLog, model: DeltaModel, nominal_friction: FrictionParameters,
              shape: FrictionShape | None = None,
              settings: IdentificationSettings | None = None,
-             base: BaseParameters | None = None) -> IdentificationResult:
+             base: BaseParameters | None = None,
+             progress: bool = False) -> IdentificationResult:
     """Fit ``model``'s base parameters (and the friction levels) to ``log``.
 
     Args:
@@ -244,6 +278,7 @@ def identify(log: JointLog, model: DeltaModel, nominal_friction: FrictionParamet
         shape: the friction law's fixed shape (default: ``nominal_friction``'s).
         settings: see :class:`IdentificationSettings`.
         base: the base parameters' structure (default: computed from random states).
+        progress: show the regressor's progress along the log on a terminal.
 
     Raises:
         IdentificationError: a saturated log, or base parameters the log does not identify
@@ -262,12 +297,21 @@ def identify(log: JointLog, model: DeltaModel, nominal_friction: FrictionParamet
                                   f"{limits[j]:g} N m from t = {when:.6g} s: a saturated drive "
                                   "logs the limit, not the torque the dynamics needed; use a "
                                   "log (or an excitation) within the limits")
-    t, theta, theta_dot, theta_ddot, tau, friction_block, notes = _signals(log, settings,
-                                                                            regressor)
-    idx = np.arange(0, len(t), settings.decimate)
-    moving = len(idx)
-    if settings.differentiated_band and log.theta_ddot is None:
-        idx = idx[_away_from_coulomb(theta_dot, shape, settings)[idx]]
+    parallel = settings.filtering is not None and log.theta_ddot is None
+    if parallel:
+        t, tau, filtered_rows, clear, notes = _parallel_signals(log, settings, regressor,
+                                                                progress)
+        idx = settings.filtering.plan(log.theta, log.dt).kept(len(t))
+        moving = len(idx)
+        if settings.differentiated_band:
+            idx = idx[clear[idx]]
+    else:
+        t, theta, theta_dot, theta_ddot, tau, friction_block, notes = _signals(
+            log, settings, regressor)
+        idx = np.arange(0, len(t), settings.decimate)
+        moving = len(idx)
+        if settings.differentiated_band and log.theta_ddot is None:
+            idx = idx[_away_from_coulomb(theta_dot, shape, settings)[idx]]
     n_fit = int(round(len(idx) * (1.0 - settings.holdout)))
     fit_idx, hold_idx = idx[:n_fit], idx[n_fit:]
     if base is None:
@@ -283,6 +327,8 @@ def identify(log: JointLog, model: DeltaModel, nominal_friction: FrictionParamet
                                   f"{base.rank} (a longer log, or --decimate 1)"
                                   f"{why}")
     def stacked(rows: np.ndarray) -> np.ndarray:
+        if parallel:
+            return filtered_rows[rows].reshape(-1, regressor.n_parameters)
         w_rows = regressor.stack(theta[rows], theta_dot[rows], theta_ddot[rows])
         w_rows[:, regressor.friction_slice] = friction_block[rows].reshape(
             -1, friction_block.shape[2])
@@ -338,8 +384,10 @@ def identify(log: JointLog, model: DeltaModel, nominal_friction: FrictionParamet
             raise IdentificationError(
                 f"the log does not identify {len(poor)} of the {base.rank} base parameters "
                 f"to {settings.max_relative_std:.0%} (relative standard deviation): "
-                f"{listed}; excite them (delta-pin excite), use a longer log, or keep them "
-                "at their nominal values (--keep-nominal)")
+                f"{listed}; excite them (delta-pin excite), use a longer log, keep them "
+                "at their nominal values (--keep-nominal), or, for a robot whose masses "
+                "are known, fit its payload and friction alone (--parameters "
+                "payload,friction)")
         kept += poor
     estimate = nominal_b.copy()
     estimate[free] = solution

@@ -58,12 +58,17 @@ def identified_urdf(text: str, result: IdentificationResult, bodies: tuple[str, 
         if params["m"] < -ZERO_MASS:
             raise IdentificationError(
                 f"the identified parameters give link {body!r} a negative mass "
-                f"({params['m']:.3g} kg): no URDF holds it; fit with --bounded (physically "
-                "consistent masses) or excite the robot more")
+                f"({params['m']:.3g} kg): no URDF holds it. --bounded keeps only the base "
+                "parameters that are one mass alone non-negative, not every link's; for a "
+                "robot whose masses are known, fit its payload and friction alone "
+                "(--parameters payload,friction), or excite the robot more (delta-pin "
+                "excite)")
         if abs(params["m"]) <= ZERO_MASS:
             if any(abs(v) > ZERO_MASS for v in params.values()):
                 raise IdentificationError(f"the identified parameters give link {body!r} "
-                                          "inertia without mass; fit with --bounded")
+                                          "inertia without mass; fit with --bounded, or "
+                                          "its payload and friction alone (--parameters "
+                                          "payload,friction)")
             continue  # a massless link stays massless
         empty = re.search(rf'( *)<link name="{re.escape(body)}"\s*/>', text)
         if empty is not None:  # a massless link: it gets an inertial if the fit gives one

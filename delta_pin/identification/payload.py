@@ -194,7 +194,7 @@ def identify_payload(log: JointLog, model: DeltaModel, nominal_friction: Frictio
     idx = plan.kept(len(theta))
     moving = len(idx)
     if settings.coulomb_band:
-        idx = idx[_outside_coulomb_band(theta_dot, shape, plan)[idx]]
+        idx = idx[plan.clear_of_coulomb(theta_dot, shape.gamma5)[idx]]
     names = ("payload_mass", *regressor.friction_names)
     if len(idx) < 3 * len(names):
         band = ", ".join(f"{3.0 / g:.3g}" for g in shape.gamma5)
@@ -250,14 +250,6 @@ def model_platform_mass(model: DeltaModel) -> float:
         return float(params.moving_platform_mass)
     regressor = ClosedChainRegressor(model)
     return float(regressor.parameters()[regressor.names.index("platform.m")])
-
-
-def _outside_coulomb_band(theta_dot: np.ndarray, shape: FrictionShape,
-                          plan: FilterPlan) -> np.ndarray:
-    """Samples whose parallel filter's window holds no joint inside its Coulomb band."""
-    inside = np.any(np.abs(theta_dot) * np.asarray(shape.gamma5) < 3.0, axis=1)
-    window = int(2 * plan.fs / plan.cutoff_hz) + 1
-    return np.convolve(inside.astype(int), np.ones(window, dtype=int), "same") == 0
 
 
 def _friction(regressor: ClosedChainRegressor, names: tuple[str, ...], x: np.ndarray,
