@@ -207,8 +207,11 @@ def _signals(log: JointLog, settings: IdentificationSettings, regressor: ClosedC
 def _parallel_signals(log: JointLog, settings: IdentificationSettings,
                       regressor: ClosedChainRegressor, progress: bool
                       ) -> tuple[np.ndarray, ...]:
-    """t, the torques and every regressor row through the parallel filter, the samples
-    clear of the Coulomb bands, and the note that says how (:mod:`.filtering`)."""
+    """The log through the parallel filter (:mod:`.filtering`).
+
+    t, the torques and every regressor row filtered, the samples clear of the Coulomb
+    bands, and the note that says how.
+    """
     plan = settings.filtering.plan(log.theta, log.dt)
     theta, theta_dot, theta_ddot = plan.states(log.theta)
     tau = plan.parallel(plan.aligned_torques(log.tau))
