@@ -3,12 +3,14 @@
 In the spirit of BIRDy (Leboutet et al. 2021): for each log kind (a designed excitation
 under computed torque, a pick-and-place cycle under PD), noise variance and log length,
 the same robot (0.3 kg on the platform, friction 1.5 x Table I) is logged under several
-noise seeds and identified against the nominal robot. Printed per cell: the payload's
+noise seeds and identified against the nominal robot, by weighted least squares (wls)
+and by instrumental variables (iv: the identified robot simulated in the log's own
+closed loop). Printed per cell: the payload's
 and friction levels' errors (median and worst over seeds), the fit's own standard
 deviation beside the seed-to-seed spread, and how often the 95% intervals cover the truth.
 
     python benchmarks/identification_payload.py [--seeds 40] [--kinds excitation,pick_and_place]
-        [--noise 0,1e-8,1e-6] [--durations 20] [--json out.json]
+        [--noise 0,1e-8,1e-6] [--durations 20] [--methods wls,iv] [--json out.json]
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ import numpy as np
 
 from delta_pin import DeltaModel, DeltaParameters, FrictionParameters
 from delta_pin.identification import ClosedChainRegressor, FrictionShape
-from delta_pin.identification.payload import identify_payload
+from delta_pin.identification.payload import identify_payload, identify_payload_iv
 from delta_pin.identification.production import simulate_production
 from delta_pin.io.logs import JointLog
 
@@ -42,11 +44,16 @@ def _excitation_logger(truth):
     design = design_excitation(regressor, structure(regressor), FrictionParameters(),
                                ExcitationSettings())
 
-    def log(duration: float, noise: float, seed: int) -> JointLog:
-        run = simulate_excitation(design.trajectory, truth, FRICTION, duration, noise, seed)
+    def log(duration: float, noise: float, seed: int, robot=truth, friction=FRICTION
+            ) -> JointLog:
+        run = simulate_excitation(design.trajectory, robot, friction, duration, noise, seed)
         return JointLog(run.t, run.theta_measured, run.tau)
 
     return log
+
+
+def _robot(payload: float) -> DeltaModel:
+    return DeltaModel.from_parameters(DeltaParameters().replace(payload_mass=max(payload, 0)))
 
 
 def _cell(fits: list) -> dict:
@@ -77,11 +84,15 @@ def main() -> None:
     parser.add_argument("--kinds", default="excitation,pick_and_place")
     parser.add_argument("--noise", default="0,1e-8,1e-6")
     parser.add_argument("--durations", default="20")
+    parser.add_argument("--methods", default="wls,iv")
     parser.add_argument("--json", default=None)
     args = parser.parse_args()
     truth = DeltaModel.from_parameters(DeltaParameters().replace(payload_mass=PAYLOAD))
     nominal = DeltaModel.from_parameters()
-    loggers = {"pick_and_place": lambda d, n, s: simulate_production(truth, FRICTION, d, n, s)}
+    def production(duration, noise, seed, robot=truth, friction=FRICTION):
+        return simulate_production(robot, friction, duration, noise, seed)
+
+    loggers = {"pick_and_place": production}
     kinds = args.kinds.split(",")
     if "excitation" in kinds:
         loggers["excitation"] = _excitation_logger(truth)
@@ -89,14 +100,24 @@ def main() -> None:
     for kind in kinds:
         for duration in (float(x) for x in args.durations.split(",")):
             for noise in (float(x) for x in args.noise.split(",")):
-                start = time.perf_counter()
-                fits = [identify_payload(loggers[kind](duration, noise, seed), nominal,
-                                         FrictionParameters())
-                        for seed in range(args.seeds)]
-                cell = {"kind": kind, "duration_s": duration, "noise_rad2": noise,
-                        **_cell(fits), "seconds": time.perf_counter() - start}
-                rows.append(cell)
-                print(json.dumps(cell), flush=True)
+                logger = loggers[kind]
+
+                def loop(payload, friction, logger=logger, duration=duration):
+                    return logger(duration, 0.0, 0, _robot(payload), friction)
+
+                fitters = {
+                    "wls": lambda log: identify_payload(log, nominal, FrictionParameters()),
+                    "iv": lambda log, loop=loop: identify_payload_iv(
+                        log, nominal, FrictionParameters(), loop)}
+                for method in args.methods.split(","):
+                    start = time.perf_counter()
+                    fits = [fitters[method](logger(duration, noise, seed))
+                            for seed in range(args.seeds)]
+                    cell = {"kind": kind, "method": method, "duration_s": duration,
+                            "noise_rad2": noise, **_cell(fits),
+                            "seconds": time.perf_counter() - start}
+                    rows.append(cell)
+                    print(json.dumps(cell), flush=True)
     if args.json:
         with open(args.json, "w") as f:
             json.dump(rows, f, indent=2)

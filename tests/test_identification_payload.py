@@ -154,3 +154,46 @@ def test_the_base_fits_refusal_of_a_production_log_names_a_fix_that_works(truth,
         identify(log, DeltaModel.from_parameters(), FrictionParameters())
     assert main(["identify", str(path), "--out", str(tmp_path / "out"),
                  "--parameters", "payload,friction"]) == 0
+
+
+@pytest.mark.slow
+def test_instrumental_variables_remove_the_noise_bias_least_squares_has(truth):
+    """At 1e-6 rad^2 the columns carry the encoder's noise and least squares pulls the
+    payload far off (errors in variables); IDIM-IV's instruments, built on the identified
+    robot simulated in the same PD loop, carry none."""
+    from delta_pin.identification.payload import identify_payload_iv
+
+    log = simulate_production(truth, FRICTION, 6.0, 1e-6, 3)
+    nominal = DeltaModel.from_parameters()
+
+    def closed_loop(payload, friction):
+        robot = DeltaModel.from_parameters(DeltaParameters().replace(payload_mass=payload))
+        return simulate_production(robot, friction, 6.0, 0.0, 0)
+
+    wls = identify_payload(log, nominal, FrictionParameters())
+    iv = identify_payload_iv(log, nominal, FrictionParameters(), closed_loop)
+    assert abs(wls.payload_mass / PAYLOAD - 1) > 0.1
+    assert iv.payload_mass == pytest.approx(PAYLOAD, rel=0.03)
+    lo, hi = iv.interval("payload_mass")
+    assert lo <= PAYLOAD <= hi
+    assert "IDIM-IV" in " ".join(iv.notes)
+
+
+def test_the_residual_figure_shows_log_model_and_residual_visibly():
+    from types import SimpleNamespace
+
+    from _figures import hidden_pixels
+
+    from delta_pin.identification.outputs import draw_residuals
+
+    t = np.linspace(0, 2, 400)
+    tau = np.stack([np.sin(3 * t + j) for j in range(3)], axis=1)
+    fit = SimpleNamespace(  # a fit's figure fields: the model 5% off the log, a tail held out
+        t_fit=t[:300], t_holdout=t[300:], tau_fit=tau[:300], tau_holdout=tau[300:],
+        tau_model_fit=0.95 * tau[:300], tau_model_holdout=0.95 * tau[300:],
+        rms=lambda part: np.full(3, 0.05))
+
+    shown = hidden_pixels(draw_residuals(fit))
+    assert {"log, fit", "model, fit", "log − model, fit", "log, held out",
+            "model, held out", "log − model, held out"} <= {k.split(" (")[0] for k in shown}
+    assert min(shown.values()) > 30, shown

@@ -1,5 +1,7 @@
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -36,3 +38,23 @@ def test_the_readmes_tour_runs():
 
     block = re.search(r"```python\n(.*?)```", (ROOT / "README.md").read_text(), re.S).group(1)
     exec(compile(block, "README.md", "exec"), {})
+
+
+@pytest.mark.slow
+def test_the_readmes_identification_walkthrough_runs_as_written(tmp_path, monkeypatch):
+    """The tour's excite-and-identify line, each command as written, in an empty folder."""
+    import shlex
+
+    from delta_pin.cli import main
+
+    line = next(x for x in (ROOT / "README.md").read_text().splitlines()
+                if x.startswith("delta-pin excite"))
+    monkeypatch.chdir(tmp_path)
+    for command in line.split("#")[0].split("&&"):
+        words = shlex.split(command)
+        assert words[0] == "delta-pin"
+        assert main(words[1:]) == 0, command
+    import tomllib
+
+    robot = tomllib.loads((tmp_path / "out" / "id" / "identified.toml").read_text())
+    assert robot["robot"]["parameters"]["payload_mass"] == pytest.approx(0.3, rel=0.01)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from ..exceptions import ParameterError
+from ..identification.fit import METHODS
 from .command import Command
 from .options import POSITIVE, POSITIVE_INT, command_line, folder, number
 
@@ -54,6 +55,9 @@ def _arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--parameters", choices=tuple(PARAMETERISATIONS), default="base",
                    help="what the fit changes: " + "; ".join(
                        f"{k}: {v}" for k, v in PARAMETERISATIONS.items()))
+    p.add_argument("--method", choices=tuple(METHODS), default="wls",
+                   help="base: how the fit solves: " + "; ".join(
+                       f"{k}: {v}" for k, v in METHODS.items()))
     p.add_argument("--filter", choices=tuple(FILTERS), default=None,
                    help="how rates come from the angles when the log has none (default: "
                         "butterworth for payload,friction, savitzky-golay for base): "
@@ -103,7 +107,7 @@ def _run(args: argparse.Namespace) -> int:
     settings = IdentificationSettings(decimate=args.decimate, holdout=args.holdout,
                                       max_relative_std=args.max_rel_std,
                                       keep_nominal=args.keep_nominal, bounded=args.bounded,
-                                      filtering=_filtering(args))
+                                      filtering=_filtering(args), method=args.method)
     log = read_log(args.log, 3, args.time_unit)
     result = identify(log, model, friction, shape, settings,  # every check before a file
                       progress=interactive())

@@ -40,18 +40,22 @@ def residual_lags(residual: np.ndarray) -> int:
 
 
 def hac_covariance(a: np.ndarray, residual: np.ndarray, rows_per_sample: int = 3,
-                   lags: int | None = None) -> tuple[np.ndarray, int]:
+                   lags: int | None = None, instruments: np.ndarray | None = None
+                   ) -> tuple[np.ndarray, int]:
     """The sandwich covariance of ``x`` in ``a x = y`` and the lag used.
 
     ``a`` is (n * rows_per_sample, p) with each sample's rows together, ``residual`` the
     fit's y - a x of length n * rows_per_sample. With ``lags`` 0 it is White's
-    heteroscedasticity-consistent estimate.
+    heteroscedasticity-consistent estimate. With ``instruments`` Z (the shape of ``a``)
+    it is the instrumental-variable estimate's, (Z^T A)^-1 S (A^T Z)^-1 with the scores
+    Z_k^T e_k.
     """
     a = np.asarray(a, dtype=float)
     e = np.asarray(residual, dtype=float)
+    z = a if instruments is None else np.asarray(instruments, dtype=float)
     p = a.shape[1]
     n = len(e) // rows_per_sample
-    scores = np.einsum("kjp,kj->kp", a.reshape(n, rows_per_sample, p),
+    scores = np.einsum("kjp,kj->kp", z.reshape(n, rows_per_sample, p),
                        e.reshape(n, rows_per_sample))
     if lags is None:
         lags = residual_lags(e.reshape(n, rows_per_sample))
@@ -59,6 +63,6 @@ def hac_covariance(a: np.ndarray, residual: np.ndarray, rows_per_sample: int = 3
     for lag in range(1, lags + 1):
         g = scores[lag:].T @ scores[:-lag]
         s += (1.0 - lag / (lags + 1.0)) * (g + g.T)
-    bread = np.linalg.pinv(a.T @ a)
-    cov = bread @ s @ bread
+    bread = np.linalg.pinv(z.T @ a)
+    cov = bread @ s @ bread.T
     return 0.5 * (cov + cov.T), lags

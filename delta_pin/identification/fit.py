@@ -53,6 +53,15 @@ SIGNIFICANCE = 0.01
 UNEXCITED = 1e-8
 
 
+#: How the base-parameter fit solves, by the name ``--method`` takes, with what it means.
+METHODS = {
+    "wls": "Gautier's two-step weighted least squares on the base parameters",
+    "consistent": "the same residual over the full parameters with every body's "
+                  "pseudo-inertia positive semidefinite and friction, armature >= 0 "
+                  "(Wensing, Kim and Slotine 2018; cvxpy: the consistent extra)",
+}
+
+
 @dataclass(frozen=True)
 class IdentificationSettings:
     """How a log is fitted.
@@ -69,6 +78,9 @@ class IdentificationSettings:
             ``filtering`` is None (the validator's centred Savitzky-Golay filter).
         differentiated_band: when the rates are differentiated, leave out the samples
             near a joint's Coulomb band (see :func:`_away_from_coulomb`).
+        method: a name of :data:`METHODS`; ``consistent`` also never refuses a log for
+            poorly identified base parameters (physics and the nominal values settle
+            them), and its standard deviations are the least-squares fit's.
         filtering: Gautier's zero-phase and parallel filtering with decimation
             (:mod:`.filtering`; its decimation replaces ``decimate``), for rates the log
             does not carry; None (the default here) for the Savitzky-Golay
@@ -87,6 +99,7 @@ class IdentificationSettings:
     differentiator: SavitzkyGolay = field(default_factory=SavitzkyGolay)
     differentiated_band: bool = True
     filtering: ParallelFilter | None = None
+    method: str = "wls"
 
     def __post_init__(self) -> None:
         if not (isinstance(self.decimate, int) and self.decimate >= 1):
@@ -95,6 +108,8 @@ class IdentificationSettings:
             raise ParameterError("holdout", self.holdout, "a fraction from 0 to 0.9")
         if not self.max_relative_std > 0:
             raise ParameterError("max_relative_std", self.max_relative_std, "a number > 0")
+        if self.method not in METHODS:
+            raise ParameterError("method", self.method, f"one of {', '.join(METHODS)}")
 
 
 @dataclass
@@ -381,7 +396,7 @@ def identify(log: JointLog, model: DeltaModel, nominal_friction: FrictionParamet
         poor = [free[i] for i in np.flatnonzero(rel > settings.max_relative_std)]
         if not poor:
             break
-        if not settings.keep_nominal:
+        if not (settings.keep_nominal or settings.method == "consistent"):
             listed = ", ".join(f"{base.label(b)} ({_percent(rel[free.index(b)])})"
                                for b in poor)
             raise IdentificationError(
@@ -403,9 +418,21 @@ def identify(log: JointLog, model: DeltaModel, nominal_friction: FrictionParamet
                      f"standard deviation above {settings.max_relative_std:.0%}): "
                      + ", ".join(base.label(b) for b in kept))
 
-    # A full physical vector with these base parameters: the nominal one, moved the least.
     k = base.matrix
-    pi = nominal_pi + np.linalg.pinv(k) @ (estimate - k @ nominal_pi)
+    if settings.method == "consistent":
+        from .consistent import consistent_parameters
+
+        weights_full = np.tile(1.0 / sigma, len(fit_idx))
+        pi = consistent_parameters(regressor, w_full * weights_full[:, None],
+                                   y * weights_full, nominal_pi)
+        estimate = k @ pi
+        notes.append("physically consistent: every body's pseudo-inertia positive "
+                     "semidefinite, armature and friction levels >= 0 (an SDP; the "
+                     "standard deviations are the least-squares fit's)")
+    else:
+        # A full physical vector with these base parameters: the nominal one, moved the
+        # least.
+        pi = nominal_pi + np.linalg.pinv(k) @ (estimate - k @ nominal_pi)
     friction, offset = _friction_of(regressor, pi, nominal_friction)
 
     def predict(rows: np.ndarray) -> np.ndarray:

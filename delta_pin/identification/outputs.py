@@ -20,7 +20,7 @@ import numpy as np
 
 from ..exceptions import IdentificationError
 from ..reports.document import write_markdown_and_html
-from ..reports.figure import subplots
+from ..reports.figure import save, subplots
 from ..robot.convention import IDENTITY, JointConvention
 from .fit import IdentificationResult
 from .regressor import INERTIAL_NAMES
@@ -58,11 +58,9 @@ def identified_urdf(text: str, result: IdentificationResult, bodies: tuple[str, 
         if params["m"] < -ZERO_MASS:
             raise IdentificationError(
                 f"the identified parameters give link {body!r} a negative mass "
-                f"({params['m']:.3g} kg): no URDF holds it. --bounded keeps only the base "
-                "parameters that are one mass alone non-negative, not every link's; for a "
-                "robot whose masses are known, fit its payload and friction alone "
-                "(--parameters payload,friction), or excite the robot more (delta-pin "
-                "excite)")
+                f"({params['m']:.3g} kg): no URDF holds it; fit with --method consistent "
+                "(every body physically consistent), or, for a robot whose masses are "
+                "known, its payload and friction alone (--parameters payload,friction)")
         if abs(params["m"]) <= ZERO_MASS:
             if any(abs(v) > ZERO_MASS for v in params.values()):
                 raise IdentificationError(f"the identified parameters give link {body!r} "
@@ -122,32 +120,45 @@ def _robot_toml(urdf_name: str, result: IdentificationResult, command: str,
             f"gamma4 = {vec(f.gamma4)}\ngamma5 = {vec(f.gamma5)}\ngamma6 = {vec(f.gamma6)}\n")
 
 
-def residual_figure(result, path: Path) -> Path:
-    """The log's torques against the model's, fitted and held-out parts.
+def draw_residuals(result):
+    """The log's torques with the model's drawn over them, and the residual beside them.
 
     Any fit with ``t_fit``, ``tau_fit``, ``tau_model_fit``, their holdout twins and
-    ``rms`` (the base-parameter fit and the known-robot one).
+    ``rms`` (the base-parameter fit and the known-robot one). The log is drawn wide and
+    light beneath, the model thin and dark over it, so both stay visible where they agree;
+    the residual panel shows what the overlay cannot.
     """
-    fig, axes = subplots(3, 1, figsize=(10, 8), sharex=True)
-    for j, ax in enumerate(axes):
-        ax.plot(result.t_fit, result.tau_fit[:, j], lw=0.8, label="log (filtered)")
-        ax.plot(result.t_fit, result.tau_model_fit[:, j], lw=0.8, ls="--",
-                label="identified model")
-        if len(result.t_holdout):
-            ax.plot(result.t_holdout, result.tau_holdout[:, j], lw=0.8, color="C2",
-                    label="held out: log")
-            ax.plot(result.t_holdout, result.tau_model_holdout[:, j], lw=0.8, ls="--",
-                    color="C3", label="held out: model")
+    fig, axes = subplots(3, 2, figsize=(12, 8), sharex=True,
+                         gridspec_kw={"width_ratios": (1.6, 1)})
+    parts = [("fit", result.t_fit, result.tau_fit, result.tau_model_fit, "C0", "C1")]
+    if len(result.t_holdout):
+        parts.append(("held out", result.t_holdout, result.tau_holdout,
+                      result.tau_model_holdout, "C2", "C3"))
+    for j in range(3):
+        ax, err = axes[j, 0], axes[j, 1]
+        for name, t, log, model, c_log, c_model in parts:
+            ax.plot(t, log[:, j], lw=2.2, alpha=0.45, color=c_log, label=f"log, {name}")
+            ax.plot(t, model[:, j], lw=0.7, color=c_model, label=f"model, {name}")
+            err.plot(t, log[:, j] - model[:, j], lw=0.6, color=c_log,
+                     label=f"log − model, {name}")
         ax.set_ylabel(f"τ{j + 1} [N·m]")
-        ax.grid(alpha=0.3)
-    axes[0].legend(ncol=4, fontsize=8, loc="upper right")
-    axes[-1].set_xlabel("t [s]")
+        err.set_ylabel(f"τ{j + 1} residual [N·m]")
+        for a in (ax, err):
+            a.grid(alpha=0.3)
+    axes[0, 0].legend(ncol=2, fontsize=7, loc="upper right")
+    axes[0, 1].legend(fontsize=7, loc="upper right")
+    for a in axes[-1]:
+        a.set_xlabel("t [s]")
     rms = ", ".join(f"{x:.3g}" for x in result.rms("holdout"))
-    fig.suptitle(f"Joint torques: the log against the identified model (held-out RMS "
-                 f"[{rms}] N·m)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    return path
+    fig.suptitle(f"Joint torques: the log (filtered) against the identified model "
+                 f"(held-out RMS [{rms}] N·m)", fontsize=10)
+    return fig
+
+
+def residual_figure(result, path: Path) -> Path:
+    """:func:`draw_residuals` written as ``path`` (PNG) and beside it as PDF."""
+    path = Path(path)
+    return save(draw_residuals(result), path.parent, path.stem, ("png", "pdf"))[0]
 
 
 def summary(result: IdentificationResult) -> dict:
@@ -180,18 +191,38 @@ def write_identification(result: IdentificationResult, model, out: str | Path,
     identified.urdf, friction.json, robot.toml, base_parameters.csv, summary.json,
     residuals.png and report.md/html.
     """
+    from .consistent import consistency_violations
     from .regressor import ClosedChainRegressor
 
+    regressor = ClosedChainRegressor(model)
+    bad = consistency_violations(regressor, result.parameters)
+    if bad:  # before any file: an identified URDF only when every body can exist
+        body, lowest = bad[0]
+        raise IdentificationError(
+            f"the identified parameters give {len(bad)} links a mass distribution no body "
+            f"has (link {body!r}: its pseudo-inertia's lowest eigenvalue {lowest:.3g}); "
+            "fit with --method consistent (every body physically consistent), or, for a "
+            "robot whose masses are known, its payload and friction alone (--parameters "
+            "payload,friction)")
+    text = identified_urdf(model.urdf_text, result, regressor.bodies, model.actuated_names)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    bodies = ClosedChainRegressor(model).bodies
     urdf = out / "identified.urdf"
-    urdf.write_text(identified_urdf(model.urdf_text, result, bodies, model.actuated_names))
+    urdf.write_text(text)
     friction = out / "friction.json"
     friction.write_text(json.dumps(result.friction.as_dict(), indent=2) + "\n")
     robot = out / "robot.toml"
     robot.write_text(_robot_toml(urdf.name, result, command, model.joint_convention))
     data = summary(result)
+    alone = [b for b in range(result.base.rank)
+             if np.count_nonzero(result.base.matrix[b]) == 1
+             and result.base.names[np.flatnonzero(result.base.matrix[b])[0]] == "platform.m"]
+    if not alone and "platform.m" in result.names:
+        data["notes"].append(
+            "the platform's mass is no base parameter of its own (it appears only grouped "
+            "with the rods' inertias): identified.urdf's platform mass is one of many that "
+            "give the same torques, not the platform's; for the payload fit it alone "
+            "(--parameters payload,friction)")
     summary_path = out / "summary.json"
     summary_path.write_text(json.dumps(data, indent=2) + "\n")
     table = out / "base_parameters.csv"

@@ -25,6 +25,7 @@ least squares, and the covariance accounts for the residual's autocorrelation
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 import scipy.optimize
@@ -182,6 +183,47 @@ def identify_payload(log: JointLog, model: DeltaModel, nominal_friction: Frictio
 
     """
     settings = settings or PayloadSettings()
+    prep = _prepare(log, model, nominal_friction, shape, settings, progress)
+    return _result(prep, _solve(prep, settings.bounded))
+
+
+@dataclass(frozen=True)
+class _Prepared:
+    """A log made ready for the fit: filtered torques, columns, the samples used."""
+
+    log: JointLog
+    model: DeltaModel
+    nominal_friction: FrictionParameters
+    regressor: ClosedChainRegressor
+    plan: FilterPlan
+    tau: np.ndarray
+    rigid: np.ndarray
+    columns: np.ndarray
+    names: tuple[str, ...]
+    fit_idx: np.ndarray
+    hold_idx: np.ndarray
+    notes: tuple[str, ...]
+
+    def columns_along(self, theta: np.ndarray, progress: bool = False) -> np.ndarray:
+        """The unknowns' columns, filtered as the log's, along other angles (instruments)."""
+        states = self.plan.states(theta)
+        inner = np.arange(self.plan.edge, len(theta) - self.plan.edge)
+        _, columns = _columns(self.model, self.regressor, *states, inner, progress)
+        return self.plan.parallel(columns)
+
+
+@dataclass(frozen=True)
+class _Solution:
+    estimate: np.ndarray
+    covariance: np.ndarray
+    covariance_iid: np.ndarray
+    lags: int
+    sigma: np.ndarray
+
+
+def _prepare(log: JointLog, model: DeltaModel, nominal_friction: FrictionParameters,
+             shape: FrictionShape | None, settings: PayloadSettings, progress: bool
+             ) -> _Prepared:
     shape = shape or FrictionShape.of(nominal_friction)
     log = log_in_model_convention(log, model.joint_convention)
     regressor = ClosedChainRegressor(model, shape)
@@ -203,16 +245,31 @@ def identify_payload(log: JointLog, model: DeltaModel, nominal_friction: Frictio
             f"Coulomb bands (|rate| < {band} rad/s), too few for {len(names)} unknowns; a "
             "longer log, or a motion with fewer stops (delta-pin excite)")
     n_fit = int(round(len(idx) * (1.0 - settings.holdout)))
-    fit_idx, hold_idx = idx[:n_fit], idx[n_fit:]
-    a = columns[fit_idx].reshape(-1, len(names))
-    y = (tau[fit_idx] - rigid[fit_idx]).reshape(-1)
+    notes = (plan.describe(),
+             f"{n_fit} samples fitted, {len(idx) - n_fit} held out; {moving - len(idx)} "
+             f"of {moving} left out near a joint's Coulomb band",
+             "kept at the robot's values: every body's inertia, the platform's own mass "
+             f"({model_platform_mass(model):.6g} kg), the armature")
+    return _Prepared(log, model, nominal_friction, regressor, plan, tau, rigid, columns,
+                     names, idx[:n_fit], idx[n_fit:], notes)
+
+
+def _solve(prep: _Prepared, bounded: bool = False,
+           instruments: np.ndarray | None = None) -> _Solution:
+    """Two-step weighted least squares, or instrumental variables with ``instruments``."""
+    names, rows = prep.names, prep.fit_idx
+    a = prep.columns[rows].reshape(-1, len(names))
+    y = (prep.tau[rows] - prep.rigid[rows]).reshape(-1)
     first = np.linalg.lstsq(a, y, rcond=None)[0]
     resid = (y - a @ first).reshape(-1, 3)
     sigma = np.sqrt(np.sum(resid**2, axis=0) / max(len(resid) - len(names) / 3, 1))
     sigma = np.maximum(sigma, 1e-15 * max(1.0, float(np.max(np.abs(y)))))
-    weights = np.tile(1.0 / sigma, len(fit_idx))
+    weights = np.tile(1.0 / sigma, len(rows))
     aw, yw = a * weights[:, None], y * weights
-    if settings.bounded:
+    if instruments is not None:
+        zw = instruments[rows].reshape(-1, len(names)) * weights[:, None]
+        x = np.linalg.solve(zw.T @ aw, zw.T @ yw)  # Eq. of IDIM-IV: (Z^T W) x = Z^T y
+    elif bounded:
         lower = np.where([n == "payload_mass" or n.split(".")[0] in ("coulomb", "viscous")
                           for n in names], 0.0, -np.inf)
         x = scipy.optimize.lsq_linear(aw, yw, bounds=(lower, np.inf)).x
@@ -220,27 +277,95 @@ def identify_payload(log: JointLog, model: DeltaModel, nominal_friction: Frictio
         x = np.linalg.lstsq(aw, yw, rcond=None)[0]
     residual = yw - aw @ x
     dof = max(len(yw) - len(names), 1)
-    cov_iid = np.linalg.pinv(aw.T @ aw) * float(residual @ residual / dof)
-    cov, lags = hac_covariance(aw, residual, 3)
-    friction, offset = _friction(regressor, names, x, nominal_friction)
-    notes = [plan.describe(),
-             f"{len(fit_idx)} samples fitted, {len(hold_idx)} held out; {moving - len(idx)} "
-             f"of {moving} left out near a joint's Coulomb band",
-             f"covariance: Newey-West over {lags} lags (the residual's autocorrelation); "
-             "the textbook one beside it in summary.json",
-             "kept at the robot's values: every body's inertia, the platform's own mass "
-             f"({model_platform_mass(model):.6g} kg), the armature"]
+    unit = float(residual @ residual / dof)
+    if instruments is None:
+        cov_iid = np.linalg.pinv(aw.T @ aw) * unit
+        cov, lags = hac_covariance(aw, residual, 3)
+    else:
+        bread = np.linalg.inv(zw.T @ aw)
+        cov_iid = bread @ (zw.T @ zw) @ bread.T * unit
+        cov, lags = hac_covariance(aw, residual, 3, instruments=zw)
+    return _Solution(x, cov, cov_iid, lags, sigma)
+
+
+def _result(prep: _Prepared, solution: _Solution, extra: tuple[str, ...] = ()) -> PayloadFit:
+    x = solution.estimate
+    friction, offset = _friction(prep.regressor, prep.names, x, prep.nominal_friction)
+    notes = (*prep.notes, *extra,
+             f"covariance: Newey-West over {solution.lags} lags (the residual's "
+             "autocorrelation); the textbook one beside it in summary.json")
 
     def predict(rows: np.ndarray) -> np.ndarray:
-        return rigid[rows] + columns[rows] @ x
+        return prep.rigid[rows] + prep.columns[rows] @ x
 
+    t = prep.log.t
     return PayloadFit(
-        names=names, estimate=x, covariance=cov, covariance_iid=cov_iid, lags=lags,
-        friction=friction, offset=offset, nominal_friction=nominal_friction,
-        platform_mass=model_platform_mass(model), plan=plan, sigma=sigma,
-        t_fit=log.t[fit_idx], tau_fit=tau[fit_idx], tau_model_fit=predict(fit_idx),
-        t_holdout=log.t[hold_idx], tau_holdout=tau[hold_idx],
-        tau_model_holdout=predict(hold_idx), notes=tuple(notes))
+        names=prep.names, estimate=x, covariance=solution.covariance,
+        covariance_iid=solution.covariance_iid, lags=solution.lags, friction=friction,
+        offset=offset, nominal_friction=prep.nominal_friction,
+        platform_mass=model_platform_mass(prep.model), plan=prep.plan, sigma=solution.sigma,
+        t_fit=t[prep.fit_idx], tau_fit=prep.tau[prep.fit_idx],
+        tau_model_fit=predict(prep.fit_idx), t_holdout=t[prep.hold_idx],
+        tau_holdout=prep.tau[prep.hold_idx], tau_model_holdout=predict(prep.hold_idx),
+        notes=notes)
+
+
+class ClosedLoop(Protocol):
+    """The log's closed loop (its controller and reference) run on a candidate robot.
+
+    Called with a payload [kg] and a friction law, it returns the noise-free log of the
+    known robot carrying that payload, sampled at the measured log's instants.
+    """
+
+    def __call__(self, payload_mass: float, friction: FrictionParameters) -> JointLog: ...
+
+
+#: IDIM-IV stops when no unknown moves by more than this fraction of its deviation.
+IV_TOLERANCE = 1e-3
+#: ... or after this many simulations of the closed loop.
+IV_ITERATIONS = 6
+
+
+def identify_payload_iv(log: JointLog, model: DeltaModel, nominal_friction: FrictionParameters,
+                        closed_loop: ClosedLoop, shape: FrictionShape | None = None,
+                        settings: PayloadSettings | None = None,
+                        iterations: int = IV_ITERATIONS, progress: bool = False) -> PayloadFit:
+    """The payload and friction by instrumental variables (IDIM-IV).
+
+    Janot, Vandanjon and Gautier, "A generic instrumental variable approach for industrial
+    robot identification", IEEE TCST 22(1), 2014: the instruments are the same columns
+    built on the angles of the identified model simulated in the log's closed loop, so
+    they carry none of the encoder's noise; the estimate is iterated (a new simulation
+    with each new estimate) until it stops moving. The start is the weighted least-squares
+    fit. Noise in the angles biases least squares (errors in variables: the columns carry
+    the noise the fit then explains away); the instruments do not correlate with it.
+
+    Raises:
+        IdentificationError: as :func:`identify_payload`, or when the loop's simulation
+            does not cover the log's instants.
+
+    """
+    settings = settings or PayloadSettings()
+    prep = _prepare(log, model, nominal_friction, shape, settings, progress)
+    solution = _solve(prep)
+    steps = 0
+    for step in range(1, iterations + 1):
+        steps = step
+        fit = _result(prep, solution)
+        simulated = closed_loop(fit.payload_mass, fit.friction)
+        if simulated.theta.shape != prep.log.theta.shape:
+            raise IdentificationError(
+                f"the closed loop's simulation has {len(simulated.theta)} samples, the log "
+                f"{len(prep.log.theta)}: it must be sampled at the log's instants")
+        instruments = prep.columns_along(simulated.theta)
+        new = _solve(prep, instruments=instruments)
+        moved = np.abs(new.estimate - solution.estimate) / np.maximum(
+            np.sqrt(np.diag(new.covariance)), 1e-300)
+        solution = new
+        if np.all(moved < IV_TOLERANCE):
+            break
+    return _result(prep, solution, (f"instrumental variables (IDIM-IV): {steps} simulations "
+                                    "of the closed loop with the identified robot",))
 
 
 def model_platform_mass(model: DeltaModel) -> float:
