@@ -155,6 +155,13 @@ def test_a_noisy_log_gives_the_payload_friction_and_a_better_zeta(design, nomina
 
     from delta_pin.identification.outputs import write_identification
 
+    # An identified URDF only when every body can exist: this fit's full parameters are
+    # 6 deviations from any consistent robot, and the consistent fit writes it.
+    with pytest.raises(IdentificationError, match="--method consistent"):
+        write_identification(result, nominal[0], tmp_path / "wls")
+    assert not (tmp_path / "wls").exists()
+    result = identify(log, nominal[0], nominal[1], base=base,
+                      settings=IdentificationSettings(method="consistent"))
     write_identification(result, nominal[0], tmp_path)
     identified = DeltaModel.from_urdf(tmp_path / "identified.urdf")
     exact = JointLog(run.t, run.theta, run.tau, run.theta_dot, run.theta_ddot)
@@ -245,7 +252,9 @@ def test_the_cli_excites_simulates_identifies_and_refuses_bad_input(tmp_path, ca
     assert main(["validate", str(log), "--model", str(out / "robot.toml"),
                  "--out", str(tmp_path / "v")]) == 0
     residual = json.loads((tmp_path / "v" / "summary.json").read_text())
-    assert max(residual["inverse_dynamics_residual_max"]) < 1e-9  # the log's own robot
+    # The log's own robot, up to the physically consistent realisation of its base
+    # parameters (each within a few of the fit's deviations, here ~1e-10 relative).
+    assert max(residual["inverse_dynamics_residual_max"]) < 1e-7
     capsys.readouterr()
     serial = str(example_robot_data_dir() / EXAMPLE_ARMS["ur5"])
     for argv, expected in (

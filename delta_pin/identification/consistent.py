@@ -84,11 +84,77 @@ def consistent_parameters(regressor: ClosedChainRegressor, a: np.ndarray, y: np.
     lam = REGULARISATION * float(np.sum(r**2)) / p
     objective = cp.sum_squares(r @ xi - (target - r @ (nominal / scale))) \
         + lam * cp.sum_squares(xi)
+    constraints = _physical(cp, regressor, nominal, xi, pi, massless_rigid=True)
+    problem = cp.Problem(cp.Minimize(objective), constraints)
+    try:
+        problem.solve(solver=cp.CLARABEL)
+    except cp.error.SolverError as exc:
+        raise IdentificationError(f"the physically consistent fit's solver failed ({exc}); "
+                                  "fit by least squares (--method wls)") from None
+    if problem.status not in ("optimal", "optimal_inaccurate") or xi.value is None:
+        raise IdentificationError(f"the physically consistent fit ended {problem.status!r}; "
+                                  "fit by least squares (--method wls)")
+    return nominal + scale * np.asarray(xi.value)
+
+
+#: A realisation may move each base parameter by at most this many standard deviations.
+REALISATION_SIGMAS = 3.0
+#: The pull toward the nominal, against the base parameters' misfit in deviations.
+REALISATION_PULL = 1e-6
+
+
+def consistent_realisation(regressor: ClosedChainRegressor, base_matrix: np.ndarray,
+                           base_values: np.ndarray, base_std: np.ndarray,
+                           nominal: np.ndarray) -> tuple[np.ndarray, float] | None:
+    """A physically consistent pi with these base parameters (within their deviations).
+
+    Base parameters fix only combinations: many full vectors give the same torques, and
+    the one nearest the nominal need not be a set of bodies that can exist. This finds
+    the consistent pi whose base parameters are nearest ``base_values`` in units of
+    ``base_std`` (with a slight pull toward the nominal to settle the rest); a body the
+    robot's file makes massless may take a mass at its frame's origin and nothing else.
+    Returns it with the largest misfit in deviations, or None when that exceeds
+    REALISATION_SIGMAS (no consistent robot gives these torques) or without cvxpy.
+    Thin rods lie on the cone's boundary (their pseudo-inertia has rank 2), so an exact
+    match is asked of no estimate.
+    """
+    try:
+        import cvxpy as cp
+    except ImportError:  # pragma: no cover - depends on the extra
+        return None
+    scale = _scales(regressor, nominal, base_matrix.T)
+    xi = cp.Variable(regressor.n_parameters)
+    pi = nominal + cp.multiply(scale, xi)
+    constraints = _physical(cp, regressor, nominal, xi, pi, massless_rigid=False)
+    std = np.asarray(base_std, dtype=float)
+    misfit = cp.multiply(1.0 / std, (base_matrix * scale[None, :]) @ xi
+                         - (base_values - base_matrix @ nominal))
+    problem = cp.Problem(cp.Minimize(cp.sum_squares(misfit)
+                                     + REALISATION_PULL * cp.sum_squares(xi)), constraints)
+    try:
+        problem.solve(solver=cp.CLARABEL)
+    except cp.error.SolverError:
+        return None
+    if problem.status not in ("optimal", "optimal_inaccurate") or xi.value is None:
+        return None
+    realised = nominal + scale * np.asarray(xi.value)
+    worst = float(np.max(np.abs(base_matrix @ realised - base_values) / std))
+    return (realised, worst) if worst <= REALISATION_SIGMAS else None
+
+
+def _physical(cp, regressor: ClosedChainRegressor, nominal: np.ndarray, xi, pi,
+              massless_rigid: bool) -> list:
+    """Every body's pseudo-inertia PSD, armature and friction levels >= 0.
+
+    A body massless in the robot's file stays massless (``massless_rigid``) or may carry
+    a point mass at its frame's origin only.
+    """
     constraints = []
     for b in range(len(regressor.bodies)):
         block = slice(10 * b, 10 * b + 10)
         if not np.any(nominal[block]):  # massless in the robot's file: a cross, a slide
-            constraints.append(xi[block] == 0)
+            constraints.append(xi[10 * b + 1:10 * b + 10] == 0)
+            constraints.append(xi[10 * b] == 0 if massless_rigid else pi[10 * b] >= 0)
             continue
         m, hx, hy, hz, ixx, ixy, iyy, ixz, iyz, izz = (pi[10 * b + k] for k in range(10))
         half = 0.5 * (ixx + iyy + izz)
@@ -100,16 +166,7 @@ def consistent_parameters(regressor: ClosedChainRegressor, a: np.ndarray, y: np.
     for c, name in enumerate(regressor.names):
         if name.split(".")[0] in ("armature", "coulomb", "viscous"):
             constraints.append(pi[c] >= 0)
-    problem = cp.Problem(cp.Minimize(objective), constraints)
-    try:
-        problem.solve(solver=cp.CLARABEL)
-    except cp.error.SolverError as exc:
-        raise IdentificationError(f"the physically consistent fit's solver failed ({exc}); "
-                                  "fit by least squares (--method wls)") from None
-    if problem.status not in ("optimal", "optimal_inaccurate") or xi.value is None:
-        raise IdentificationError(f"the physically consistent fit ended {problem.status!r}; "
-                                  "fit by least squares (--method wls)")
-    return nominal + scale * np.asarray(xi.value)
+    return constraints
 
 
 def _scales(regressor: ClosedChainRegressor, nominal: np.ndarray, a: np.ndarray

@@ -191,11 +191,26 @@ def write_identification(result: IdentificationResult, model, out: str | Path,
     identified.urdf, friction.json, robot.toml, base_parameters.csv, summary.json,
     residuals.png and report.md/html.
     """
-    from .consistent import consistency_violations
+    import dataclasses
+
+    from .consistent import consistency_violations, consistent_realisation
     from .regressor import ClosedChainRegressor
 
     regressor = ClosedChainRegressor(model)
     bad = consistency_violations(regressor, result.parameters)
+    if bad:  # the same base parameters, realised by bodies that can exist, if any can
+        # Kept nominal: its significant size; otherwise its deviation, floored where the
+        # torques cannot tell (1e-6 of the significant size: 1e-8 of the torques' RMS).
+        std = np.maximum(np.where(result.std > 0, result.std, result.significance),
+                         1e-6 * result.significance)
+        found = consistent_realisation(regressor, result.base.matrix, result.estimate, std,
+                                       result.parameters)
+        if found is not None and not consistency_violations(regressor, found[0]):
+            result = dataclasses.replace(result, parameters=found[0], notes=[
+                *result.notes, "identified.urdf: a physically consistent realisation of the "
+                f"identified base parameters (each within {found[1]:.2g} standard deviations "
+                "of its estimate); the full parameters nearest the nominal were not"])
+            bad = []
     if bad:  # before any file: an identified URDF only when every body can exist
         body, lowest = bad[0]
         raise IdentificationError(
