@@ -31,6 +31,7 @@ from delta_pin.identification.excitation import (
 )
 from delta_pin.identification.fit import IdentificationSettings, identify, structure
 from delta_pin.identification.outputs import write_identification
+from delta_pin.identification.payload import identify_payload
 from delta_pin.io.logs import JointLog
 from delta_pin.trajectories import Circle, joint_reference
 
@@ -57,10 +58,14 @@ def main() -> None:
     run = simulate_excitation(design.trajectory, truth, true_friction, args.duration,
                               args.noise, args.seed)
     log = JointLog(run.t, run.theta_measured, run.tau)
+    # The base set physically consistent (an identified URDF needs every body to exist),
+    # and the payload from the known-robot fit (in the base set the platform's mass is
+    # grouped with rod inertias).
     result = identify(log, nominal, friction, base=base,
-                      settings=IdentificationSettings(keep_nominal=True))
+                      settings=IdentificationSettings(method="consistent"))
     write_identification(result, nominal, out, "benchmarks/identification_example.py")
-    payload, payload_std = result.change_of("platform.m")
+    known = identify_payload(log, nominal, friction)
+    payload, payload_std = known.payload_mass, float(known.std[0])
     identified = DeltaModel.from_urdf(out / "identified.urdf")
     exact = JointLog(run.t, run.theta, run.tau, run.theta_dot, run.theta_ddot)
     errors = {}
@@ -74,6 +79,7 @@ def main() -> None:
         "base_parameters": base.rank,
         "kept_nominal": len(result.kept_nominal),
         "payload_kg": payload, "payload_std_kg": payload_std,
+        "payload_interval_95_kg": list(known.interval("payload_mass")),
         "coulomb_n_m": list(result.friction.gamma4), "coulomb_true_n_m": list(true_friction.gamma4),
         "viscous": list(result.friction.gamma6), "viscous_true": list(true_friction.gamma6),
         "torque_rms_fit_n_m": result.rms("fit").tolist(),

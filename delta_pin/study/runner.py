@@ -47,13 +47,14 @@ from .records import (
     store,
     study_json,
 )
+from .estimate import PROBE_DURATION_S, measured_real_time_factor
 from .tasks import count_tasks, iter_tasks
 
 #: Plans with more runs than this need an explicit confirmation (``--yes``).
 CONFIRM_ABOVE = 10_000
-#: A guess of the plant's real-time factor before any run of the study has finished:
-#: the compiled kernel runs the paper's scenario at about 15-20x real time, the Python
-#: plant at about 4x (``delta-pin bench``).
+#: A guess of the plant's real-time factor where the probe on this machine cannot run
+#: (:mod:`.estimate`; ``delta-pin bench`` measured the compiled kernel at 15-30x real time,
+#: the Python plant at about 4x).
 GUESSED_REAL_TIME_FACTOR = {"native": 15.0, "python": 3.5}
 
 
@@ -133,9 +134,15 @@ def plan_study(config: StudyConfig, out: Path, workers: int, backend: str, where
         each = sorted(elapsed)[len(elapsed) // 2]
         source = f"the median of {len(elapsed)} stored runs"
     else:
-        rtf = GUESSED_REAL_TIME_FACTOR[backend]
-        each = config.duration / rtf + 0.3
-        source = f"a guess at {rtf:g}x real time on the {backend} plant"
+        measured = measured_real_time_factor(backend)
+        if measured is not None:  # the probe's time holds a run's set-up too
+            each = config.duration / measured
+            source = (f"{PROBE_DURATION_S:g} s of the paper's scenario under PD measured "
+                      f"here at {measured:.3g}x real time on the {backend} plant")
+        else:
+            rtf = GUESSED_REAL_TIME_FACTOR[backend]
+            each = config.duration / rtf + 0.3
+            source = f"a guess at {rtf:g}x real time on the {backend} plant"
     if where:  # Dask reschedules and times out on its own terms
         limit = None
     elif run_timeout is None:
