@@ -36,6 +36,7 @@ from ..exceptions import ParameterError, StudyInterrupted
 from ..io.files import write_atomically
 from ..kernel import load_kernel
 from .config import StudyConfig
+from .estimate import PROBE_DURATION_S, measured_real_time_factor
 from .execution import check_controllers
 from .executors import ClusterLost, Signalled, connect_dask, run_dask, run_local, signals_raise
 from .local_pool import default_run_timeout
@@ -47,7 +48,6 @@ from .records import (
     store,
     study_json,
 )
-from .estimate import PROBE_DURATION_S, measured_real_time_factor
 from .tasks import count_tasks, iter_tasks
 
 #: Plans with more runs than this need an explicit confirmation (``--yes``).
