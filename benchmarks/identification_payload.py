@@ -11,6 +11,7 @@ deviation beside the seed-to-seed spread, and how often the 95% intervals cover 
 
     python benchmarks/identification_payload.py [--seeds 40] [--kinds excitation,pick_and_place]
         [--noise 0,1e-8,1e-6] [--durations 20] [--methods wls,iv] [--json out.json]
+    python benchmarks/identification_payload.py --table out.json [more.json ...]
 """
 
 from __future__ import annotations
@@ -78,6 +79,23 @@ def _cell(fits: list) -> dict:
             "coverage_95_white": float(np.mean(covered_iid))}
 
 
+def markdown(rows: list[dict]) -> str:
+    """The cells as the docs' table."""
+    lines = ["| log | method | noise [rad²] | seeds | payload error, median (worst) | "
+             "Coulomb, viscous worst | payload σ: fit, white, seed spread [g] | "
+             "95% coverage (white) |", "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        spread = "-" if r["payload_spread_kg"] is None else f"{1e3 * r['payload_spread_kg']:.2g}"
+        lines.append(
+            f"| {r['kind'].replace('_', ' ')} {r['duration_s']:g} s | {r.get('method', 'wls')} | "
+            f"{r['noise_rad2']:g} | {r['seeds']} | {r['payload_error_pct_median']:+.2f}% "
+            f"({r['payload_error_pct_worst']:+.2f}%) | {r['coulomb_error_pct_worst']:.2g}%, "
+            f"{r['viscous_error_pct_worst']:.2g}% | {1e3 * r['payload_std_fit_kg_median']:.2g}, "
+            f"{1e3 * r['payload_std_white_kg_median']:.2g}, {spread} | "
+            f"{100 * r['coverage_95']:.0f}% ({100 * r['coverage_95_white']:.0f}%) |")
+    return "\n".join(lines)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seeds", type=int, default=40)
@@ -86,7 +104,13 @@ def main() -> None:
     parser.add_argument("--durations", default="20")
     parser.add_argument("--methods", default="wls,iv")
     parser.add_argument("--json", default=None)
+    parser.add_argument("--table", nargs="+", default=None,
+                        help="print the Markdown table of these JSON files and stop")
     args = parser.parse_args()
+    if args.table:
+        rows = [r for name in args.table for r in json.loads(open(name).read())]
+        print(markdown(rows))
+        return
     truth = DeltaModel.from_parameters(DeltaParameters().replace(payload_mass=PAYLOAD))
     nominal = DeltaModel.from_parameters()
     def production(duration, noise, seed, robot=truth, friction=FRICTION):
