@@ -239,7 +239,7 @@ def test_the_precision_bench_records_points_and_diverged_runs(monkeypatch, tmp_p
     listed = json.loads(paths[0].read_text())
     assert {tuple(sorted(p)) for p in listed} == {(
         "case", "cost_s_per_sim_s", "diverged", "engine", "engine_s_per_sim_s",
-        "max_closure_m", "max_theta_error_rad", "setting")}
+        "error_over_motion", "max_closure_m", "max_theta_error_rad", "setting")}
     assert all(p.exists() for p in paths)
 
 
@@ -374,3 +374,32 @@ def test_mujoco_set_up_as_its_experts_would_closes_its_loops_and_follows_closer(
     assert stiff.max_joint_difference_rad < 0.2 * soft.max_joint_difference_rad
     with pytest.raises(ParameterError, match="solref_steps"):
         MujocoSetup("stiff", solref_steps=1.0)
+
+
+@pytest.mark.slow
+def test_the_moving_open_loop_replays_the_circle_and_moves_the_robot():
+    """The closed loop's torques, replayed from its rest on its plant, give its angles back
+    (to round-off: the same period calls); that motion is tenths of a radian, where the
+    small sines' case stays inside the friction band."""
+    from delta_pin import DeltaModel
+    from delta_pin.bench import precision
+    from delta_pin.controllers.pd import PDController
+    from delta_pin.simulation.plants import make_plant
+    from delta_pin.simulation.settings import SimulationSettings
+    from delta_pin.simulation.simulator import simulate
+    from delta_pin.trajectories import Circle, joint_reference
+
+    model, friction = DeltaModel.from_parameters(), FrictionParameters()
+    settings = SimulationSettings(duration=0.4, sample_period=precision.OPEN_LOOP_PERIOD,
+                                  noise_variance=0.0)
+    reference = joint_reference(Circle(), model.geometry, settings.times())
+    closed = simulate(model, PDController(), reference, settings, friction)
+    torques = precision.circle_torques(model, friction, 0.4)
+    np.testing.assert_array_equal(torques, closed.tau)
+    theta, gap = precision.replay(make_plant(model, friction)[0], model, torques, settings)
+    np.testing.assert_allclose(theta, closed.theta, atol=1e-12)
+    assert np.max(np.ptp(theta, axis=0)) > 0.05
+    still = precision.replay(make_plant(model, friction)[0], model,
+                             precision.replay_torques(model, 0.4, settings.sample_period),
+                             settings)[0]
+    assert np.max(np.ptp(still, axis=0)) < 1e-3

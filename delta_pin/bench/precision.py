@@ -8,6 +8,13 @@ engines (ours, MuJoCo, Drake) are compared the same way, on two cases of the pap
     fed the same torques whatever it does with them, through :func:`replay`: one period
     call a sample and nothing of the closed loop (it moves every engine as the simulator
     does, to the bit, tested);
+``moving_open_loop``
+    the torques of the paper's PD on the circle (at the open loop's 2 ms period, no angle
+    noise), replayed the same way from the same rest: the robot goes round the circle
+    (a few tenths of a radian per joint) instead of barely leaving the friction band as it
+    does under the first case's small sines, so an error is measured against a motion.
+    Each open-loop point's error is also stated over the motion's amplitude, and the
+    amplitude is in the references (``motion_rad``);
 ``closed_loop``
     the paper's PD on the circle for 5 s at 1 ms, without angle noise (noise would make
     every engine's friction band chatter differently, and the comparison one of noise),
@@ -54,7 +61,9 @@ REFERENCE_TOL = 1e-10
 ACCURACIES = (1e-3, 1e-4, 1e-6)
 #: A closure gap beyond this, or a non-finite state, is a diverged run [m].
 DIVERGED_GAP = 0.05
-CASES = {"open_loop": 1.0, "closed_loop": 5.0}
+CASES = {"open_loop": 1.0, "moving_open_loop": 1.0, "closed_loop": 5.0}
+#: The cases replayed open loop, by the function that makes their torques.
+OPEN_LOOP_CASES = ("open_loop", "moving_open_loop")
 #: Rounds, after the timed ones, that clock the time inside each engine's period calls.
 ENGINE_ROUNDS = 2
 #: The open loop holds each torque for 2 ms, so that MuJoCo's 2 ms step fits it.
@@ -107,8 +116,9 @@ def _case(case: str, model: DeltaModel):
     """
     duration = CASES[case]
     torques = None
-    if case == "open_loop":
-        torques = replay_torques(model, duration, OPEN_LOOP_PERIOD)
+    if case in OPEN_LOOP_CASES:
+        torques = (replay_torques(model, duration, OPEN_LOOP_PERIOD) if case == "open_loop"
+                   else circle_torques(model, FrictionParameters(), duration))
         settings = SimulationSettings(duration=duration, sample_period=OPEN_LOOP_PERIOD,
                                       noise_variance=0.0)
         make = functools.partial(TorqueReplay, torques)
@@ -119,6 +129,20 @@ def _case(case: str, model: DeltaModel):
     # circle costs about 0.15 s, five times our plant's whole run).
     reference = joint_reference(Circle(), model.geometry, settings.times())
     return make, reference, settings, torques
+
+
+def circle_torques(model: DeltaModel, friction: FrictionParameters, duration: float,
+                   period: float = OPEN_LOOP_PERIOD) -> np.ndarray:
+    """The torques of the paper's PD on the circle from rest at theta = 0 [N m].
+
+    One row a sample of ``period``, no angle noise, on ``model``'s exact plant with
+    ``friction``: replayed from the same rest on the same plant they move it round the
+    circle again (tested).
+    """
+    settings = SimulationSettings(duration=duration, sample_period=period,
+                                  noise_variance=0.0)
+    reference = joint_reference(Circle(), model.geometry, settings.times())
+    return np.asarray(simulate(model, PDController(), reference, settings, friction).tau)
 
 
 def replay(plant: object, model: DeltaModel, torques: np.ndarray,
@@ -270,7 +294,8 @@ def run_precision(rounds: int = 3, mujoco: bool = True, drake: bool = True,
         period = prepared[2].sample_period
         chosen = settings if settings is not None else ladder(period, mujoco, drake)
         theta_ref, info = reference_run(prepared, model, friction)
-        references[case] = info
+        motion = float(np.max(np.ptp(theta_ref, axis=0)))  # the largest joint's amplitude
+        references[case] = {**info, "motion_rad": motion}
         walls: dict[Setting, list[float]] = {s: [] for s in chosen}
         engine: dict[Setting, list[float]] = {s: [] for s in chosen}
         outcome: dict[Setting, tuple] = {}
@@ -292,6 +317,8 @@ def run_precision(rounds: int = 3, mujoco: bool = True, drake: bool = True,
                 "engine_s_per_sim_s": float(np.median(engine[s])) / duration,
                 "max_theta_error_rad": None if diverged
                 else float(np.max(np.abs(theta - theta_ref))),
+                "error_over_motion": None if diverged
+                else float(np.max(np.abs(theta - theta_ref))) / motion,
                 "max_closure_m": None if diverged else gap,
                 "diverged": diverged,
             })
@@ -395,13 +422,19 @@ def plot_precision(result: dict, path) -> object:
 def precision_markdown(result: dict) -> str:
     """The points and the comparison as Markdown tables."""
     lines = ["| case | engine | setting | cost [s per simulated s] | in the engine [s/s] | "
-             "max θ error [rad] | max closure gap [m] |", "|---|---|---|---|---|---|---|"]
+             "max θ error [rad] | error / motion | max closure gap [m] |",
+             "|---|---|---|---|---|---|---|---|"]
     for p in result["points"]:
         err = "diverged" if p["diverged"] else f"{p['max_theta_error_rad']:.3g}"
+        rel = "-" if p["diverged"] else f"{p['error_over_motion']:.2g}"
         gap = "-" if p["diverged"] else f"{p['max_closure_m']:.3g}"
         lines.append(f"| {p['case']} | {p['engine']} | {p['setting']} | "
                      f"{p['cost_s_per_sim_s']:.3g} | {p['engine_s_per_sim_s']:.3g} | {err} | "
-                     f"{gap} |")
+                     f"{rel} | {gap} |")
+    lines += ["", "Motion of each case (the reference's largest joint amplitude): "
+              + ", ".join(f"{case} {info['motion_rad']:.3g} rad"
+                          for case, info in result["references"].items()
+                          if "motion_rad" in info) + "."]
     lines += ["", "| case | accuracy [rad] | ours, cheapest | peer | peer, cheapest | "
               "peer cost / ours (whole loop) | the same, in the engines |",
               "|---|---|---|---|---|---|---|"]
