@@ -54,6 +54,10 @@ from ..simulation.settings import SimulationSettings
 from ..simulation.simulator import simulate
 from ..trajectories import Circle, joint_reference
 from .crosscheck import TorqueReplay, replay_torques
+from .mjcf import DEFAULT_SETUP, EXPERT_SETUP
+
+#: The MJCF set-ups a MuJoCo setting may name: MuJoCo's defaults, or as its experts would.
+MUJOCO_SETUPS = {"default": DEFAULT_SETUP, "expert": EXPERT_SETUP}
 
 #: Halving the reference's steps moves theta by less than this [rad].
 REFERENCE_TOL = 1e-10
@@ -80,14 +84,16 @@ class Setting:
     substeps: int | None = None
     integrator: str | None = None  # MuJoCo's
     timestep: float | None = None  # MuJoCo's or Drake's [s]
+    setup: str = "default"  # MuJoCo's MJCF: a name of MUJOCO_SETUPS
 
 
 def ladder(period: float, mujoco: bool = True, drake: bool = True) -> list[Setting]:
     """Every setting of the comparison at control period ``period``.
 
     Ours multirate and multistep at 1, 2, 4 substeps and rk4 at 250, 125, 62.5 us; MuJoCo's Euler,
-    implicitfast and RK4 at 2, 1, 0.5, 0.25, 0.1 ms; Drake's SAP at 1, 0.5, 0.25, 0.1 ms
-    (the steps that divide the period).
+    implicitfast and RK4 at 2, 1, 0.5, 0.4, 0.25, 0.1 ms on its expert set-up
+    (``EXPERT_SETUP``: stiff closures, 1e-10 kg placeholders); Drake's SAP at 1, 0.5, 0.25,
+    0.1 ms (the steps that divide the period).
     """
     out = [Setting("delta_pin", f"{scheme} {n} substep{'s' if n > 1 else ''}", scheme, n)
            for scheme in ("multirate", "multistep") for n in (1, 2, 4)]
@@ -98,10 +104,11 @@ def ladder(period: float, mujoco: bool = True, drake: bool = True) -> list[Setti
         n = period / dt
         return abs(n - round(n)) < 1e-9 and round(n) >= 1
 
-    if mujoco:
-        out += [Setting("mujoco", f"{integ} {dt * 1e3:g} ms", integrator=integ, timestep=dt)
+    if mujoco:  # as its experts set it up: stiff closures, negligible placeholders
+        out += [Setting("mujoco", f"{integ} {dt * 1e3:g} ms, stiff", integrator=integ,
+                        timestep=dt, setup="expert")
                 for integ in ("Euler", "implicitfast", "RK4")
-                for dt in (2e-3, 1e-3, 5e-4, 2.5e-4, 1e-4) if divides(dt)]
+                for dt in (2e-3, 1e-3, 5e-4, 4e-4, 2.5e-4, 1e-4) if divides(dt)]
     if drake:
         out += [Setting("drake", f"SAP {dt * 1e3:g} ms", timestep=dt)
                 for dt in (1e-3, 5e-4, 2.5e-4, 1e-4) if divides(dt)]
@@ -185,7 +192,8 @@ def _plant(setting: Setting, model: DeltaModel, friction: FrictionParameters):
 
         from .mujoco_plant import MujocoPlant
 
-        plant = MujocoPlant(model, friction, timestep=setting.timestep)
+        plant = MujocoPlant(model, friction, timestep=setting.timestep,
+                            setup=MUJOCO_SETUPS[setting.setup])
         opt = plant.mj_model.opt
         opt.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{setting.integrator.upper()}")
         opt.tolerance, opt.iterations = 1e-12, 200  # as tight as its solver goes
