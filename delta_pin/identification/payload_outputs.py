@@ -27,6 +27,10 @@ def identified_toml(fit: PayloadFit, model, command: str) -> str:
     f = fit.friction
     head = [f"# Identified by `{command}`: the payload and the friction of a known robot,",
             "# every other parameter kept at the robot's own values.", "[robot]"]
+    convention = model.joint_convention
+    if not convention.is_identity:  # the robot's own joint convention, kept
+        head += [f"joint_sign = {_vec(convention.sign)}",
+                 f"joint_offset = {_vec(convention.offset)}"]
     params: DeltaParameters | None = model.parameters
     if params is not None:
         own = dataclasses.asdict(params)
