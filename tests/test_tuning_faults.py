@@ -171,3 +171,26 @@ def test_a_hand_rule_enqueued_twice_by_two_processes_runs_once(tmp_path, monkeyp
     study = optuna.load_study(study_name="tuning/pd_only", storage=result.plan.storage)
     completed = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
     assert sum(t.params["kp"] == pytest.approx(_hand_rule_kp()) for t in completed) == 1
+
+
+def test_a_trial_another_process_finished_first_is_dropped_not_fatal():
+    """Two processes that claimed one enqueued trial (SQLite ignores the row lock): the
+    second to finish finds it COMPLETE; its result is dropped and the work goes on."""
+    import optuna
+
+    from delta_pin.tuning.tuner import optimize_one
+
+    optuna.logging.set_verbosity(optuna.logging.ERROR)
+    study = optuna.create_study()
+
+    def finished_elsewhere(trial):
+        # What the other process did meanwhile: the same trial, told complete.
+        study._storage.set_trial_state_values(trial._trial_id,
+                                              optuna.trial.TrialState.COMPLETE, [1.0])
+        return 2.0
+
+    assert optimize_one(study, finished_elsewhere) is False
+    assert [t.value for t in study.trials] == [1.0]  # the first result stands
+    assert optimize_one(study, lambda trial: 3.0) is True
+    with pytest.raises(ValueError, match="boom"):
+        optimize_one(study, lambda trial: (_ for _ in ()).throw(ValueError("boom")))

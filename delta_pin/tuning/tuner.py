@@ -341,9 +341,32 @@ def _work(plan: TuningPlan, worker: int, progress: bool) -> None:
     bar = Progress(f"{plan.label} trials", plan.trials, progress and worker == 0, unit="trial")
     bar.update(len(_finished(study)))
     while len(_finished(study)) < plan.trials:
-        study.optimize(objective, n_trials=1, catch=(_DuplicateHandRule,))
+        optimize_one(study, objective)
         bar.update(min(len(_finished(study)), plan.trials))
     bar.close()
+
+
+def optimize_one(study, objective) -> bool:
+    """One trial of ``study``; False when another process finished the same trial first.
+
+    Two processes on one SQLite storage can both claim the same enqueued trial (SQLite
+    ignores the row lock Optuna's claim relies on): both run it with its fixed
+    parameters, the first to finish stores it, and Optuna refuses the second's result
+    ("Cannot tell a COMPLETE trial"). The stored result is the same evaluation; the
+    second is dropped, and the process goes on to its next trial.
+    """
+    try:
+        study.optimize(objective, n_trials=1, catch=(_DuplicateHandRule,))
+    except ValueError as exc:
+        if not str(exc).startswith(_ALREADY_FINISHED):
+            raise
+        return False
+    return True
+
+
+#: How Optuna refuses the result of a trial another process has finished.
+_ALREADY_FINISHED = ("Cannot tell a COMPLETE trial", "Cannot tell a FAIL trial",
+                     "Cannot tell a PRUNED trial")
 
 
 def _worker_main(plan: TuningPlan, worker: int) -> None:
