@@ -23,7 +23,6 @@ import time
 import numpy as np
 
 from delta_pin import DeltaModel, DeltaParameters, FrictionParameters
-from delta_pin.identification import ClosedChainRegressor, FrictionShape
 from delta_pin.identification.payload import identify_payload, identify_payload_iv
 from delta_pin.identification.production import simulate_production
 from delta_pin.io.logs import JointLog
@@ -33,17 +32,11 @@ FRICTION = FrictionParameters().scaled(1.5)
 
 
 def _excitation_logger(truth):
-    from delta_pin.identification.excitation import (
-        ExcitationSettings,
-        design_excitation,
-        simulate_excitation,
-    )
-    from delta_pin.identification.fit import structure
+    from delta_pin.identification.excitation import ExcitationSettings, simulate_excitation
+    from delta_pin.identification.workflow import designed_excitation
 
-    nominal = DeltaModel.from_parameters()
-    regressor = ClosedChainRegressor(nominal, FrictionShape.of(FrictionParameters()))
-    design = design_excitation(regressor, structure(regressor), FrictionParameters(),
-                               ExcitationSettings())
+    _, _, design = designed_excitation(DeltaModel.from_parameters(), FrictionParameters(),
+                                       ExcitationSettings())
 
     def log(duration: float, noise: float, seed: int, robot=truth, friction=FRICTION
             ) -> JointLog:

@@ -82,17 +82,11 @@ def truth():
 
 @pytest.fixture(scope="module")
 def excitation_runs(truth):
-    from delta_pin.identification.excitation import (
-        ExcitationSettings,
-        design_excitation,
-        simulate_excitation,
-    )
-    from delta_pin.identification.fit import structure
+    from delta_pin.identification.excitation import ExcitationSettings, simulate_excitation
+    from delta_pin.identification.workflow import designed_excitation
 
-    nominal = DeltaModel.from_parameters()
-    regressor = ClosedChainRegressor(nominal, FrictionShape.of(FrictionParameters()))
-    design = design_excitation(regressor, structure(regressor), FrictionParameters(),
-                               ExcitationSettings(iterations=60, restarts=4))
+    _, _, design = designed_excitation(DeltaModel.from_parameters(), FrictionParameters(),
+                                       ExcitationSettings(iterations=60, restarts=4))
     return {noise: simulate_excitation(design.trajectory, truth, FRICTION, 20.0, noise, 3)
             for noise in (0.0, 1e-8)}
 

@@ -41,6 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.signal
 
+from ..console import Progress
 from ..exceptions import IdentificationError, ParameterError
 
 #: The share of the angles' power below the motion's bandwidth.
@@ -56,6 +57,23 @@ DECIMATED_NYQUIST_FACTOR = 2.5
 #: Samples dropped at each end, in periods of the parallel filter's cut-off: filtfilt's
 #: start-up transients die out within a few periods of a fourth-order Butterworth.
 EDGE_PERIODS = 3.0
+
+
+#: Samples evaluated between two updates of a progress bar along the log.
+PROGRESS_CHUNK = 500
+
+
+def along_log(indices: np.ndarray, label: str, progress: bool):
+    """``indices`` one by one, with a progress bar named ``label``.
+
+    The bar moves every PROGRESS_CHUNK samples (the model evaluated along a log takes
+    seconds to a minute).
+    """
+    with Progress(label, len(indices), progress, unit="sample") as bar:
+        for start in range(0, len(indices), PROGRESS_CHUNK):
+            chunk = indices[start:start + PROGRESS_CHUNK]
+            yield from chunk
+            bar.advance(len(chunk))
 
 
 def motion_bandwidth(theta: np.ndarray, dt: float, share: float = MOTION_SHARE) -> float:

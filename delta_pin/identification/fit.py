@@ -25,14 +25,13 @@ import numpy as np
 import scipy.optimize
 
 from ..analysis.differentiation import SavitzkyGolay
-from ..console import Progress
 from ..exceptions import IdentificationError, ParameterError
 from ..io.logs import JointLog
 from ..robot.convention import log_in_model_convention
 from ..robot.model import DeltaModel
 from ..robot.parameters import FrictionParameters
 from .base import BaseParameters, base_parameters
-from .filtering import ParallelFilter
+from .filtering import ParallelFilter, along_log
 from .regressor import ClosedChainRegressor, FrictionShape
 
 #: A torque within this fraction of the motor's limit, flat over SATURATED_SAMPLES samples
@@ -112,8 +111,37 @@ class IdentificationSettings:
             raise ParameterError("method", self.method, f"one of {', '.join(METHODS)}")
 
 
+class HeldOutTorques:
+    """A fit's torques on its fitted and held-out samples, and their errors.
+
+    For a dataclass with ``tau_fit``, ``tau_model_fit``, ``tau_holdout`` and
+    ``tau_model_holdout`` ((n, 3) each, [N m]); the residual figure reads the same fields.
+    """
+
+    def rms(self, part: str = "holdout") -> np.ndarray:
+        """Torque RMS error per joint on the ``fit`` or ``holdout`` part [N m]."""
+        tau = getattr(self, f"tau_{part}")
+        model = getattr(self, f"tau_model_{part}")
+        return np.sqrt(np.mean((tau - model) ** 2, axis=0)) if len(tau) else np.full(3, np.nan)
+
+
+def joint_weights(a: np.ndarray, rhs: np.ndarray, unknowns: int, scale: float
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Gautier's weighting: each joint's residual deviation from an unweighted fit.
+
+    ``a`` and ``rhs`` are the stacked system (three rows a sample), ``unknowns`` its number
+    of columns and ``scale`` the torques' size, below 1e-15 of which no deviation falls.
+    Returns the deviations (3,) [N m] and the weight of every row.
+    """
+    first = np.linalg.lstsq(a, rhs, rcond=None)[0]
+    resid = (rhs - a @ first).reshape(-1, 3)
+    sigma = np.sqrt(np.sum(resid**2, axis=0) / max(len(resid) - unknowns / 3, 1))
+    sigma = np.maximum(sigma, 1e-15 * max(1.0, scale))
+    return sigma, np.tile(1.0 / sigma, len(resid))
+
+
 @dataclass
-class IdentificationResult:
+class IdentificationResult(HeldOutTorques):
     """The fitted base parameters, with what stands behind them (plots read it)."""
 
     base: BaseParameters
@@ -167,11 +195,6 @@ class IdentificationResult:
         info = float(cf @ inv @ cf)
         return float(cf @ inv @ d) / info, 1.0 / np.sqrt(info)
 
-    def rms(self, part: str = "holdout") -> np.ndarray:
-        """Torque RMS error per joint on the ``fit`` or ``holdout`` part [N m]."""
-        tau = getattr(self, f"tau_{part}")
-        model = getattr(self, f"tau_model_{part}")
-        return np.sqrt(np.mean((tau - model) ** 2, axis=0)) if len(tau) else np.full(3, np.nan)
 
 
 def saturated_joints(log: JointLog, limits: np.ndarray) -> list[tuple[int, float]]:
@@ -224,24 +247,19 @@ def _parallel_signals(log: JointLog, settings: IdentificationSettings,
                       ) -> tuple[np.ndarray, ...]:
     """The log through the parallel filter (:mod:`.filtering`).
 
-    t, the torques and every regressor row filtered, the samples clear of the Coulomb
-    bands, and the note that says how.
+    The filter's plan, the torques and every regressor row filtered, the samples clear of
+    the Coulomb bands, and the note that says how.
     """
     plan = settings.filtering.plan(log.theta, log.dt)
     theta, theta_dot, theta_ddot = plan.states(log.theta)
     tau = plan.parallel(plan.aligned_torques(log.tau))
     rows = np.zeros((len(theta), 3, regressor.n_parameters))
     inner = np.arange(plan.edge, len(theta) - plan.edge)
-    chunk = 500
-    with Progress("identify: regressor along the log", len(inner), progress,
-                  unit="sample") as bar:
-        for start in range(0, len(inner), chunk):
-            for k in inner[start:start + chunk]:
-                rows[k] = regressor.rows(theta[k], theta_dot[k], theta_ddot[k])
-            bar.advance(len(inner[start:start + chunk]))
+    for k in along_log(inner, "identify: regressor along the log", progress):
+        rows[k] = regressor.rows(theta[k], theta_dot[k], theta_ddot[k])
     rows = plan.parallel(rows)
     clear = plan.clear_of_coulomb(theta_dot, regressor.shape.gamma5)
-    return log.t, tau, rows, clear, [plan.describe()]
+    return plan, tau, rows, clear, [plan.describe()]
 
 
 def _away_from_coulomb(theta_dot: np.ndarray, shape: FrictionShape,
@@ -317,9 +335,10 @@ def identify(log: JointLog, model: DeltaModel, nominal_friction: FrictionParamet
                                   "log (or an excitation) within the limits")
     parallel = settings.filtering is not None and log.theta_ddot is None
     if parallel:
-        t, tau, filtered_rows, clear, notes = _parallel_signals(log, settings, regressor,
-                                                                progress)
-        idx = settings.filtering.plan(log.theta, log.dt).kept(len(t))
+        plan, tau, filtered_rows, clear, notes = _parallel_signals(log, settings, regressor,
+                                                                   progress)
+        t = log.t
+        idx = plan.kept(len(t))
         moving = len(idx)
         if settings.differentiated_band:
             idx = idx[clear[idx]]
@@ -367,11 +386,7 @@ def identify(log: JointLog, model: DeltaModel, nominal_friction: FrictionParamet
         free = [b for b in range(base.rank) if b not in kept]
         known = w[:, kept] @ nominal_b[kept] if kept else np.zeros_like(y)
         a, rhs = w[:, free], y - known
-        first = np.linalg.lstsq(a, rhs, rcond=None)[0]
-        resid = (rhs - a @ first).reshape(-1, 3)
-        sigma = np.sqrt(np.sum(resid**2, axis=0) / max(len(resid) - len(free) / 3, 1))
-        sigma = np.maximum(sigma, 1e-15 * max(1.0, float(np.max(np.abs(y)))))
-        weights = np.tile(1.0 / sigma, len(resid))
+        sigma, weights = joint_weights(a, rhs, len(free), float(np.max(np.abs(y))))
         aw, rw = a * weights[:, None], rhs * weights
         if settings.bounded:
             lower = np.where(_nonnegative(base)[free], 0.0, -np.inf)

@@ -101,23 +101,37 @@ def identified_urdf(text: str, result: IdentificationResult, bodies: tuple[str, 
     return text
 
 
+def toml_vector(values) -> str:
+    """A TOML array of floats, each to round-trip precision."""
+    return "[" + ", ".join(f"{float(x):.17g}" for x in values) + "]"
+
+
+#: The friction law's coefficients, as a robot table lists them.
+FRICTION_KEYS = ("gamma1", "gamma2", "gamma3", "gamma4", "gamma5", "gamma6")
+
+
+def convention_lines(convention: JointConvention) -> list[str]:
+    """A robot table's joint convention (none for the model's own)."""
+    if convention.is_identity:
+        return []
+    return [f"joint_sign = {toml_vector(convention.sign)}",
+            f"joint_offset = {toml_vector(convention.offset)}"]
+
+
+def friction_lines(friction) -> list[str]:
+    """A robot table's ``[robot.friction]``."""
+    return ["[robot.friction]",
+            *(f"{k} = {toml_vector(getattr(friction, k))}" for k in FRICTION_KEYS)]
+
+
 def _robot_toml(urdf_name: str, result: IdentificationResult, command: str,
                 convention: JointConvention = IDENTITY) -> str:
-    f = result.friction
-
-    def vec(values) -> str:
-        return "[" + ", ".join(f"{float(x):.17g}" for x in values) + "]"
-
-    own = ("" if convention.is_identity else  # the robot's own joint convention, kept
-           f"joint_sign = {vec(convention.sign)}\njoint_offset = {vec(convention.offset)}\n")
-    return (f"# Identified by `{command}`.\n"
-            "# A study takes this [robot] table (copy it into the study file, with the URDF's\n"
-            "# path relative to it); `delta-pin validate --model robot.toml` reads it as is.\n"
-            "[robot]\n"
-            f'urdf = "{urdf_name}"\n{own}\n'
-            "[robot.friction]\n"
-            f"gamma1 = {vec(f.gamma1)}\ngamma2 = {vec(f.gamma2)}\ngamma3 = {vec(f.gamma3)}\n"
-            f"gamma4 = {vec(f.gamma4)}\ngamma5 = {vec(f.gamma5)}\ngamma6 = {vec(f.gamma6)}\n")
+    lines = [f"# Identified by `{command}`.",
+             "# A study takes this [robot] table (copy it into the study file, with the URDF's",
+             "# path relative to it); `delta-pin validate --model robot.toml` reads it as is.",
+             "[robot]", f'urdf = "{urdf_name}"', *convention_lines(convention), "",
+             *friction_lines(result.friction)]
+    return "\n".join(lines) + "\n"
 
 
 def draw_residuals(result):

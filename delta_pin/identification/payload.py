@@ -30,7 +30,6 @@ from typing import Protocol
 import numpy as np
 import scipy.optimize
 
-from ..console import Progress
 from ..exceptions import IdentificationError, ParameterError
 from ..io.logs import JointLog
 from ..kernel.reduced_terms import served_dynamics
@@ -38,13 +37,12 @@ from ..robot.convention import log_in_model_convention
 from ..robot.model import DeltaModel
 from ..robot.parameters import FrictionParameters
 from .covariance import hac_covariance
-from .filtering import FilterPlan, ParallelFilter
+from .filtering import FilterPlan, ParallelFilter, along_log
+from .fit import HeldOutTorques, _friction_of, joint_weights
 from .regressor import ClosedChainRegressor, FrictionShape
 
 #: Two-sided 95% quantile of the normal distribution.
 Z95 = 1.959963984540054
-#: Samples evaluated between two updates of the progress bar.
-PROGRESS_CHUNK = 500
 
 
 @dataclass(frozen=True)
@@ -71,7 +69,7 @@ class PayloadSettings:
 
 
 @dataclass(frozen=True)
-class PayloadFit:
+class PayloadFit(HeldOutTorques):
     """The payload and friction a log shows, with what stands behind them (plots read it).
 
     ``names`` label the fitted unknowns in order: ``payload_mass`` [kg], then the friction
@@ -127,11 +125,6 @@ class PayloadFit:
             raise ParameterError("parameter", name, f"one of {', '.join(self.names)}")
         return self.names.index(name)
 
-    def rms(self, part: str = "holdout") -> np.ndarray:
-        """Torque RMS error per joint on the ``fit`` or ``holdout`` part [N m]."""
-        tau = getattr(self, f"tau_{part}")
-        model = getattr(self, f"tau_model_{part}")
-        return np.sqrt(np.mean((tau - model) ** 2, axis=0)) if len(tau) else np.full(3, np.nan)
 
 
 def payload_column(model: DeltaModel, theta: np.ndarray, theta_dot: np.ndarray,
@@ -151,13 +144,10 @@ def _columns(model: DeltaModel, regressor: ClosedChainRegressor, theta, theta_do
     rigid = np.zeros((n, 3))
     payload = np.zeros((n, 3))
     dynamics = served_dynamics(model)
-    with Progress("identify: model along the log", len(rows), progress, unit="sample") as bar:
-        for start in range(0, len(rows), PROGRESS_CHUNK):
-            for k in rows[start:start + PROGRESS_CHUNK]:
-                mass, coriolis, grav = dynamics.dynamics(theta[k], theta_dot[k])
-                rigid[k] = mass @ theta_ddot[k] + coriolis + grav
-                payload[k] = payload_column(model, theta[k], theta_dot[k], theta_ddot[k])
-            bar.advance(len(rows[start:start + PROGRESS_CHUNK]))
+    for k in along_log(rows, "identify: model along the log", progress):
+        mass, coriolis, grav = dynamics.dynamics(theta[k], theta_dot[k])
+        rigid[k] = mass @ theta_ddot[k] + coriolis + grav
+        payload[k] = payload_column(model, theta[k], theta_dot[k], theta_ddot[k])
     friction = np.zeros((n, 3, len(regressor.friction_names)))
     friction[rows] = regressor.friction_columns(theta_dot[rows])
     return rigid, np.concatenate([payload[:, :, None], friction], axis=2)
@@ -260,15 +250,11 @@ def _solve(prep: _Prepared, bounded: bool = False,
     names, rows = prep.names, prep.fit_idx
     a = prep.columns[rows].reshape(-1, len(names))
     y = (prep.tau[rows] - prep.rigid[rows]).reshape(-1)
-    first = np.linalg.lstsq(a, y, rcond=None)[0]
-    resid = (y - a @ first).reshape(-1, 3)
-    sigma = np.sqrt(np.sum(resid**2, axis=0) / max(len(resid) - len(names) / 3, 1))
-    sigma = np.maximum(sigma, 1e-15 * max(1.0, float(np.max(np.abs(y)))))
-    weights = np.tile(1.0 / sigma, len(rows))
+    sigma, weights = joint_weights(a, y, len(names), float(np.max(np.abs(y))))
     aw, yw = a * weights[:, None], y * weights
     if instruments is not None:
         zw = instruments[rows].reshape(-1, len(names)) * weights[:, None]
-        x = np.linalg.solve(zw.T @ aw, zw.T @ yw)  # Eq. of IDIM-IV: (Z^T W) x = Z^T y
+        x = np.linalg.solve(zw.T @ aw, zw.T @ yw)  # IDIM-IV: (Z^T W) x = Z^T y
     elif bounded:
         lower = np.where([n == "payload_mass" or n.split(".")[0] in ("coulomb", "viscous")
                           for n in names], 0.0, -np.inf)
@@ -379,24 +365,12 @@ def model_platform_mass(model: DeltaModel) -> float:
 
 def _friction(regressor: ClosedChainRegressor, names: tuple[str, ...], x: np.ndarray,
               nominal: FrictionParameters) -> tuple[FrictionParameters, np.ndarray]:
-    values = dict(zip(names, x, strict=True))
-    s = regressor.shape
-    g1 = tuple(values.get(f"stribeck.{i + 1}", nominal.gamma1[i]) if s.stribeck(i)
-               else nominal.gamma1[i] for i in range(3))
-    g4 = tuple(values[f"coulomb.{i + 1}"] for i in range(3))
-    g6 = tuple(values[f"viscous.{i + 1}"] for i in range(3))
-    for what, levels in (("Coulomb", g4), ("viscous", g6)):
-        negative = [i for i, v in enumerate(levels) if v < 0]
-        if negative:
-            j = negative[0]
-            raise IdentificationError(
-                f"the fit gives joint {j + 1} a negative {what} level ({levels[j]:.4g}): "
-                "friction that drives the joint; check the torques' sign and units, or fit "
-                "with --bounded")
-    friction = FrictionParameters(gamma1=g1, gamma2=s.gamma2, gamma3=s.gamma3, gamma4=g4,
-                                  gamma5=s.gamma5, gamma6=g6)
-    offset = np.array([values.get(f"offset.{i + 1}", 0.0) for i in range(3)])
-    return friction, offset
+    """The friction law and offsets of the fitted unknowns (the base fit's reading of them)."""
+    pi = regressor.parameters(nominal)
+    for name, value in zip(names, x, strict=True):
+        if name in regressor.friction_names:
+            pi[regressor.names.index(name)] = value
+    return _friction_of(regressor, pi, nominal)
 
 
 #: The parallel cut-offs, relative to the rule's, the report refits at.

@@ -14,23 +14,15 @@ import numpy as np
 
 from ..reports.document import write_markdown_and_html
 from ..robot.parameters import DeltaParameters
-from .outputs import residual_figure
+from .outputs import convention_lines, friction_lines, residual_figure
 from .payload import CutoffPoint, PayloadFit
-
-
-def _vec(values) -> str:
-    return "[" + ", ".join(f"{float(x):.17g}" for x in values) + "]"
 
 
 def identified_toml(fit: PayloadFit, model, command: str) -> str:
     """The robot table: the model's parameters with the payload, and the friction."""
-    f = fit.friction
     head = [f"# Identified by `{command}`: the payload and the friction of a known robot,",
             "# every other parameter kept at the robot's own values.", "[robot]"]
-    convention = model.joint_convention
-    if not convention.is_identity:  # the robot's own joint convention, kept
-        head += [f"joint_sign = {_vec(convention.sign)}",
-                 f"joint_offset = {_vec(convention.offset)}"]
+    head += convention_lines(model.joint_convention)  # the robot's own, kept
     params: DeltaParameters | None = model.parameters
     if params is not None:
         own = dataclasses.asdict(params)
@@ -43,9 +35,7 @@ def identified_toml(fit: PayloadFit, model, command: str) -> str:
         body = [f'urdf = "{model.source}"',
                 f"# payload_mass = {fit.payload_mass!r} kg on the platform (a URDF robot "
                 "takes no [robot.parameters]: add it to the URDF's platform link)"]
-    friction = ["", "[robot.friction]",
-                *(f"{name} = {_vec(getattr(f, name))}"
-                  for name in ("gamma1", "gamma2", "gamma3", "gamma4", "gamma5", "gamma6"))]
+    friction = ["", *friction_lines(fit.friction)]
     return "\n".join(head + body + friction) + "\n"
 
 

@@ -41,13 +41,22 @@ class WrittenExcitation:
     circle_condition: float
 
 
+def designed_excitation(model: DeltaModel, friction: FrictionParameters,
+                        settings: ExcitationSettings):
+    """The excitation designed for ``model``, with what it was designed on.
+
+    Returns the regressor (at ``friction``'s shape), its base parameters and the design.
+    """
+    regressor = ClosedChainRegressor(model, FrictionShape.of(friction))
+    base = structure(regressor)
+    return regressor, base, design_excitation(regressor, base, friction, settings)
+
+
 def write_excitation(model: DeltaModel, friction: FrictionParameters,
                      settings: ExcitationSettings, duration: float, sample_period: float,
                      out: str | Path) -> WrittenExcitation:
     """Design the excitation of ``model`` and write it as ``out`` (CSV) and its JSON."""
-    regressor = ClosedChainRegressor(model, FrictionShape.of(friction))
-    base = structure(regressor)
-    design = design_excitation(regressor, base, friction, settings)
+    regressor, base, design = designed_excitation(model, friction, settings)
     path = write_trajectory(design.trajectory, duration, sample_period, out)
     t = np.arange(settings.samples) * 2.0 / settings.samples
     circle = joint_reference(Circle(), model.geometry, t)
