@@ -238,8 +238,16 @@ def test_the_precision_bench_records_points_and_diverged_runs(monkeypatch, tmp_p
     paths = precision.write_precision(result, tmp_path / "p.json")
     listed = json.loads(paths[0].read_text())
     assert {tuple(sorted(p)) for p in listed} == {(
-        "case", "cost_s_per_sim_s", "diverged", "engine", "engine_s_per_sim_s",
-        "error_over_motion", "max_closure_m", "max_theta_error_rad", "setting")}
+        "case", "cost_s_per_sim_s", "diverged", "engine", "engine_cost_s_per_sim_s",
+        "error_over_motion", "max_closure_m", "max_theta_error_rad", "motion_rad",
+        "period_call_s_per_sim_s", "setting")}
+    # The bare engine inside its period calls, inside the whole loop, for every engine.
+    for p in listed:
+        assert 0 < p["engine_cost_s_per_sim_s"] < p["period_call_s_per_sim_s"] \
+            < p["cost_s_per_sim_s"], p
+    costs = json.loads(paths[1].read_text())["costs"]
+    assert {(r["case"], r["peer"]) for r in costs} == {("open_loop", "mujoco"),
+                                                       ("open_loop", "drake")}
     assert all(p.exists() for p in paths)
 
 
@@ -253,7 +261,7 @@ def test_a_missing_engine_is_named_and_the_rest_runs(monkeypatch, capsys):
     monkeypatch.setattr(importlib.util, "find_spec",
                         lambda name, *a: None if name in ("pydrake", "mujoco") else real(name, *a))
     monkeypatch.setattr(precision, "CASES", {"open_loop": 0.1})
-    monkeypatch.setattr(precision, "ladder", lambda period, mujoco, drake: [
+    monkeypatch.setattr(precision, "ladder", lambda period, mujoco, drake, **kw: [
         precision.Setting("delta_pin", "multirate 1 substep", "multirate", 1)]
         + ([precision.Setting("drake", "SAP 1 ms", timestep=1e-3)] if drake else []))
     result = precision.run_precision(rounds=1)
@@ -344,14 +352,16 @@ def test_the_replay_harness_moves_every_engine_as_the_simulator_does(distributed
 
 @pytest.mark.slow
 @needs_drake
-def test_drake_takes_every_step_of_every_period():
+@pytest.mark.parametrize("friction_in", ["diagram", "python"])
+def test_drake_takes_every_step_of_every_period(friction_in):
     """1000 periods of 1 ms in steps of 0.1 ms: exactly 10 updates each, and the clock at
     k dt exactly (an accumulated t + dt drifts below it, 0.99999999999991 s after 10000
-    steps here, and an expert set-up saw Drake take no update on a target that fell short)."""
+    steps here, and an expert set-up saw Drake take no update on a target that fell short),
+    whether a period is one AdvanceTo (the friction in the diagram) or one a step."""
     from delta_pin.bench.drake_plant import DrakePlant
 
     model, friction = DeltaModel.from_parameters(), FrictionParameters()
-    plant = DrakePlant(model, friction, timestep=1e-4)
+    plant = DrakePlant(model, friction, timestep=1e-4, friction_in=friction_in)
     state = model.full_state(np.zeros(3))
     q, v = state.q, state.v
     for _ in range(1000):
@@ -403,3 +413,96 @@ def test_the_moving_open_loop_replays_the_circle_and_moves_the_robot():
                              precision.replay_torques(model, 0.4, settings.sample_period),
                              settings)[0]
     assert np.max(np.ptp(still, axis=0)) < 1e-3
+
+
+@needs_drake
+def test_drakes_friction_in_the_diagram_is_the_law():
+    """Inside the diagram the motors' joint damping is g6 and the system feeding the
+    applied generalised forces gives the rest of the law, -(g1 (tanh g2 w - tanh g3 w) +
+    g4 tanh g5 w), written out here from Section 6; every other dof gets nothing."""
+    from delta_pin.bench.drake_plant import DrakePlant
+
+    model = DeltaModel.from_parameters()
+    friction = FrictionParameters(gamma1=(0.7, 0.6, 5.0), gamma3=(10.0, 4.0, 7.0))
+    plant = DrakePlant(model, friction, timestep=1e-3)
+    w = np.array([0.3, -0.05, 0.002])
+    state = model.full_state(np.array([0.1, -0.2, 0.3]), w)
+    plant.set_state(state.q, state.v)
+    force = plant.plant.get_applied_generalized_force_input_port().Eval(plant.context)
+    g = [np.array(getattr(friction, f"gamma{k}")) for k in range(1, 7)]
+    expected = -(g[0] * (np.tanh(g[1] * w) - np.tanh(g[2] * w)) + g[3] * np.tanh(g[4] * w))
+    np.testing.assert_allclose(force[plant._act], expected, rtol=1e-14, atol=1e-15)
+    assert np.count_nonzero(force) == 3
+    for name, g6 in zip(model.actuated_names, friction.gamma6, strict=True):
+        assert plant.plant.GetJointByName(name).default_damping() == g6
+
+
+def test_mujocos_merged_bodies_and_joint_damping_keep_the_dynamics():
+    """The expert set-up writes the elbow's two hinges and the platform's three slides in
+    one body each (no placeholder mass left) and the viscous term as joint damping: the
+    accelerations at a moving state equal those of the placeholder chain with the whole law
+    in the callback, to the placeholders' 1e-10 kg; the passive force on each motor is the
+    whole law, -tau_F(w) (Section 6), either way."""
+    import dataclasses as dc
+
+    import mujoco
+
+    from delta_pin.bench.mjcf import EXPERT_SETUP
+
+    model, friction = DeltaModel.from_parameters(), FrictionParameters()
+    chain = dc.replace(EXPERT_SETUP, bodies="chain", viscous="callback")
+    merged_model = mujoco.MjModel.from_xml_string(mjcf_text(setup=EXPERT_SETUP))
+    chain_model = mujoco.MjModel.from_xml_string(mjcf_text(setup=chain))
+    assert merged_model.nbody == chain_model.nbody - 5  # 3 elbow crosses, 2 slides gone
+    assert merged_model.body_mass[1:].min() > 1e-3  # no placeholder
+    assert chain_model.body_mass[1:].min() == 1e-10
+    w = np.array([0.3, -0.05, 0.002])
+    state = model.full_state(np.array([0.1, -0.2, 0.3]), w)
+    v = state.v
+    out = {}
+    for name, setup in (("merged", EXPERT_SETUP), ("chain", chain)):
+        plant = MujocoPlant(model, friction, timestep=1e-3, setup=setup)
+        plant._compiled.install()
+        plant.set_state(state.q, v)
+        d = plant.mj_data
+        out[name] = (d.qacc[plant._v_map].copy(),
+                     (d.qfrc_passive[plant._act_dofs]).copy())
+    law = -friction.torque(v[model.idx_act])
+    for name in out:
+        np.testing.assert_allclose(out[name][1], law, rtol=1e-13, atol=1e-15)
+    a_m, a_c = out["merged"][0], out["chain"][0]
+    assert np.max(np.abs(a_m - a_c)) < 1e-6 * np.max(np.abs(a_c)), (a_m, a_c)
+
+
+def test_the_mujoco_search_keeps_the_cheapest_at_each_accuracy_and_stops_a_family_early():
+    """On a made-up landscape (error dt^2 / k, cost (1 + k/100) / dt, k the family's
+    index from 1): every
+    family runs coarse to fine and stops at the first step reaching the finest accuracy,
+    and each accuracy's winner is the cheapest candidate reaching it, found by hand here."""
+    from delta_pin.bench import mujoco_search as ms
+
+    fams = ms.families(1e-3)
+    steps = [dt for dt in ms.SEARCH_SPACE["timestep"][0] if abs(1e-3 / dt - round(1e-3 / dt))
+             < 1e-9]
+    assert steps == [1e-3, 5e-4, 2.5e-4, 2e-4, 1e-4, 5e-5]  # 2 and 0.4 ms do not divide 1 ms
+    assert len(fams) == 3 * 2 * 2 * 2 and all(len(f) == len(steps) for f in fams)
+    index = {c: k + 1 for k, f in enumerate(fams) for c in f}
+    calls = []
+
+    def measure(c):
+        calls.append(c)
+        return (c.timestep ** 2 / index[c], (1 + index[c] / 100) / c.timestep, 0.0)
+
+    found = ms.search(1e-3, 1e-8, (1e-6, 1e-8), measure)
+    # Family k reaches 1e-8 at the first dt with dt^2 <= 1e-8 k: dt = 1e-4 for k <= 6 ...
+    for k, fam in enumerate(fams, start=1):
+        ran = [c for c in calls if index[c] == k]
+        first = next(dt for dt in steps if dt ** 2 / k <= 1e-8)
+        assert [c.timestep for c in ran] == steps[:steps.index(first) + 1]
+    # 1e-6: every family reaches it at 1 ms; the cheapest there is k = 1.
+    assert found["best_at"]["1e-06"] == fams[0][0].name
+    # 1e-8: dt^2 <= 1e-8 k. 0.5 ms needs k >= 25 (none); 0.25 ms needs k >= 7, cost
+    # 4000 (1.07) = 4280, against 0.2 ms from k = 4 at 5000 (1.04) = 5200: family 7.
+    assert found["best_at"]["1e-08"] == fams[6][2].name
+    assert [c.name for c in found["winners"]] == [fams[0][0].name, fams[6][2].name]
+    assert all(p["diverged"] is False for p in found["candidates"])

@@ -4,25 +4,38 @@ Drake's MultibodyPlant refuses URDF ``<loop_joint>`` elements, so the plant is b
 the same URDF text with them removed and the closures added programmatically as ball
 constraints (``MultibodyPlant.AddBallConstraint``) between the same two points, which
 Drake enforces in discrete mode with its SAP solver. The transmissions' rotor inertia and
-gear ratio are Drake's own URDF extensions, so the reflected inertia is the same. The
-friction law is applied as generalised forces on the motors from the joint rates at each
-Drake step (as for MuJoCo). States are handed over in Pinocchio's joint order, mapped by
-joint name.
+gear ratio are Drake's own URDF extensions, so the reflected inertia is the same. States
+are handed over in Pinocchio's joint order, mapped by joint name.
+
+The friction law, as a Drake user would put it (``FRICTION_PATHS``): by default inside the
+diagram, the viscous term as the motors' joint damping (which SAP treats implicitly) and the
+rest as a system that reads the plant's state and feeds its applied generalised forces, so
+that a control period is one ``AdvanceTo``; or from Python before each step, held over it.
+Step targets are counted, k dt from the origin, never accumulated in floats.
+
+``engine_seconds`` adds up the time inside ``AdvanceTo`` alone: the bare engine call.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import re
+import time
 
 import numpy as np
 
-from ..exceptions import ModelError, NonFiniteError
+from ..exceptions import ModelError, NonFiniteError, ParameterError
 from ..robot.model import DeltaModel
 from ..robot.parameters import FrictionParameters
 from ..simulation.outcome import PeriodOutcome
 
-#: Where the friction law is evaluated (a compiled Drake system would need Drake's C++ SDK).
-FRICTION_PATH = "applied generalised forces from Python before each step, held over the step"
+#: Where the friction law is evaluated, each way and what it means.
+FRICTION_PATHS = {
+    "diagram": "inside the diagram: the viscous term as the motors' joint damping (implicit "
+               "in SAP), the rest a system feeding the applied generalised forces at each "
+               "step; one AdvanceTo a period",
+    "python": "applied generalised forces from Python before each step, held over the step",
+}
 
 
 def _pydrake():
@@ -41,22 +54,46 @@ def drake_urdf(text: str) -> str:
     return re.sub(r"\s*<loop_joint\b.*?</loop_joint>", "", text, flags=re.S)
 
 
+def _friction_system(framework, nx: int, nq: int, nv: int, act: np.ndarray,
+                     law: FrictionParameters):
+    """A Drake system: the plant's state (nx) in, ``-law(w)`` on the dofs ``act`` out (nv)."""
+
+    class Friction(framework.LeafSystem):
+        def __init__(self) -> None:
+            super().__init__()
+            self._state = self.DeclareVectorInputPort("state", nx)
+            self.DeclareVectorOutputPort("generalized_force", nv, self._calc)
+
+        def _calc(self, context, output) -> None:
+            x = self._state.Eval(context)
+            force = np.zeros(nv)
+            force[act] = -law.torque(x[nq + act])
+            output.SetFromVector(force)
+
+    return Friction()
+
+
 class DrakePlant:
     """The Delta in Drake: a discrete MultibodyPlant (SAP) at ``timestep`` [s].
 
     Args:
         model: the Pinocchio model whose URDF, closures and joint order are used.
-        friction: joint friction, applied as generalised forces.
+        friction: joint friction (Table I's when None).
         timestep: Drake's discrete step [s]; a control period must be a whole number of them.
+        friction_in: where the friction law is evaluated (``FRICTION_PATHS``).
 
     """
 
     def __init__(self, model: DeltaModel, friction: FrictionParameters | None = None,
-                 timestep: float = 1e-3) -> None:
+                 timestep: float = 1e-3, friction_in: str = "diagram") -> None:
+        if friction_in not in FRICTION_PATHS:
+            raise ParameterError("friction_in", friction_in, f"one of {tuple(FRICTION_PATHS)}")
         mbp, parsing, framework, analysis = _pydrake()
         self.model = model
         self.friction = friction or FrictionParameters()
         self.timestep = float(timestep)
+        self.friction_in = friction_in
+        self.engine_seconds = 0.0
         builder = framework.DiagramBuilder()
         plant = builder.AddSystem(mbp.MultibodyPlant(time_step=self.timestep))
         plant.set_discrete_contact_approximation(mbp.DiscreteContactApproximation.kSap)
@@ -67,8 +104,25 @@ class DrakePlant:
         for c in model.extensions.closures:
             plant.AddBallConstraint(plant.GetBodyByName(c.link1), np.array(c.xyz1),
                                     plant.GetBodyByName(c.link2), np.array(c.xyz2))
+        in_diagram = friction_in == "diagram"
+        if in_diagram:  # the viscous term as joint damping, SAP's implicit one
+            for name, g6 in zip(model.actuated_names, self.friction.gamma6, strict=True):
+                plant.GetMutableJointByName(name).set_default_damping(float(g6))
         plant.Finalize()
         self.plant = plant
+        if in_diagram:
+            tree_v = np.empty(tree.nv, dtype=int)
+            for j in range(1, tree.njoints):
+                tree_v[tree.joints[j].idx_v] = \
+                    plant.GetJointByName(tree.names[j]).velocity_start()
+            rest = dataclasses.replace(self.friction,
+                                       gamma6=(0.0,) * len(self.friction.gamma6))
+            system = builder.AddSystem(_friction_system(
+                framework, plant.num_multibody_states(), plant.num_positions(),
+                plant.num_velocities(), tree_v[model.idx_act], rest))
+            builder.Connect(plant.get_state_output_port(), system.get_input_port(0))
+            builder.Connect(system.get_output_port(0),
+                            plant.get_applied_generalized_force_input_port())
         self.diagram = builder.Build()
         self.simulator = analysis.Simulator(self.diagram)
         self.context = plant.GetMyMutableContextFromRoot(self.simulator.get_mutable_context())
@@ -95,7 +149,8 @@ class DrakePlant:
     def integration_info(self) -> dict:
         """How this plant integrates, for the run's record."""
         return {"scheme": "drake", "timestep": self.timestep, "solver": "SAP",
-                "closures": "MultibodyPlant.AddBallConstraint", "friction": FRICTION_PATH}
+                "closures": "MultibodyPlant.AddBallConstraint",
+                "friction": FRICTION_PATHS[self.friction_in]}
 
     def set_state(self, q: np.ndarray, v: np.ndarray) -> None:
         """Put Drake's state at Pinocchio's (q, v)."""
@@ -129,7 +184,9 @@ class DrakePlant:
                 substeps: int = 1, refine: int = 1, band: float = 3.0) -> PeriodOutcome:
         """One control period of Drake steps with ``tau`` held.
 
-        ``substeps`` and the friction refinement belong to the exact plant.
+        ``substeps`` and the friction refinement belong to the exact plant. With the
+        friction in the diagram the period is one ``AdvanceTo``, and the acceleration at its
+        start is the period's mean, (v1 - v0) / period; from Python, the first step's.
         """
         if self._last_q is None or not np.array_equal(self._last_q, q):
             self.set_state(q, v)
@@ -140,16 +197,27 @@ class DrakePlant:
         plant, ctx, sim = self.plant, self.context, self.simulator
         self._actuation.FixValue(ctx, np.asarray(tau, dtype=float)[self._u_order])
         nv = plant.num_velocities()
+        clock, inside = time.perf_counter, 0.0
         a_start = None
-        for _ in range(steps):
+        if self.friction_in == "diagram":
+            v0 = plant.GetVelocities(ctx)
+            self._taken += steps
+            start = clock()
+            sim.AdvanceTo(self._origin + self._taken * self.timestep)
+            inside = clock() - start
+            a_start = ((plant.GetVelocities(ctx) - v0) / period)[self._v_map]
+        for _ in range(steps if self.friction_in == "python" else 0):
             v0 = plant.GetVelocities(ctx)
             generalized = np.zeros(nv)
             generalized[self._act] = -self.friction.torque(v0[self._act])
             self._applied.FixValue(ctx, generalized)
             self._taken += 1
+            start = clock()
             sim.AdvanceTo(self._origin + self._taken * self.timestep)
+            inside += clock() - start
             if a_start is None:
                 a_start = ((plant.GetVelocities(ctx) - v0) / self.timestep)[self._v_map]
+        self.engine_seconds += inside
         q1, v1 = self.state()
         if not (np.all(np.isfinite(q1)) and np.all(np.isfinite(v1))):
             raise NonFiniteError("Drake state", f"theta={q1[self.model.idx_act]}")

@@ -5,11 +5,19 @@ so the simulator's loop, controllers and metrics are shared. The friction law en
 through a compiled ``mjcb_passive`` callback (:mod:`.mujoco_friction`) at every evaluation
 of MuJoCo's dynamics, so a control period's steps run in one ``mj_step`` call; or, with
 ``friction_in="python"`` (or when no C compiler is at hand, which is said), as
-``qfrc_applied`` from the joint rates before each step. MuJoCo's closures are soft, so the
-residual this plant reports is MuJoCo's closure violation, not round-off.
+``qfrc_applied`` from the joint rates before each step. With a set-up whose viscous term is
+MuJoCo's joint damping (``MujocoSetup.viscous``), the MJCF carries g6 and the callback (or
+Python) the rest of the law. MuJoCo's closures are soft, so the residual this plant reports
+is MuJoCo's closure violation, not round-off.
+
+``engine_seconds`` adds up the time inside ``mj_step`` alone, without the Python around it
+(the state hand-over, the callback's installation, the closure gap): the bare engine call.
 """
 
 from __future__ import annotations
+
+import dataclasses
+import time
 
 import numpy as np
 
@@ -63,7 +71,13 @@ class MujocoPlant:
         self.timestep = timestep
         params = params or model.parameters or DeltaParameters()
         self.setup = setup
-        self.mj_model = mujoco.MjModel.from_xml_string(mjcf_text(params, timestep, setup))
+        self.mj_model = mujoco.MjModel.from_xml_string(
+            mjcf_text(params, timestep, setup, self.friction))
+        # What the passive callback (or Python) applies: the whole law, or all but the
+        # viscous term when the MJCF has it as joint damping.
+        self._law = (dataclasses.replace(self.friction, gamma6=(0.0,) * len(self.friction.gamma6))
+                     if setup.viscous == "damping" else self.friction)
+        self.engine_seconds = 0.0
         self.mj_data = mujoco.MjData(self.mj_model)
         pm = model.model
         self._q_map = np.empty(pm.nq, dtype=int)  # pinocchio q index -> mujoco qpos index
@@ -87,7 +101,7 @@ class MujocoPlant:
         self.refined_steps = 0
         lib = load_library() if friction_in == "compiled" else None
         self._compiled = (None if lib is None else
-                          CompiledFriction(lib, self.mj_model, self._act_dofs, self.friction))
+                          CompiledFriction(lib, self.mj_model, self._act_dofs, self._law))
         self.friction_in = "compiled" if self._compiled is not None else "python"
         self._friction_note = (FRICTION_PATHS[self.friction_in] if friction_in == self.friction_in
                                else f"{FRICTION_PATHS['python']} (the compiled callback is "
@@ -98,7 +112,9 @@ class MujocoPlant:
         return {"scheme": "mujoco", "timestep": self.timestep,
                 "integrator": self._mj.mjtIntegrator(self.mj_model.opt.integrator).name,
                 "friction": self._friction_note, "closure": self.setup.closure,
-                "placeholder_mass": self.setup.placeholder_mass}
+                "placeholder_mass": (None if self.setup.bodies == "merged"
+                                     else self.setup.placeholder_mass),
+                "viscous": self.setup.viscous, "bodies": self.setup.bodies}
 
     def set_state(self, q: np.ndarray, v: np.ndarray) -> None:
         """Put the MuJoCo state at Pinocchio's (q, v)."""
@@ -132,19 +148,27 @@ class MujocoPlant:
             raise ModelError("MuJoCo timestep", f"{self.timestep} s does not divide the control "
                                                 f"period {period} s")
         d.ctrl[:] = tau
+        clock, inside = time.perf_counter, 0.0
         if self._compiled is not None:
             self._compiled.install()
+            start = clock()
             mj.mj_step(self.mj_model, d)
+            inside += clock() - start
             a_start = d.qacc[self._v_map]  # a copy (fancy index), before the other steps
             if steps > 1:
+                start = clock()
                 mj.mj_step(self.mj_model, d, nstep=steps - 1)
+                inside += clock() - start
         else:
             a_start = None
             for _ in range(steps):
-                d.qfrc_applied[self._act_dofs] = -self.friction.torque(d.qvel[self._act_dofs])
+                d.qfrc_applied[self._act_dofs] = -self._law.torque(d.qvel[self._act_dofs])
+                start = clock()
                 mj.mj_step(self.mj_model, d)
+                inside += clock() - start
                 if a_start is None:
                     a_start = d.qacc[self._v_map].copy()
+        self.engine_seconds += inside
         q1, v1 = self.state()
         if not (np.all(np.isfinite(q1)) and np.all(np.isfinite(v1))):
             raise NonFiniteError("MuJoCo state", f"theta={q1[self.model.idx_act]}")

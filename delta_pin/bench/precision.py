@@ -18,14 +18,24 @@ engines (ours, MuJoCo, Drake) are compared the same way, on two cases of the pap
 ``closed_loop``
     the paper's PD on the circle for 5 s at 1 ms, without angle noise (noise would make
     every engine's friction band chatter differently, and the comparison one of noise),
-    through the closed-loop simulator.
+    through the closed-loop simulator (ours in the compiled loop where it can be had, and
+once more in the Python loop, the peers' loop, as a point of its own).
+
+MuJoCo's points are its expert set-up's ladder (:data:`~.mjcf.EXPERT_SETUP`) and the
+winners of a search over its settings (:mod:`.mujoco_search`), so that its best setting at
+each accuracy is found rather than assumed; Drake's are SAP steps down to 0.05 ms, with the
+friction inside its diagram.
 
 The reference is ours at steps fine enough that halving them moves theta by less than
 :data:`REFERENCE_TOL` (checked, and recorded). Every point is one engine at one setting:
-its wall time per simulated second (the median of interleaved rounds, in one process), its
-largest |theta - theta_ref| over the run, and its largest closure gap; the seconds inside the
-engine's period calls come from :data:`ENGINE_ROUNDS` more runs with a clock around them,
-so that the clock's own cost stays out of the wall time. Each clocked run follows the timed
+its cost three ways, each per simulated second: the whole loop's wall time (the median of
+interleaved rounds, in one process), the plant's period calls with their Python glue
+(``period_call_s_per_sim_s``) and the bare engine call alone (``engine_cost_s_per_sim_s``:
+``mj_step``, ``AdvanceTo``, our kernel's own clock); its largest |theta - theta_ref| over
+the run, and its largest closure gap. The period calls' seconds come from
+:data:`ENGINE_ROUNDS` more runs with a clock around them, so that the clock's own cost
+stays out of the wall time; the bare engine's from the timed runs themselves (each plant's
+own counter, two clock reads a call). Each clocked run follows the timed
 run of the same setting in the same round, so that both see the same host (run after all
 the timed rounds, the clocked ones once found a slower host and came out above the whole
 loop's time). A setting at which an
@@ -54,10 +64,7 @@ from ..simulation.settings import SimulationSettings
 from ..simulation.simulator import simulate
 from ..trajectories import Circle, joint_reference
 from .crosscheck import TorqueReplay, replay_torques
-from .mjcf import DEFAULT_SETUP, EXPERT_SETUP
-
-#: The MJCF set-ups a MuJoCo setting may name: MuJoCo's defaults, or as its experts would.
-MUJOCO_SETUPS = {"default": DEFAULT_SETUP, "expert": EXPERT_SETUP}
+from .mjcf import DEFAULT_SETUP, EXPERT_SETUP, MujocoSetup
 
 #: Halving the reference's steps moves theta by less than this [rad].
 REFERENCE_TOL = 1e-10
@@ -84,34 +91,40 @@ class Setting:
     substeps: int | None = None
     integrator: str | None = None  # MuJoCo's
     timestep: float | None = None  # MuJoCo's or Drake's [s]
-    setup: str = "default"  # MuJoCo's MJCF: a name of MUJOCO_SETUPS
+    setup: MujocoSetup = DEFAULT_SETUP  # MuJoCo's MJCF
+    loop: str = "auto"  # ours, closed loop: SimulationSettings.loop
 
 
-def ladder(period: float, mujoco: bool = True, drake: bool = True) -> list[Setting]:
+def ladder(period: float, mujoco: bool = True, drake: bool = True,
+           closed_loop: bool = False) -> list[Setting]:
     """Every setting of the comparison at control period ``period``.
 
-    Ours multirate and multistep at 1, 2, 4 substeps and rk4 at 250, 125, 62.5 us; MuJoCo's Euler,
-    implicitfast and RK4 at 2, 1, 0.5, 0.4, 0.25, 0.1 ms on its expert set-up
-    (``EXPERT_SETUP``: stiff closures, 1e-10 kg placeholders); Drake's SAP at 1, 0.5, 0.25,
-    0.1 ms (the steps that divide the period).
+    Ours multirate and multistep at 1, 2, 4 substeps and rk4 at 250, 125, 62.5 us (in the
+    ``closed_loop``, the multirate and multistep at 1 substep in the Python loop as well);
+    MuJoCo's Euler, implicitfast and RK4 at 2, 1, 0.5, 0.4, 0.25, 0.1 ms on its expert set-up
+    (``EXPERT_SETUP``: stiff closures, no placeholder masses, the viscous term as joint
+    damping); Drake's SAP at 1, 0.5, 0.25, 0.1, 0.05 ms (the steps that divide the period).
     """
     out = [Setting("delta_pin", f"{scheme} {n} substep{'s' if n > 1 else ''}", scheme, n)
            for scheme in ("multirate", "multistep") for n in (1, 2, 4)]
     out += [Setting("delta_pin", f"rk4 {dt * 1e6:g} us", "rk4", int(round(period / dt)))
             for dt in (250e-6, 125e-6, 62.5e-6)]
+    if closed_loop:
+        out += [Setting("delta_pin", f"{scheme} 1 substep, Python loop", scheme, 1,
+                        loop="python") for scheme in ("multirate", "multistep")]
 
     def divides(dt: float) -> bool:
         n = period / dt
         return abs(n - round(n)) < 1e-9 and round(n) >= 1
 
     if mujoco:  # as its experts set it up: stiff closures, negligible placeholders
-        out += [Setting("mujoco", f"{integ} {dt * 1e3:g} ms, stiff", integrator=integ,
-                        timestep=dt, setup="expert")
+        out += [Setting("mujoco", f"{integ} {dt * 1e3:g} ms, expert", integrator=integ,
+                        timestep=dt, setup=EXPERT_SETUP)
                 for integ in ("Euler", "implicitfast", "RK4")
                 for dt in (2e-3, 1e-3, 5e-4, 4e-4, 2.5e-4, 1e-4) if divides(dt)]
     if drake:
         out += [Setting("drake", f"SAP {dt * 1e3:g} ms", timestep=dt)
-                for dt in (1e-3, 5e-4, 2.5e-4, 1e-4) if divides(dt)]
+                for dt in (1e-3, 5e-4, 2.5e-4, 1e-4, 5e-5) if divides(dt)]
     return out
 
 
@@ -192,11 +205,9 @@ def _plant(setting: Setting, model: DeltaModel, friction: FrictionParameters):
 
         from .mujoco_plant import MujocoPlant
 
-        plant = MujocoPlant(model, friction, timestep=setting.timestep,
-                            setup=MUJOCO_SETUPS[setting.setup])
+        plant = MujocoPlant(model, friction, timestep=setting.timestep, setup=setting.setup)
         opt = plant.mj_model.opt
         opt.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{setting.integrator.upper()}")
-        opt.tolerance, opt.iterations = 1e-12, 200  # as tight as its solver goes
         return plant
     if setting.engine == "drake":
         from .drake_plant import DrakePlant
@@ -234,37 +245,52 @@ class EngineClock:
         return getattr(self._plant, name)
 
 
+@dataclass(frozen=True)
+class RunOutcome:
+    """One run of one setting: what it reached and what it cost."""
+
+    theta: np.ndarray | None  # (n, 3) [rad]; None when the run diverged
+    gap: float  # the largest closure gap [m]; NaN when diverged
+    wall: float  # the whole run's wall time [s]
+    period_calls: float  # seconds inside the plant's period calls (clocked runs; else NaN)
+    engine: float  # seconds inside the bare engine calls (NaN where a plant has no counter)
+    compiled: bool  # the closed loop ran in compiled code (no Python period call to clock)
+
+
 def _run(setting: Setting, prepared: tuple, model: DeltaModel, friction: FrictionParameters,
-         clocked: bool = False):
+         clocked: bool = False) -> RunOutcome:
     """One run of a case ``prepared`` by :func:`_case`.
 
-    Returns theta (n, 3) or None if diverged, the largest closure gap, the wall seconds and
-    the seconds inside the engine (``clocked``; else NaN: the clock's own cost, about half
-    a microsecond a period, is then kept out of the wall time).
+    ``clocked`` wraps the plant in an :class:`EngineClock` (the clock's own cost, about
+    half a microsecond a period, is otherwise kept out of the wall time; a clocked closed
+    loop of ours runs in Python, since the compiled loop has no period call to clock).
     """
     make, reference, settings, torques = prepared
     if setting.engine == "delta_pin":
         settings = dataclasses.replace(settings, scheme=setting.scheme,
-                                       substeps=setting.substeps)
+                                       substeps=setting.substeps, loop=setting.loop)
     else:
         settings = dataclasses.replace(settings, closure_bound=DIVERGED_GAP)
-    plant = _plant(setting, model, friction)
-    if clocked:
-        plant = EngineClock(plant)
+    bare = _plant(setting, model, friction)
+    plant = EngineClock(bare) if clocked else bare
     start = time.perf_counter()
     if torques is not None:  # the open loop: the replay harness
         theta, gap = replay(plant, model, torques, settings)
         wall = time.perf_counter() - start
-        return theta, gap, wall, plant.seconds if clocked else math.nan
+        return RunOutcome(theta, gap, wall, plant.seconds if clocked else math.nan,
+                          getattr(bare, "engine_seconds", math.nan), False)
     try:
         result = simulate(model, make(), reference, settings, friction, plant=plant)
     except (DeltaPinError, RuntimeError, FloatingPointError):
         result = None
     wall = time.perf_counter() - start
     inside = plant.seconds if clocked else math.nan
+    engine = getattr(bare, "engine_seconds", math.nan)
+    compiled = result is not None and result.config.get("loop") == "native"
     if result is None or result.error or not np.all(np.isfinite(result.theta)):
-        return None, math.nan, wall, inside
-    return result.theta, float(np.max(result.closure_residual)), wall, inside
+        return RunOutcome(None, math.nan, wall, inside, engine, compiled)
+    return RunOutcome(result.theta, float(np.max(result.closure_residual)), wall, inside,
+                      engine, compiled)
 
 
 def reference_run(prepared: tuple, model: DeltaModel, friction: FrictionParameters
@@ -273,7 +299,7 @@ def reference_run(prepared: tuple, model: DeltaModel, friction: FrictionParamete
     previous, substeps = None, 64  # finer than any setting of the ladder
     while True:
         theta = _run(Setting("delta_pin", "reference", "rk4", substeps), prepared, model,
-                     friction)[0]
+                     friction).theta
         if previous is not None:
             change = float(np.max(np.abs(theta - previous)))
             if change < REFERENCE_TOL or substeps >= 512:
@@ -283,9 +309,13 @@ def reference_run(prepared: tuple, model: DeltaModel, friction: FrictionParamete
 
 
 def run_precision(rounds: int = 3, mujoco: bool = True, drake: bool = True,
-                  cases: tuple[str, ...] | None = None, settings: list[Setting] | None = None
-                  ) -> dict:
-    """Every point of every case; the engines' timings interleaved over ``rounds``."""
+                  cases: tuple[str, ...] | None = None, settings: list[Setting] | None = None,
+                  search_mujoco: bool = True) -> dict:
+    """Every point of every case; the engines' timings interleaved over ``rounds``.
+
+    With MuJoCo and without ``settings`` given, each case first runs the search over
+    MuJoCo's settings (:func:`.mujoco_search.search`) and its winners join the ladder.
+    """
     cases = tuple(CASES) if cases is None else cases
     if mujoco and importlib.util.find_spec("mujoco") is None:
         note("MuJoCo is not installed, so its points are skipped (pip install "
@@ -296,43 +326,85 @@ def run_precision(rounds: int = 3, mujoco: bool = True, drake: bool = True,
              "'delta-pin[drake]')")
         drake = False
     model, friction = DeltaModel.from_parameters(), FrictionParameters()
-    points, references = [], {}
+    points, references, searches = [], {}, {}
+    engines: set[str] = set()
     for case in cases:
         prepared = _case(case, model)  # the torques or reference, made once per case
         period = prepared[2].sample_period
-        chosen = settings if settings is not None else ladder(period, mujoco, drake)
+        chosen = list(settings) if settings is not None else \
+            ladder(period, mujoco, drake, closed_loop=case not in OPEN_LOOP_CASES)
         theta_ref, info = reference_run(prepared, model, friction)
         motion = float(np.max(np.ptp(theta_ref, axis=0)))  # the largest joint's amplitude
         references[case] = {**info, "motion_rad": motion}
+        duration = CASES[case]
+        if mujoco and settings is None and search_mujoco:
+            found = _search_mujoco(prepared, model, friction, theta_ref, duration, case)
+            chosen += [s for s in found.pop("winners") if s not in chosen]
+            searches[case] = found
+        engines |= {s.engine for s in chosen}
         walls: dict[Setting, list[float]] = {s: [] for s in chosen}
-        engine: dict[Setting, list[float]] = {s: [] for s in chosen}
-        outcome: dict[Setting, tuple] = {}
+        calls: dict[Setting, list[float]] = {s: [] for s in chosen}
+        bare: dict[Setting, list[float]] = {s: [] for s in chosen}
+        outcome: dict[Setting, RunOutcome] = {}
         for k in range(max(rounds, ENGINE_ROUNDS)):
             for s in chosen:  # interleaved: each round sees every engine on the same host
                 if k < rounds:
-                    theta, gap, wall, _ = _run(s, prepared, model, friction)
-                    walls[s].append(wall)
-                    outcome[s] = (theta, gap)
-                if k < ENGINE_ROUNDS:  # the engine's share, from a run of its own beside
-                    engine[s].append(_run(s, prepared, model, friction, clocked=True)[3])
-        duration = CASES[case]
+                    run = outcome[s] = _run(s, prepared, model, friction)
+                    walls[s].append(run.wall)
+                    bare[s].append(run.engine)
+                if k < ENGINE_ROUNDS:  # the period calls' share, from a run of its own
+                    calls[s].append(_run(s, prepared, model, friction,
+                                         clocked=True).period_calls)
         for s in chosen:
-            theta, gap = outcome[s]
+            theta, gap = outcome[s].theta, outcome[s].gap
             diverged = theta is None
+            # A compiled loop makes no Python period call: that figure is not its own.
+            period_calls = None if outcome[s].compiled else \
+                float(np.median(calls[s])) / duration
+            error = None if diverged else float(np.max(np.abs(theta - theta_ref)))
             points.append({
                 "engine": s.engine, "setting": s.name, "case": case,
                 "cost_s_per_sim_s": float(np.median(walls[s])) / duration,
-                "engine_s_per_sim_s": float(np.median(engine[s])) / duration,
-                "max_theta_error_rad": None if diverged
-                else float(np.max(np.abs(theta - theta_ref))),
-                "error_over_motion": None if diverged
-                else float(np.max(np.abs(theta - theta_ref))) / motion,
+                "period_call_s_per_sim_s": period_calls,
+                "engine_cost_s_per_sim_s": _finite(float(np.median(bare[s])) / duration),
+                "max_theta_error_rad": error,
+                "error_over_motion": None if diverged else error / motion,
+                "motion_rad": motion,
                 "max_closure_m": None if diverged else gap,
                 "diverged": diverged,
             })
     return {"points": points, "references": references, "rounds": rounds,
-            "accuracies_rad": list(ACCURACIES),
-            "friction_paths": _friction_paths({s.engine for s in chosen}, model, friction)}
+            "accuracies_rad": list(ACCURACIES), "mujoco_search": searches,
+            "costs": cost_comparison(points),
+            "friction_paths": _friction_paths(engines, model, friction)}
+
+
+def _finite(x: float) -> float | None:
+    """x, or None (JSON's null) where it is not a number."""
+    return x if math.isfinite(x) else None
+
+
+def _search_mujoco(prepared: tuple, model: DeltaModel, friction: FrictionParameters,
+                   theta_ref: np.ndarray, duration: float, case: str) -> dict:
+    """The search over MuJoCo's settings on one case; its winners as ladder Settings."""
+    from .mujoco_search import families, search
+
+    period = prepared[2].sample_period
+    total = sum(len(f) for f in families(period))
+
+    def measure(c) -> tuple[float | None, float, float]:
+        run = _run(Setting("mujoco", c.name, integrator=c.integrator, timestep=c.timestep,
+                           setup=c.setup), prepared, model, friction)
+        error = None if run.theta is None else float(np.max(np.abs(run.theta - theta_ref)))
+        return error, run.wall / duration, run.gap
+
+    note(f"bench: searching MuJoCo's settings on {case} (at most {total} candidates, one "
+         "run each)")
+    found = search(period, min(ACCURACIES), ACCURACIES, measure)
+    found["winners"] = [Setting("mujoco", f"search: {c.name}", integrator=c.integrator,
+                                timestep=c.timestep, setup=c.setup)
+                        for c in found["winners"]]
+    return found
 
 
 def _friction_paths(engines: set[str], model: DeltaModel, friction: FrictionParameters
@@ -342,11 +414,15 @@ def _friction_paths(engines: set[str], model: DeltaModel, friction: FrictionPara
     if "mujoco" in engines:
         from .mujoco_plant import MujocoPlant
 
-        out["mujoco"] = MujocoPlant(model, friction).integration_info()["friction"]
-    if "drake" in engines:
-        from .drake_plant import FRICTION_PATH
+        from .mjcf import VISCOUS_PATHS
 
-        out["drake"] = FRICTION_PATH
+        out["mujoco"] = (MujocoPlant(model, friction).integration_info()["friction"]
+                         + f"; the viscous term {VISCOUS_PATHS['damping']} in the expert "
+                           "set-up, as each search candidate's set-up says otherwise")
+    if "drake" in engines:
+        from .drake_plant import FRICTION_PATHS
+
+        out["drake"] = FRICTION_PATHS["diagram"]
     return {e: out[e] for e in sorted(engines)}
 
 
@@ -368,12 +444,22 @@ def dominated_by_peers(points: list[dict], case: str) -> list[tuple[dict, dict]]
             and p["max_theta_error_rad"] < o["max_theta_error_rad"]]
 
 
-def comparison_rows(points: list[dict]) -> list[list[str]]:
-    """Per case and accuracy: each engine's cheapest setting that reaches it.
+def _ratio(peer: dict, ours: dict, key: str) -> float | None:
+    """peer[key] / ours[key], None where either is not a finite positive number."""
+    a, b = peer.get(key), ours.get(key)
+    if a is None or b is None or not (math.isfinite(a) and math.isfinite(b)) or b <= 0:
+        return None
+    return a / b
 
-    With the cost ratios to ours, of the whole loop and inside the engines.
+
+def cost_comparison(points: list[dict]) -> list[dict]:
+    """Per case, accuracy and peer: each side's cheapest setting reaching it, cost three ways.
+
+    The ratios (peer over ours) of the whole loop, of the plant's period calls with their
+    glue and of the bare engine calls; a side that reaches no point is named, its ratios
+    None.
     """
-    rows = []
+    out = []
     for case in CASES:
         for acc in ACCURACIES:
             ours = cheapest(points, case, "delta_pin", acc)
@@ -381,19 +467,40 @@ def comparison_rows(points: list[dict]) -> list[list[str]]:
                 if not any(p["engine"] == engine and p["case"] == case for p in points):
                     continue
                 peer = cheapest(points, case, engine, acc)
-                if ours is None or peer is None:
-                    ratio = "ours does not reach it" if ours is None else \
-                        f"{engine} does not reach it"
-                    inside = "-"
-                else:
-                    ratio = f"{peer['cost_s_per_sim_s'] / ours['cost_s_per_sim_s']:.3g}x"
-                    inside = (f"{peer['engine_s_per_sim_s'] / ours['engine_s_per_sim_s']:.3g}x")
-                rows.append([case, f"{acc:g}",
-                             "-" if ours is None else
-                             f"{ours['setting']} ({ours['cost_s_per_sim_s']:.3g} s/s)",
-                             engine, "-" if peer is None else
-                             f"{peer['setting']} ({peer['cost_s_per_sim_s']:.3g} s/s)", ratio,
-                             inside])
+                row = {"case": case, "accuracy_rad": acc, "peer": engine,
+                       "ours_setting": None if ours is None else ours["setting"],
+                       "peer_setting": None if peer is None else peer["setting"],
+                       "ours_cost_s_per_sim_s": None if ours is None
+                       else ours["cost_s_per_sim_s"],
+                       "peer_cost_s_per_sim_s": None if peer is None
+                       else peer["cost_s_per_sim_s"]}
+                for key, name in (("cost_s_per_sim_s", "whole_loop_ratio"),
+                                  ("period_call_s_per_sim_s", "period_call_ratio"),
+                                  ("engine_cost_s_per_sim_s", "engine_ratio")):
+                    row[name] = None if ours is None or peer is None else \
+                        _ratio(peer, ours, key)
+                out.append(row)
+    return out
+
+
+def comparison_rows(points: list[dict]) -> list[list[str]]:
+    """:func:`cost_comparison` as table rows of text."""
+    def times(x: float | None) -> str:
+        return "-" if x is None else f"{x:.3g}x"
+
+    rows = []
+    for r in cost_comparison(points):
+        if r["ours_setting"] is None or r["peer_setting"] is None:
+            whole = ("ours does not reach it" if r["ours_setting"] is None
+                     else f"{r['peer']} does not reach it")
+        else:
+            whole = times(r["whole_loop_ratio"])
+        rows.append([r["case"], f"{r['accuracy_rad']:g}",
+                     "-" if r["ours_setting"] is None else
+                     f"{r['ours_setting']} ({r['ours_cost_s_per_sim_s']:.3g} s/s)",
+                     r["peer"], "-" if r["peer_setting"] is None else
+                     f"{r['peer_setting']} ({r['peer_cost_s_per_sim_s']:.3g} s/s)", whole,
+                     times(r["period_call_ratio"]), times(r["engine_ratio"])])
     return rows
 
 
@@ -427,26 +534,36 @@ def plot_precision(result: dict, path) -> object:
     return path
 
 
+def _g(x: float | None) -> str:
+    return "-" if x is None or not math.isfinite(x) else f"{x:.3g}"
+
+
 def precision_markdown(result: dict) -> str:
     """The points and the comparison as Markdown tables."""
-    lines = ["| case | engine | setting | cost [s per simulated s] | in the engine [s/s] | "
-             "max θ error [rad] | error / motion | max closure gap [m] |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = ["| case | engine | setting | whole loop [s per simulated s] | period calls "
+             "[s/s] | bare engine [s/s] | max θ error [rad] | error / motion | "
+             "max closure gap [m] |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for p in result["points"]:
         err = "diverged" if p["diverged"] else f"{p['max_theta_error_rad']:.3g}"
         rel = "-" if p["diverged"] else f"{p['error_over_motion']:.2g}"
         gap = "-" if p["diverged"] else f"{p['max_closure_m']:.3g}"
         lines.append(f"| {p['case']} | {p['engine']} | {p['setting']} | "
-                     f"{p['cost_s_per_sim_s']:.3g} | {p['engine_s_per_sim_s']:.3g} | {err} | "
-                     f"{rel} | {gap} |")
+                     f"{p['cost_s_per_sim_s']:.3g} | {_g(p['period_call_s_per_sim_s'])} | "
+                     f"{_g(p['engine_cost_s_per_sim_s'])} | {err} | {rel} | {gap} |")
     lines += ["", "Motion of each case (the reference's largest joint amplitude): "
               + ", ".join(f"{case} {info['motion_rad']:.3g} rad"
                           for case, info in result["references"].items()
                           if "motion_rad" in info) + "."]
     lines += ["", "| case | accuracy [rad] | ours, cheapest | peer | peer, cheapest | "
-              "peer cost / ours (whole loop) | the same, in the engines |",
-              "|---|---|---|---|---|---|---|"]
+              "peer cost / ours (whole loop) | the same, period calls | the same, bare "
+              "engine |", "|---|---|---|---|---|---|---|---|"]
     lines += ["| " + " | ".join(row) + " |" for row in comparison_rows(result["points"])]
+    for case, found in result.get("mujoco_search", {}).items():
+        best = ", ".join(f"{acc} rad: {name or 'none reaches it'}"
+                         for acc, name in found["best_at"].items())
+        lines += ["", f"MuJoCo's settings searched on {case} "
+                      f"({len(found['candidates'])} candidates screened): cheapest at {best}."]
     return "\n".join(lines) + "\n"
 
 
@@ -477,19 +594,22 @@ def targets(result: dict) -> list[tuple[str, bool, str]]:
                     "no peer point is cheaper and more accurate" if not beaten else
                     f"{beaten[0][1]['engine']} {beaten[0][1]['setting']} beats "
                     f"{beaten[0][0]['setting']}"))
-    ours = cheapest(points, "open_loop", "delta_pin", 1e-4)
-    peers = [cheapest(points, "open_loop", e, 1e-4) for e in ("mujoco", "drake")]
-    peers = [p for p in peers if p is not None]
-    if ours and peers:
-        best = min(peers, key=lambda p: p["cost_s_per_sim_s"])
-        ratio = best["cost_s_per_sim_s"] / ours["cost_s_per_sim_s"]
-        inside = best["engine_s_per_sim_s"] / ours["engine_s_per_sim_s"]
-        out.append(("at 1e-4 rad open loop, ours >= 5x cheaper than the cheapest peer",
-                    ratio >= 5, f"{ratio:.3g}x ({best['engine']} {best['setting']}; "
-                                f"{inside:.3g}x in the engines alone)"))
+    what = "at 1e-4 rad closed loop, ours >= 5x cheaper than the cheapest peer (whole loop)"
+    rows = [r for r in result.get("costs") or cost_comparison(points)
+            if r["case"] == "closed_loop" and r["accuracy_rad"] == 1e-4
+            and r["whole_loop_ratio"] is not None]
+    if rows:
+        worst = min(rows, key=lambda r: r["whole_loop_ratio"])
+        engine = worst["engine_ratio"]
+        out.append((what, worst["whole_loop_ratio"] >= 5,
+                    f"{worst['whole_loop_ratio']:.3g}x ({worst['peer']} "
+                    f"{worst['peer_setting']} against {worst['ours_setting']}; "
+                    + ("bare engines " + f"{engine:.3g}x" if engine is not None else
+                       "no bare-engine figure") + ")"))
     else:
-        out.append(("at 1e-4 rad open loop, ours >= 5x cheaper than the cheapest peer",
-                    ours is not None, "no peer reaches 1e-4 rad"))
+        reached = cheapest(points, "closed_loop", "delta_pin", 1e-4) is not None
+        out.append((what, reached, "no peer reaches 1e-4 rad" if reached
+                    else "ours does not reach 1e-4 rad (or the case was not run)"))
     gaps = [p["max_closure_m"] for p in points if p["engine"] == "delta_pin"
             and not p["diverged"]]
     out.append(("closure <= 1e-12 m for every point of ours", max(gaps) <= 1e-12,

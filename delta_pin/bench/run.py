@@ -25,7 +25,7 @@ from ..console import Progress, note
 from ..controllers import ComputedTorqueController, VirtualSensorController
 from ..kernel import ReducedTerms, kernel_status
 from ..robot.model import DeltaModel
-from ..robot.model_check import random_states
+from ..robot.model_check import LoopConstrainedAba, random_states
 from ..robot.parameters import FrictionParameters
 from ..simulation.native import NativePlant
 from ..simulation.plants import make_plant
@@ -141,7 +141,7 @@ ROW_KEYS = (
     "paper_run_ct_s", "paper_run_ours_rk4_s", "paper_run_mujoco_1ms_s",
     "paper_run_mujoco_05ms_s", "paper_run_chain_s", "paper_run_python_loop_s",
     "paper_run_compiled_loop_s", "paper_run_compiled_multistep_s", "user_dynamics_s",
-    "user_mass_matrix_s", "user_gravity_s", "user_coriolis_matrix_s")
+    "user_mass_matrix_s", "user_gravity_s", "user_coriolis_matrix_s", "lcaba_s")
 
 #: The realistic sensor and actuator chain (studies/realistic.toml) the bench's chain run
 #: adds to the paper's scenario, its noise kept.
@@ -173,6 +173,7 @@ class _Bench:
                     for s in self.full_states]
         self.plant_args = [(s.q, s.v, tau) for s, (_, _, tau) in zip(
             self.full_states, self.states, strict=True)]
+        self.lcaba = LoopConstrainedAba(model)
         self.warm = [(self.states[0][0] + 1e-3 * k, self.states[0][1]) for k in range(20)]
         self.ref = joint_reference(Circle(), model.geometry, self.settings.times())
         self.loose = dataclasses.replace(self.settings, closure_bound=0.1)
@@ -190,6 +191,8 @@ class _Bench:
         """One plant evaluation against raw constraintDynamics, from Python and in C++."""
         rows = self.rows
         rows["constraint_dynamics_s"].append(per_call(pin.constraintDynamics, self.raw, 200))
+        # Pinocchio's own loop-constrained ABA on the same states and torques.
+        rows["lcaba_s"].append(per_call(self.lcaba, self.plant_args, 200))
         native = self.native
         if native is None:
             return
@@ -295,6 +298,7 @@ class _Bench:
             else None)
         out["dynamics_over_constraint_dynamics"] = (med["dynamics_s"]
                                                     / med["constraint_dynamics_s"])
+        out["lcaba_over_constraint_dynamics"] = med["lcaba_s"] / med["constraint_dynamics_s"]
         if "multirate_node_cpp_s" in med:  # the multirate period's parts, in constraintDynamics
             for part in ("node", "node_cd", "assembly", "fine_pass_16"):
                 out[f"multirate_{part}_over_constraint_dynamics"] = (
@@ -404,6 +408,7 @@ _TABLE: tuple[tuple[str, tuple[tuple[str, str, str, float], ...]], ...] = (
     ("One evaluation", (
         ("constraint_dynamics_s", "pin.constraintDynamics from Python", "us", 1e6),
         ("constraint_dynamics_cpp_s", "pin.constraintDynamics in C++", "us", 1e6),
+        ("lcaba_s", "pin.lcaba (loop-constrained ABA) from Python", "us", 1e6),
         ("plant_eval_s", "our plant evaluation from Python", "us", 1e6),
         ("plant_eval_cpp_s", "our plant evaluation in C++", "us", 1e6),
         ("multirate_node_cpp_s", "multirate node (null space)", "us", 1e6),
@@ -446,6 +451,8 @@ _DERIVED: tuple[tuple[str, tuple[tuple[str, str, str, float], ...]], ...] = (
         ("multirate_fine_pass_16_over_constraint_dynamics",
          "friction pass / constraintDynamics", "x", 1.0),
         ("dynamics_over_constraint_dynamics", "dynamics() / constraintDynamics", "x", 1.0),
+        ("lcaba_over_constraint_dynamics", "pin.lcaba / constraintDynamics (Python)", "x",
+         1.0),
         ("reduced_terms_over_dynamics", "ReducedTerms / dynamics()", "x", 1.0),
         ("plant_period_mujoco_over_ours", "MuJoCo's period / ours", "x", 1.0),
         ("mj_step_over_plant_period_ours", "mj_step / our period", "x", 1.0),

@@ -166,7 +166,7 @@ def _yourdfpy_agreement(text: str, model: DeltaModel, q: np.ndarray) -> float:
     return worst
 
 
-class _Lcaba:
+class LoopConstrainedAba:
     """``pin.lcaba`` (Pinocchio's loop-constrained ABA) on a model's tree and closures."""
 
     def __init__(self, model: DeltaModel) -> None:
@@ -212,7 +212,7 @@ def run_model_check(n: int = 1000, seed: int = 0, params: DeltaParameters | None
         worst[key] = max(worst.get(key, 0.0), float(value))
 
     h = FD_STEP
-    lcaba = _Lcaba(dist)
+    lcaba = LoopConstrainedAba(dist)
     for k, (theta, w, tau) in enumerate(states):
         ml, cl, gl = lump.dynamics(theta, w)
         mc, cc, gc = closed.dynamics(theta, w)

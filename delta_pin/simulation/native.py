@@ -85,6 +85,12 @@ class NativePlant:
         """Seconds spent inside the kernel's period calls so far (either scheme)."""
         return float(self._lib.dp_plant_kernel_seconds(self._handle))
 
+    @property
+    def engine_seconds(self) -> float:
+        """The bare engine call's seconds, as the peers' plants name them: the kernel's own
+        clock, which runs in the compiled loop's period calls as well."""
+        return self.kernel_seconds
+
     def time_in_cpp(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, n: int = 2000,
                     rounds: int = 7) -> tuple[float, float]:
         """Median seconds per call, timed in C++ side by side.
