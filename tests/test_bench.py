@@ -494,8 +494,8 @@ def test_the_mujoco_search_keeps_the_cheapest_at_each_accuracy_and_stops_a_famil
         return (c.timestep ** 2 / index[c], (1 + index[c] / 100) / c.timestep, 0.0)
 
     found = ms.search(1e-3, 1e-8, (1e-6, 1e-8), measure)
-    # Family k reaches 1e-8 at the first dt with dt^2 <= 1e-8 k: dt = 1e-4 for k <= 6 ...
-    for k, fam in enumerate(fams, start=1):
+    # Family k stops at the first dt with dt^2 <= 1e-8 k.
+    for k in range(1, len(fams) + 1):
         ran = [c for c in calls if index[c] == k]
         first = next(dt for dt in steps if dt ** 2 / k <= 1e-8)
         assert [c.timestep for c in ran] == steps[:steps.index(first) + 1]

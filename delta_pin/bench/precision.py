@@ -412,9 +412,8 @@ def _friction_paths(engines: set[str], model: DeltaModel, friction: FrictionPara
     """Where each engine run evaluated the friction law (its share of the engine's cost)."""
     out = {"delta_pin": "in the plant's dynamics, at every evaluation"}
     if "mujoco" in engines:
-        from .mujoco_plant import MujocoPlant
-
         from .mjcf import VISCOUS_PATHS
+        from .mujoco_plant import MujocoPlant
 
         out["mujoco"] = (MujocoPlant(model, friction).integration_info()["friction"]
                          + f"; the viscous term {VISCOUS_PATHS['damping']} in the expert "

@@ -87,8 +87,10 @@ class NativePlant:
 
     @property
     def engine_seconds(self) -> float:
-        """The bare engine call's seconds, as the peers' plants name them: the kernel's own
-        clock, which runs in the compiled loop's period calls as well."""
+        """The bare engine call's seconds, as the peers' plants name them.
+
+        The kernel's own clock, which runs in the compiled loop's period calls as well.
+        """
         return self.kernel_seconds
 
     def time_in_cpp(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, n: int = 2000,
