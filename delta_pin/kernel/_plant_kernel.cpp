@@ -1016,6 +1016,76 @@ int dp_plant_reduced_dynamics(void* handle, double* q, const double* theta, cons
   return 0;
 }
 
+// The reduced Coriolis torque c(u) = S^T (M a0 + C_tree v) at the tree rates v = S u, from
+// the last node's kinematics, basis S, passive factorisation and tree mass matrix M: the
+// node's velocity pass without gravity, and without what depends on q alone (M, K).
+Eigen::Vector3d reduced_coriolis(Plant& P, const Eigen::VectorXd& v) {
+  NodeWork& N = P.nw;
+  const pin::Model& m = P.model;
+  const pin::Data& d = N.data;
+  const int nv = m.nv, nj = m.njoints, np = static_cast<int>(P.pas.size());
+  const int nc = static_cast<int>(P.closures.size());
+  for (int j = 1; j < nj; ++j) {
+    const int p = m.parents[j];
+    const pin::Motion sw = N.S[j] * v[m.idx_vs[j]];
+    N.vel[j] = N.vel[p] + sw;
+    N.acc[j] = N.acc[p] + N.vel[p].cross(sw);
+    if (N.massive[j])
+      N.F[j] = N.Io[j] * N.acc[j] + N.vel[j].cross(N.Io[j] * N.vel[j]);
+    else
+      N.F[j].setZero();
+  }
+  for (int j = nj - 1; j >= 1; --j) {
+    N.bias[m.idx_vs[j]] = N.S[j].dot(N.F[j]);
+    if (m.parents[j] > 0) N.F[m.parents[j]] += N.F[j];
+  }
+  Eigen::VectorXd gamma(3 * nc);
+  for (int c = 0; c < nc; ++c) {  // the gaps' acceleration at zero joint acceleration
+    const Closure& cl = P.closures[c];
+    for (int side = 0; side < 2; ++side) {
+      const int j = side == 0 ? cl.j1 : cl.j2;
+      const Eigen::Vector3d x = d.oMi[j].act(side == 0 ? cl.p1 : cl.p2);
+      const Eigen::Vector3d w = N.vel[j].angular();
+      const Eigen::Vector3d xd = N.vel[j].linear() + w.cross(x);
+      const Eigen::Vector3d acc = N.acc[j].linear() + N.acc[j].angular().cross(x) + w.cross(xd);
+      if (side == 0) gamma.segment<3>(3 * c) = acc; else gamma.segment<3>(3 * c) -= acc;
+    }
+  }
+  const Eigen::VectorXd x = N.lu.solve(gamma);
+  N.a0.setZero(nv);
+  for (int k = 0; k < np; ++k) N.a0[P.pas[k]] = -x[k];
+  N.bias.noalias() += N.M * N.a0;
+  return N.S_.transpose() * N.bias;
+}
+
+// The Coriolis matrix C(theta, w) (3x3, row-major), Christoffel's, from one assembly: the
+// reduced Coriolis torque c(u) is a quadratic form in the rates u, so C e_j is its
+// polarisation (c(w + e_j) - c(w - e_j)) / 4, each c from reduced_coriolis at the tree rates
+// S u, S the null-space basis at the assembled configuration (so that each S u keeps the
+// closures exactly). The same polarisation as DeltaModel.coriolis_matrix's six assemblies,
+// in one call. M (3x3) receives M(theta). Arguments and statuses as dp_plant_reduced_terms.
+int dp_plant_coriolis_matrix(void* handle, double* q, const double* theta, const double* w,
+                             double* M, double* C, double* rcond) {
+  Plant& P = *static_cast<Plant*>(handle);
+  double h[3];
+  const int status = dp_plant_reduced_terms(handle, q, theta, w, M, h, rcond);
+  if (status != 0) return status;
+  Work& W = P.w;
+  const Eigen::Map<const Eigen::Vector3d> rates(w);
+  Eigen::Map<RowMat3> out(C);
+  for (int j = 0; j < 3; ++j) {
+    Eigen::Vector3d side[2];
+    for (int k = 0; k < 2; ++k) {
+      Eigen::Vector3d u = rates;
+      u[j] += k == 0 ? 1.0 : -1.0;
+      W.v1.noalias() = P.nw.S_ * u;
+      side[k] = reduced_coriolis(P, W.v1);
+    }
+    out.col(j) = (side[0] - side[1]) / 4.0;
+  }
+  return 0;
+}
+
 // Timing in C++, side by side: `n` raw constraintDynamics calls and `n` plant evaluations
 // (constraintDynamics plus friction) at (q, v, tau), interleaved in `rounds` blocks.
 // out[0] and out[1] receive the median seconds per call of each.

@@ -293,6 +293,8 @@ def _declare(lib: ctypes.CDLL) -> None:
     lib.dp_plant_reduced_terms.restype = i
     lib.dp_plant_reduced_dynamics.argtypes = [p, dp, dp, dp, dp, dp, dp, dp]
     lib.dp_plant_reduced_dynamics.restype = i
+    lib.dp_plant_coriolis_matrix.argtypes = [p, dp, dp, dp, dp, dp, dp]
+    lib.dp_plant_coriolis_matrix.restype = i
     lib.dp_plant_time_multirate.argtypes = [p, dp, dp, dp, i, i, dp]
     lib.dp_plant_node.argtypes = [p, dp, dp, i, dp, dp]
     from . import compiled_loop, native_controller

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..exceptions import NonFiniteError
-from ..robot.model import DeltaModel, coriolis_by_polarisation
+from ..robot.model import DeltaModel
 from ..robot.parameters import FrictionParameters
 from .handle import KernelModel, pointer
 
@@ -36,6 +36,8 @@ class ReducedTerms:
             self._q, self._theta, self._w, self._mass, self._h, self._rcond))
         self._c, self._g = np.zeros(3), np.zeros(3)
         self._c_ptr, self._g_ptr = pointer(self._c), pointer(self._g)
+        self._coriolis = np.zeros((3, 3))
+        self._coriolis_ptr = pointer(self._coriolis)
 
     def _call(self) -> int:
         return self._kernel.lib.dp_plant_reduced_terms(self._kernel.handle, *self._ptrs)
@@ -86,9 +88,22 @@ class ReducedTerms:
         return self.dynamics(theta, np.zeros(3))[2]
 
     def coriolis_matrix(self, theta: np.ndarray, theta_dot: np.ndarray) -> np.ndarray:
-        """C(theta, theta_dot) (3, 3), as :meth:`DeltaModel.coriolis_matrix`."""
-        return coriolis_by_polarisation(lambda w: self.dynamics(theta, w)[1],
-                                        np.asarray(theta_dot, dtype=float))
+        """C(theta, theta_dot) (3, 3), as :meth:`DeltaModel.coriolis_matrix`.
+
+        One kernel call: one assembly, then the same polarisation over six rates.
+        """
+        self._theta[:], self._w[:] = theta, theta_dot
+        if not self._started:
+            self._q[:] = self.model.full_state(theta).q
+            self._started = True
+        call = self._kernel.lib.dp_plant_coriolis_matrix
+        args = (self._kernel.handle, self._ptrs[0], self._ptrs[1], self._ptrs[2],
+                self._ptrs[3], self._coriolis_ptr, self._ptrs[5])
+        if call(*args) != 0:
+            self._q[:] = self.model.full_state(theta).q
+            if call(*args) != 0:
+                raise NonFiniteError("reduced dynamics", f"no closed assembly at theta={theta}")
+        return self._coriolis.copy()
 
 
 def compiled_terms(model) -> ReducedTerms | None:
