@@ -191,3 +191,76 @@ def test_the_residual_figure_shows_log_model_and_residual_visibly():
     assert {"log, fit", "model, fit", "log − model, fit", "log, held out",
             "model, held out", "log − model, held out"} <= {k.split(" (")[0] for k in shown}
     assert min(shown.values()) > 30, shown
+
+
+def _write_log(log, path):
+    np.savetxt(path, np.column_stack([log.t, log.theta, log.tau]), delimiter=",",
+               header="t,theta_1,theta_2,theta_3,tau_1,tau_2,tau_3", comments="")
+    return path
+
+
+_PD_STUDY = """[study]
+name = "production"
+duration = 6.0
+replicates = 1
+controllers = ["pd_only"]
+
+[nominal]
+noise_variance = 1e-6
+sample_period = {period}
+trajectory = "pick_and_place"
+
+[[sweep]]
+kind = "payload"
+levels = [0.0]
+"""
+
+
+@pytest.mark.slow
+def test_instrumental_variables_through_the_command_from_the_studys_loop(truth, tmp_path,
+                                                                        capsys):
+    """--method iv with the study file that declares the log's loop (PD with the paper's
+    gains on the pick-and-place cycle, 1 ms): at 1e-6 rad^2 least squares is far off and
+    IV lands within 3% of the truth, as the library's IV does with the loop written out."""
+    log = simulate_production(truth, FRICTION, 6.0, 1e-6, 3)
+    path = _write_log(log, tmp_path / "log.csv")
+    study = tmp_path / "production.toml"
+    study.write_text(_PD_STUDY.format(period="1e-3"))
+    from delta_pin.robot.loading import closed_chain_model
+
+    results = {}
+    for method in ("wls", "iv"):
+        out = tmp_path / method
+        extra = ["--loop", str(study)] if method == "iv" else []
+        assert main(["identify", str(path), "--out", str(out), "--parameters",
+                     "payload,friction", "--method", method, *extra]) == 0
+        results[method] = closed_chain_model(str(out / "identified.toml"))[0] \
+            .parameters.payload_mass
+    assert abs(results["wls"] / PAYLOAD - 1) > 0.1
+    assert results["iv"] == pytest.approx(PAYLOAD, rel=0.03)
+    assert "IDIM-IV" in (tmp_path / "iv" / "report.md").read_text()
+
+
+def test_instrumental_variables_refuse_a_loop_that_does_not_match_the_log(tmp_path, capsys):
+    """No --loop, a study at another period, a controller the study lacks, a base fit asked
+    for IV: each one line naming the value and what was expected, exit 2, no output."""
+    t = np.arange(600) * 1e-3
+    log = JointLog(t, np.zeros((600, 3)), np.zeros((600, 3)))
+    path = _write_log(log, tmp_path / "log.csv")
+    other = tmp_path / "other.toml"
+    other.write_text(_PD_STUDY.format(period="2e-3"))
+    base = ["identify", str(path), "--out", str(tmp_path / "o"), "--parameters",
+            "payload,friction", "--method", "iv"]
+    for argv, said in (
+            (base, "--loop=None is invalid: expected the study TOML that made the log"),
+            ([*base, "--loop", str(other)],
+             "expected a study whose sample period (0.002 s) is the log's step (0.001 s)"),
+            ([*base, "--loop", str(other), "--controller", "linear_eso"],
+             "--controller='linear_eso' is invalid: expected one of the study's controllers "
+             "['pd_only']"),
+            (["identify", str(path), "--out", str(tmp_path / "b"), "--method", "iv"],
+             "expected one of ('wls', 'consistent') with --parameters base")):
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert said in err and err.count("\n") == 1, err
+    assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())

@@ -6,6 +6,7 @@ import argparse
 
 from ..exceptions import ParameterError
 from ..identification.fit import METHODS
+from ..identification.payload import PAYLOAD_METHODS
 from .command import Command
 from .options import POSITIVE, POSITIVE_INT, command_line, folder, number
 
@@ -55,9 +56,18 @@ def _arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--parameters", choices=tuple(PARAMETERISATIONS), default="base",
                    help="what the fit changes: " + "; ".join(
                        f"{k}: {v}" for k, v in PARAMETERISATIONS.items()))
-    p.add_argument("--method", choices=tuple(METHODS), default="wls",
-                   help="base: how the fit solves: " + "; ".join(
-                       f"{k}: {v}" for k, v in METHODS.items()))
+    p.add_argument("--method", choices=tuple(dict.fromkeys([*METHODS, *PAYLOAD_METHODS])),
+                   default="wls",
+                   help="how the fit solves; base: " + "; ".join(
+                       f"{k}: {v}" for k, v in METHODS.items())
+                   + ". payload,friction: " + "; ".join(
+                       f"{k}: {v}" for k, v in PAYLOAD_METHODS.items()))
+    p.add_argument("--loop", default=None,
+                   help="--method iv: the study TOML whose robot, controller gains, path and "
+                        "period made the log (its nominal point, noise off)")
+    p.add_argument("--controller", default=None,
+                   help="--method iv: the study's controller that ran the log (default: the "
+                        "study's only one)")
     p.add_argument("--filter", choices=tuple(FILTERS), default=None,
                    help="how rates come from the angles when the log has none (default: "
                         "butterworth for payload,friction, savitzky-golay for base): "
@@ -104,6 +114,9 @@ def _run(args: argparse.Namespace) -> int:
     shape = friction_shape(args.friction_shape, FrictionShape.of(friction))
     if args.parameters == "payload,friction":
         return _run_payload(args, out, model, friction, shape)
+    if args.method not in METHODS:
+        raise ParameterError("--method", args.method,
+                             f"one of {tuple(METHODS)} with --parameters base")
     settings = IdentificationSettings(decimate=args.decimate, holdout=args.holdout,
                                       max_relative_std=args.max_rel_std,
                                       keep_nominal=args.keep_nominal, bounded=args.bounded,
@@ -136,7 +149,12 @@ def _filtering(args: argparse.Namespace):
 
 def _run_payload(args: argparse.Namespace, out, model, friction, shape) -> int:
     from ..console import interactive
-    from ..identification.payload import PayloadSettings, cutoff_sensitivity, identify_payload
+    from ..identification.payload import (
+        PayloadSettings,
+        cutoff_sensitivity,
+        identify_payload,
+        identify_payload_iv,
+    )
     from ..identification.payload_outputs import payload_lines, write_payload_identification
     from ..io.logs import read_log
 
@@ -144,17 +162,45 @@ def _run_payload(args: argparse.Namespace, out, model, friction, shape) -> int:
         raise ParameterError("--filter", args.filter, "butterworth with --parameters "
                                                       "payload,friction (its filtering is "
                                                       "Gautier's)")
+    if args.method not in PAYLOAD_METHODS:
+        raise ParameterError("--method", args.method,
+                             f"one of {tuple(PAYLOAD_METHODS)} with --parameters "
+                             "payload,friction")
     settings = PayloadSettings(filtering=_filtering(args), holdout=args.holdout,
                                bounded=args.bounded)
     log = read_log(args.log, 3, args.time_unit)
     show = interactive()
-    fit = identify_payload(log, model, friction, shape, settings, progress=show)
+    if args.method == "iv":
+        loop = _study_loop(args, log)
+        fit = identify_payload_iv(log, model, friction, loop, shape, settings, progress=show)
+    else:
+        fit = identify_payload(log, model, friction, shape, settings, progress=show)
     sweep = cutoff_sensitivity(log, model, friction, fit, shape, settings, progress=show)
     paths = write_payload_identification(fit, model, out, command_line(args), sweep)
     for line in payload_lines(fit):
         print(line)
     print(f"wrote {len(paths)} files to {out} (robot: {out / 'identified.toml'})")
     return 0
+
+
+def _study_loop(args: argparse.Namespace, log):
+    """The log's closed loop from --loop and --controller, checked against the log."""
+    from ..study.closed_loop import StudyLoop
+    from ..study.config import load_config
+
+    if args.loop is None:
+        raise ParameterError("--loop", None, "the study TOML that made the log, with "
+                                             "--method iv (or --method wls, which needs none)")
+    config = load_config(args.loop)
+    label = args.controller
+    if label is None:
+        if len(config.controllers) != 1:
+            raise ParameterError("--controller", None, f"one of the study's controllers "
+                                                       f"{list(config.controllers)}")
+        label = config.controllers[0]
+    loop = StudyLoop(config, label, len(log.t), tuple(float(x) for x in log.theta[0]))
+    loop.check_instants(log.t)
+    return loop
 
 
 COMMAND = Command(
@@ -166,5 +212,6 @@ COMMAND = Command(
     "for compare and validate --model), base_parameters.csv, summary.json, residuals.png, "
     "report.md/html. With --parameters payload,friction, fit a known robot's payload and "
     "friction (Butterworth zero-phase filtering, parallel filtering and decimation; "
-    "autocorrelation-consistent intervals; a sweep over the filter's cut-off) and write "
+    "autocorrelation-consistent intervals; a sweep over the filter's cut-off; --method iv "
+    "for instrumental variables from the log's closed loop, --loop STUDY.toml) and write "
     "identified.toml, summary.json, residuals.png, report.md/html.", _arguments, _run)

@@ -296,6 +296,16 @@ def _result(prep: _Prepared, solution: _Solution, extra: tuple[str, ...] = ()) -
         notes=notes)
 
 
+#: How the known-robot fit solves, by ``--method``'s name, with what each means.
+PAYLOAD_METHODS = {
+    "wls": "weighted least squares on Gautier's filtered columns (the default: it needs "
+           "the log alone)",
+    "iv": "instrumental variables (IDIM-IV, Janot, Vandanjon and Gautier 2014): instruments "
+          "from the identified robot simulated in the log's closed loop, iterated; needs "
+          "that loop (--loop STUDY.toml --controller LABEL)",
+}
+
+
 class ClosedLoop(Protocol):
     """The log's closed loop (its controller and reference) run on a candidate robot.
 

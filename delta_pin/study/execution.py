@@ -108,8 +108,14 @@ def check_controllers(config: StudyConfig) -> None:
                                                       f"({type(exc).__name__}: {exc})") from None
 
 
-def simulate_task(task: RunTask, setup: StudySetup | None = None):
+def simulate_task(task: RunTask, setup: StudySetup | None = None,
+                  friction: FrictionParameters | None = None,
+                  initial_theta: np.ndarray | None = None):
     """Run one task's simulation; return ``(result, plant model)``.
+
+    ``friction`` replaces the plant's (the robot's scaled by the task's factor) and
+    ``initial_theta`` [rad] the path's start when given: a candidate robot's, started where a
+    log starts, as identification's instruments need.
 
     Raises:
         DeltaPinError: when the run stops early; its ``partial`` holds what it had logged.
@@ -119,11 +125,14 @@ def simulate_task(task: RunTask, setup: StudySetup | None = None):
     # Fresh models for every run: a model's warm-start state must not carry from one run
     # to the next, or results would depend on which worker ran what before.
     plant = setup.robot.plant_model(task.payload)
-    friction = setup.robot.friction_parameters.scaled(task.friction_factor)
+    if friction is None:
+        friction = setup.robot.friction_parameters.scaled(task.friction_factor)
     settings = task_simulation_settings(task)
     trajectory = setup.trajectory(task.trajectory)
     reference = _reference(trajectory, setup.robot, task.duration, task.sample_period)
     start = trajectory.initial_theta(setup.robot.geometry)  # a joint path starts where it does
+    if initial_theta is not None:
+        start = np.asarray(initial_theta, dtype=float)
     if start is not None:
         settings = dataclasses.replace(settings, initial_theta=tuple(start))
     controller = controller_spec(task, setup).build(_context(task, setup, plant, friction))
