@@ -69,6 +69,7 @@ nav:
       - Named controllers: reference/named-controllers.md
       - A study's factors: reference/study-factors.md
       - Integration schemes: reference/integration-schemes.md
+      - The peer engines: reference/peer-engines.md
       - API, the robot: reference/api/robot.md
       - API, controllers and observers: reference/api/controllers.md
       - API, simulation: reference/api/simulation.md

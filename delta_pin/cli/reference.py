@@ -84,6 +84,29 @@ def named_markdown() -> str:
     return "\n".join(lines) + "\n"
 
 
+def engines_markdown() -> str:
+    """The peers' settings the work-precision bench searches and the choices behind them."""
+    from ..bench.drake_plant import FRICTION_PATHS as DRAKE_FRICTION
+    from ..bench.mjcf import BODY_LAYOUTS, VISCOUS_PATHS
+    from ..bench.mujoco_plant import FRICTION_PATHS as MUJOCO_FRICTION
+    from ..bench.mujoco_search import SEARCH_SPACE
+
+    lines = ["## MuJoCo's settings searched", "", "| choice | values | meaning |",
+             "|---|---|---|"]
+    for name, (values, meaning) in SEARCH_SPACE.items():
+        shown = ", ".join(f"{v:g}" if isinstance(v, float) else str(v) for v in values)
+        lines.append(f"| `{name}` | {shown} | {_cell(meaning)} |")
+    lines += ["", "## The choices each engine's set-up makes", "", "| engine | choice | value "
+              "| meaning |", "|---|---|---|---|"]
+    for engine, choice, table in (("MuJoCo", "viscous", VISCOUS_PATHS),
+                                  ("MuJoCo", "bodies", BODY_LAYOUTS),
+                                  ("MuJoCo", "friction_in", MUJOCO_FRICTION),
+                                  ("Drake", "friction_in", DRAKE_FRICTION)):
+        for value, meaning in table.items():
+            lines.append(f"| {engine} | `{choice}` | `{value}` | {_cell(meaning)} |")
+    return "\n".join(lines) + "\n"
+
+
 #: Each page: its file name, title, introduction and table.
 PAGES: dict[str, tuple[str, str, Callable[[], str]]] = {
     "controller-kinds.md": (
@@ -109,6 +132,15 @@ PAGES: dict[str, tuple[str, str, Callable[[], str]]] = {
         "line on stderr, `delta-pin: error: ...`, naming the bad value and what was expected; "
         "the exit statuses are in the how-to on errors.",
         cli_markdown),
+    "peer-engines.md": (
+        "The peer engines' settings",
+        "What `delta-pin bench --precision` may set in MuJoCo and Drake. Every family of "
+        "MuJoCo's search (one value of each choice but the timestep) runs from its coarsest "
+        "step down until it reaches the finest accuracy compared; the cheapest candidate "
+        "at each accuracy joins the timed, interleaved rounds "
+        "(`delta_pin.bench.mujoco_search`). Stiff closures and no placeholder masses in "
+        "every candidate.",
+        engines_markdown),
     "integration-schemes.md": (
         "Integration schemes",
         "The values of `SimulationSettings.scheme` (and of a study's `[nominal] scheme`).",
