@@ -503,31 +503,63 @@ def comparison_rows(points: list[dict]) -> list[list[str]]:
     return rows
 
 
+def _family(point: dict) -> str:
+    """The line a point belongs to: engine and integrator (ours in the Python loop and the
+    peers' search winners apart, since they are not one ladder)."""
+    setting = point["setting"]
+    if setting.startswith("search: "):
+        return f"{point['engine']}: search winners"
+    family = f"{point['engine']}: {setting.split(' ')[0]}"
+    return family + (", Python loop" if "Python loop" in setting else "")
+
+
 def plot_precision(result: dict, path) -> object:
-    """Error against cost, log-log, one line per engine and integrator, a panel per case."""
-    fig, axes = subplots(1, len(CASES), figsize=(13, 5.5))
+    """Error against cost, log-log, one line per engine and integrator, a panel per case.
+
+    A ladder is a line through its settings in order of cost; the search's winners, each
+    of another family, are markers alone; the legend sits below the panels, off the data.
+    """
+    from ..study.report import PALETTE
+
+    fig, axes = subplots(1, len(CASES), figsize=(13, 6.2))
+    handles: dict[str, object] = {}
+    # One colour per engine and integrator in every panel (ours in the Python loop shares
+    # its scheme's, hollow and dash-dotted).
+    keys = sorted({_family(p).removesuffix(", Python loop") for p in result["points"]})
+    colour = {k: PALETTE[i % len(PALETTE)] for i, k in enumerate(keys)}
     for ax, case in zip(np.atleast_1d(axes), CASES, strict=True):
         groups: dict[str, list[dict]] = {}
         for p in result["points"]:
             if p["case"] == case and not p["diverged"] and p["max_theta_error_rad"] > 0:
-                family = p["engine"] + ": " + p["setting"].split(" ")[0]
-                groups.setdefault(family, []).append(p)
+                groups.setdefault(_family(p), []).append(p)
         for family, pts in sorted(groups.items()):
             pts = sorted(pts, key=lambda p: p["cost_s_per_sim_s"])
-            style = {"delta_pin": "-o", "mujoco": "--s", "drake": ":^"}[family.split(":")[0]]
-            ax.loglog([p["cost_s_per_sim_s"] for p in pts],
-                      [p["max_theta_error_rad"] for p in pts], style, label=family)
+            engine = family.split(":")[0]
+            style = {"delta_pin": "-o", "mujoco": "--s", "drake": ":^"}[engine]
+            if "Python loop" in family:
+                style = "-.D"
+            if "search" in family:
+                style = "X"
+            (line,) = ax.loglog([p["cost_s_per_sim_s"] for p in pts],
+                                [p["max_theta_error_rad"] for p in pts], style,
+                                color=colour[family.removesuffix(", Python loop")],
+                                markersize=9 if "search" in family else 6,
+                                mfc="none" if "Python loop" in family else None,
+                                label=family)
+            handles.setdefault(family, line)
         for acc in ACCURACIES:
             ax.axhline(acc, color="grey", lw=0.5, ls=":")
         ax.set_xlabel("wall time per simulated second [s/s]")
         ax.set_ylabel("max |θ − θ_ref| over the run [rad]")
         ax.set_title(f"{case.replace('_', ' ')} ({CASES[case]:g} s)")
         ax.grid(alpha=0.3, which="both")
-        if groups:
-            ax.legend(fontsize=8)
+    if handles:
+        names = sorted(handles)
+        fig.legend([handles[n] for n in names], names, loc="lower center", ncol=5,
+                   fontsize=8, frameon=False)
     fig.suptitle("Work-precision: error against cost, the exact plant against MuJoCo and "
                  "Drake")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.1, 1, 1))
     fig.savefig(path, dpi=120)
     fig.savefig(str(path).rsplit(".", 1)[0] + ".pdf")
     return path
