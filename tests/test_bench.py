@@ -506,3 +506,32 @@ def test_the_mujoco_search_keeps_the_cheapest_at_each_accuracy_and_stops_a_famil
     assert found["best_at"]["1e-08"] == fams[6][2].name
     assert [c.name for c in found["winners"]] == [fams[0][0].name, fams[6][2].name]
     assert all(p["diverged"] is False for p in found["candidates"])
+
+
+@pytest.mark.slow
+def test_the_searchs_winners_are_timed_with_the_ladder_and_kept_in_the_json(monkeypatch,
+                                                                          tmp_path):
+    """With no settings given, each case first searches MuJoCo's space; the winner at each
+    accuracy joins the timed points (named "search: ..."), and the search's candidates and
+    winners are in the info JSON."""
+    import json
+
+    from delta_pin.bench import mujoco_search, precision
+
+    monkeypatch.setattr(precision, "CASES", {"open_loop": 0.1})
+    monkeypatch.setattr(precision, "ladder", lambda period, mujoco, drake, **kw: [
+        precision.Setting("delta_pin", "multistep 1 substep", "multistep", 1)])
+    monkeypatch.setattr(mujoco_search, "SEARCH_SPACE", {
+        **mujoco_search.SEARCH_SPACE, "integrator": (("RK4",), "RK4 only"),
+        "viscous": (("damping",), ""), "solref_steps": ((2.0,), ""),
+        "tolerance": ((1e-12,), ""), "timestep": ((2e-3, 1e-3), "")})
+    result = precision.run_precision(rounds=1, drake=False)
+    found = result["mujoco_search"]["open_loop"]
+    assert [c["timestep"] for c in found["candidates"]] == [2e-3, 1e-3]
+    winners = {name for name in found["best_at"].values() if name}
+    timed = {p["setting"] for p in result["points"] if p["engine"] == "mujoco"}
+    assert timed == {f"search: {name}" for name in winners} and timed
+    paths = precision.write_precision(result, tmp_path / "p.json")
+    info = json.loads(paths[1].read_text())
+    assert info["mujoco_search"]["open_loop"]["best_at"] == found["best_at"]
+    assert "winners" not in info["mujoco_search"]["open_loop"]
