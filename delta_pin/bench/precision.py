@@ -505,7 +505,8 @@ def comparison_rows(points: list[dict]) -> list[list[str]]:
 
 def _family(point: dict) -> str:
     """The line a point belongs to: engine and integrator (ours in the Python loop and the
-    peers' search winners apart, since they are not one ladder)."""
+    peers' search winners apart, since they are not one ladder).
+    """
     setting = point["setting"]
     if setting.startswith("search: "):
         return f"{point['engine']}: search winners"
