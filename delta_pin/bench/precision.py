@@ -504,8 +504,10 @@ def comparison_rows(points: list[dict]) -> list[list[str]]:
 
 
 def _family(point: dict) -> str:
-    """The line a point belongs to: engine and integrator (ours in the Python loop and the
-    peers' search winners apart, since they are not one ladder).
+    """The line a point belongs to: engine and integrator.
+
+    Ours in the Python loop and the peers' search winners stand apart: they are not one
+    ladder.
     """
     setting = point["setting"]
     if setting.startswith("search: "):
