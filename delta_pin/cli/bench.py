@@ -16,9 +16,13 @@ def _arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-mujoco", action="store_true", help="skip the MuJoCo figures")
     p.add_argument("--precision", action="store_true",
                    help="work-precision diagrams instead: every engine's error against its "
-                        "cost over a ladder of settings (open loop 1 s, closed loop 5 s; "
-                        "several minutes); needs --json")
+                        "cost over a ladder of settings, MuJoCo's settings searched (open "
+                        "loops 1 s, closed loop 5 s; about 13 minutes on 2 cores, 5 without "
+                        "the search); needs --json")
     p.add_argument("--no-drake", action="store_true", help="with --precision: skip Drake")
+    p.add_argument("--no-search", action="store_true",
+                   help="with --precision: MuJoCo's expert ladder only, no search over its "
+                        "settings")
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -29,7 +33,7 @@ def _run(args: argparse.Namespace) -> int:
             raise ParameterError("--precision", "without --json",
                                  "--json FILE for the points (the plot and tables go beside)")
         result = run_precision(rounds=args.rounds, mujoco=not args.no_mujoco,
-                               drake=not args.no_drake)
+                               drake=not args.no_drake, search_mujoco=not args.no_search)
         print(precision_markdown(result))
         for what, met, figure in targets(result):
             print(f"{'met' if met else 'NOT MET'}: {what}: {figure}")
