@@ -17,8 +17,8 @@ def _arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--precision", action="store_true",
                    help="work-precision diagrams instead: every engine's error against its "
                         "cost over a ladder of settings, MuJoCo's settings searched (open "
-                        "loops 1 s, closed loop 5 s; about 13 minutes on 2 cores, 5 without "
-                        "the search); needs --json")
+                        "loops 1 s, closed loop 5 s; 13 minutes here with the search); needs "
+                        "--json")
     p.add_argument("--no-drake", action="store_true", help="with --precision: skip Drake")
     p.add_argument("--no-search", action="store_true",
                    help="with --precision: MuJoCo's expert ladder only, no search over its "
