@@ -241,10 +241,16 @@ def test_the_precision_bench_records_points_and_diverged_runs(monkeypatch, tmp_p
         "case", "cost_s_per_sim_s", "diverged", "engine", "engine_cost_s_per_sim_s",
         "error_over_motion", "max_closure_m", "max_theta_error_rad", "motion_rad",
         "period_call_s_per_sim_s", "setting")}
-    # The bare engine inside its period calls, inside the whole loop, for every engine.
-    for p in listed:
-        assert 0 < p["engine_cost_s_per_sim_s"] < p["period_call_s_per_sim_s"] \
-            < p["cost_s_per_sim_s"], p
+    for p in listed:  # three costs a point (from different runs: no order between them)
+        assert all(p[k] > 0 for k in ("engine_cost_s_per_sim_s", "period_call_s_per_sim_s",
+                                      "cost_s_per_sim_s")), p
+    # In one clocked run the clocks nest: the bare engine inside the period calls inside
+    # the whole run, for every engine.
+    prepared = precision._case("open_loop", DeltaModel.from_parameters())
+    for setting in chosen:
+        run = precision._run(setting, prepared, DeltaModel.from_parameters(),
+                             FrictionParameters(), clocked=True)
+        assert 0 < run.engine < run.period_calls < run.wall, (setting, run)
     costs = json.loads(paths[1].read_text())["costs"]
     assert {(r["case"], r["peer"]) for r in costs} == {("open_loop", "mujoco"),
                                                        ("open_loop", "drake")}
