@@ -150,29 +150,6 @@ def test_the_base_fits_refusal_of_a_production_log_names_a_fix_that_works(truth,
                  "--parameters", "payload,friction"]) == 0
 
 
-@pytest.mark.slow
-def test_instrumental_variables_remove_the_noise_bias_least_squares_has(truth):
-    """At 1e-6 rad^2 the columns carry the encoder's noise and least squares pulls the
-    payload far off (errors in variables); IDIM-IV's instruments, built on the identified
-    robot simulated in the same PD loop, carry none."""
-    from delta_pin.identification.payload import identify_payload_iv
-
-    log = simulate_production(truth, FRICTION, 6.0, 1e-6, 3)
-    nominal = DeltaModel.from_parameters()
-
-    def closed_loop(payload, friction):
-        robot = DeltaModel.from_parameters(DeltaParameters().replace(payload_mass=payload))
-        return simulate_production(robot, friction, 6.0, 0.0, 0)
-
-    wls = identify_payload(log, nominal, FrictionParameters())
-    iv = identify_payload_iv(log, nominal, FrictionParameters(), closed_loop)
-    assert abs(wls.payload_mass / PAYLOAD - 1) > 0.1
-    assert iv.payload_mass == pytest.approx(PAYLOAD, rel=0.03)
-    lo, hi = iv.interval("payload_mass")
-    assert lo <= PAYLOAD <= hi
-    assert "IDIM-IV" in " ".join(iv.notes)
-
-
 def test_the_residual_figure_shows_log_model_and_residual_visibly():
     from types import SimpleNamespace
 
@@ -217,28 +194,29 @@ levels = [0.0]
 
 
 @pytest.mark.slow
-def test_instrumental_variables_through_the_command_from_the_studys_loop(truth, tmp_path,
-                                                                        capsys):
-    """--method iv with the study file that declares the log's loop (PD with the paper's
-    gains on the pick-and-place cycle, 1 ms): at 1e-6 rad^2 least squares is far off and
-    IV lands within 3% of the truth, as the library's IV does with the loop written out."""
+def test_instrumental_variables_remove_the_noise_bias_least_squares_has(truth, tmp_path):
+    """At 1e-6 rad^2 the columns carry the encoder's noise and least squares pulls the
+    payload far off (errors in variables). IDIM-IV's instruments, built on the identified
+    robot simulated in the same PD loop, carry none: through the command, with the study
+    file that declares the log's loop (PD with the paper's gains on the pick-and-place
+    cycle, 1 ms), IV lands within 3% of the truth and its interval holds it."""
+    import json
+
     log = simulate_production(truth, FRICTION, 6.0, 1e-6, 3)
     path = _write_log(log, tmp_path / "log.csv")
     study = tmp_path / "production.toml"
     study.write_text(_PD_STUDY.format(period="1e-3"))
-    from delta_pin.robot.loading import closed_chain_model
-
-    results = {}
-    for method in ("wls", "iv"):
-        out = tmp_path / method
-        extra = ["--loop", str(study)] if method == "iv" else []
-        assert main(["identify", str(path), "--out", str(out), "--parameters",
-                     "payload,friction", "--method", method, *extra]) == 0
-        results[method] = closed_chain_model(str(out / "identified.toml"))[0] \
-            .parameters.payload_mass
-    assert abs(results["wls"] / PAYLOAD - 1) > 0.1
-    assert results["iv"] == pytest.approx(PAYLOAD, rel=0.03)
-    assert "IDIM-IV" in (tmp_path / "iv" / "report.md").read_text()
+    wls = identify_payload(log, DeltaModel.from_parameters(), FrictionParameters())
+    assert abs(wls.payload_mass / PAYLOAD - 1) > 0.1
+    out = tmp_path / "iv"
+    assert main(["identify", str(path), "--out", str(out), "--parameters",
+                 "payload,friction", "--method", "iv", "--loop", str(study)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    payload = next(u for u in summary["unknowns"] if u["name"] == "payload_mass")
+    assert payload["estimate"] == pytest.approx(PAYLOAD, rel=0.03)
+    lo, hi = payload["interval_95"]
+    assert lo <= PAYLOAD <= hi
+    assert "IDIM-IV" in " ".join(summary["notes"])
 
 
 def test_instrumental_variables_refuse_a_loop_that_does_not_match_the_log(tmp_path, capsys):
