@@ -18,7 +18,6 @@ Step targets are counted, k dt from the origin, never accumulated in floats.
 
 from __future__ import annotations
 
-import dataclasses
 import re
 import time
 
@@ -110,22 +109,6 @@ class DrakePlant:
                 plant.GetMutableJointByName(name).set_default_damping(float(g6))
         plant.Finalize()
         self.plant = plant
-        if in_diagram:
-            tree_v = np.empty(tree.nv, dtype=int)
-            for j in range(1, tree.njoints):
-                tree_v[tree.joints[j].idx_v] = \
-                    plant.GetJointByName(tree.names[j]).velocity_start()
-            rest = dataclasses.replace(self.friction,
-                                       gamma6=(0.0,) * len(self.friction.gamma6))
-            system = builder.AddSystem(_friction_system(
-                framework, plant.num_multibody_states(), plant.num_positions(),
-                plant.num_velocities(), tree_v[model.idx_act], rest))
-            builder.Connect(plant.get_state_output_port(), system.get_input_port(0))
-            builder.Connect(system.get_output_port(0),
-                            plant.get_applied_generalized_force_input_port())
-        self.diagram = builder.Build()
-        self.simulator = analysis.Simulator(self.diagram)
-        self.context = plant.GetMyMutableContextFromRoot(self.simulator.get_mutable_context())
         self._q_map = np.empty(tree.nq, dtype=int)  # pinocchio index -> drake index
         self._v_map = np.empty(tree.nv, dtype=int)
         for j in range(1, tree.njoints):
@@ -133,6 +116,16 @@ class DrakePlant:
             self._q_map[tree.joints[j].idx_q] = joint.position_start()
             self._v_map[tree.joints[j].idx_v] = joint.velocity_start()
         self._act = self._v_map[model.idx_act]
+        if in_diagram:
+            system = builder.AddSystem(_friction_system(
+                framework, plant.num_multibody_states(), plant.num_positions(),
+                plant.num_velocities(), self._act, self.friction.without_viscous()))
+            builder.Connect(plant.get_state_output_port(), system.get_input_port(0))
+            builder.Connect(system.get_output_port(0),
+                            plant.get_applied_generalized_force_input_port())
+        self.diagram = builder.Build()
+        self.simulator = analysis.Simulator(self.diagram)
+        self.context = plant.GetMyMutableContextFromRoot(self.simulator.get_mutable_context())
         # Drake numbers its actuators in the order of the URDF's transmissions.
         order = [plant.get_joint_actuator(i).joint().name()
                  for i in plant.GetJointActuatorIndices()]

@@ -16,7 +16,6 @@ is MuJoCo's closure violation, not round-off.
 
 from __future__ import annotations
 
-import dataclasses
 import time
 
 import numpy as np
@@ -75,8 +74,8 @@ class MujocoPlant:
             mjcf_text(params, timestep, setup, self.friction))
         # What the passive callback (or Python) applies: the whole law, or all but the
         # viscous term when the MJCF has it as joint damping.
-        self._law = (dataclasses.replace(self.friction, gamma6=(0.0,) * len(self.friction.gamma6))
-                     if setup.viscous == "damping" else self.friction)
+        self._law = (self.friction.without_viscous() if setup.viscous == "damping"
+                     else self.friction)
         self.engine_seconds = 0.0
         self.mj_data = mujoco.MjData(self.mj_model)
         pm = model.model

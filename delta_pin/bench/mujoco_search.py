@@ -24,6 +24,13 @@ from dataclasses import dataclass
 
 from .mjcf import EXPERT_SETUP, MujocoSetup
 
+
+def divides(period: float, dt: float) -> bool:
+    """Whether a whole number (at least one) of steps ``dt`` makes ``period`` [s]."""
+    n = period / dt
+    return abs(n - round(n)) < 1e-9 and round(n) >= 1
+
+
 #: The choices searched, each with its values and what it is.
 SEARCH_SPACE: dict[str, tuple[tuple, str]] = {
     "integrator": (("Euler", "implicitfast", "RK4"),
@@ -56,12 +63,7 @@ class Candidate:
 def families(period: float) -> list[list[Candidate]]:
     """Every family of the space, each its candidates coarse to fine at ``period`` [s]."""
     values = {k: v for k, (v, _) in SEARCH_SPACE.items()}
-
-    def divides(dt: float) -> bool:
-        n = period / dt
-        return abs(n - round(n)) < 1e-9 and round(n) >= 1
-
-    steps = [dt for dt in values["timestep"] if divides(dt)]
+    steps = [dt for dt in values["timestep"] if divides(period, dt)]
     out = []
     for integrator, viscous, solref, tol in itertools.product(
             values["integrator"], values["viscous"], values["solref_steps"],

@@ -65,6 +65,7 @@ from ..simulation.simulator import simulate
 from ..trajectories import Circle, joint_reference
 from .crosscheck import TorqueReplay, replay_torques
 from .mjcf import DEFAULT_SETUP, EXPERT_SETUP, MujocoSetup
+from .mujoco_search import divides
 
 #: Halving the reference's steps moves theta by less than this [rad].
 REFERENCE_TOL = 1e-10
@@ -113,18 +114,14 @@ def ladder(period: float, mujoco: bool = True, drake: bool = True,
         out += [Setting("delta_pin", f"{scheme} 1 substep, Python loop", scheme, 1,
                         loop="python") for scheme in ("multirate", "multistep")]
 
-    def divides(dt: float) -> bool:
-        n = period / dt
-        return abs(n - round(n)) < 1e-9 and round(n) >= 1
-
     if mujoco:  # as its experts set it up: stiff closures, negligible placeholders
         out += [Setting("mujoco", f"{integ} {dt * 1e3:g} ms, expert", integrator=integ,
                         timestep=dt, setup=EXPERT_SETUP)
                 for integ in ("Euler", "implicitfast", "RK4")
-                for dt in (2e-3, 1e-3, 5e-4, 4e-4, 2.5e-4, 1e-4) if divides(dt)]
+                for dt in (2e-3, 1e-3, 5e-4, 4e-4, 2.5e-4, 1e-4) if divides(period, dt)]
     if drake:
         out += [Setting("drake", f"SAP {dt * 1e3:g} ms", timestep=dt)
-                for dt in (1e-3, 5e-4, 2.5e-4, 1e-4, 5e-5) if divides(dt)]
+                for dt in (1e-3, 5e-4, 2.5e-4, 1e-4, 5e-5) if divides(period, dt)]
     return out
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from ..exceptions import NonFiniteError
@@ -40,7 +42,27 @@ class ReducedTerms:
         self._coriolis_ptr = pointer(self._coriolis)
 
     def _call(self) -> int:
+        """The kernel's M and C w + G at the bound (theta, w), no fallback: its status."""
         return self._kernel.lib.dp_plant_reduced_terms(self._kernel.handle, *self._ptrs)
+
+    def _served(self, call, theta: np.ndarray, theta_dot: np.ndarray) -> None:
+        """The kernel ``call()`` at (theta, theta_dot), warm-started from the last assembly.
+
+        The first call assembles in Python, with its checks; a call the kernel cannot
+        close from the last configuration (far from it) assembles afresh once.
+
+        Raises:
+            NonFiniteError: when even the fresh assembly does not close.
+
+        """
+        self._theta[:], self._w[:] = theta, theta_dot
+        if not self._started:
+            self._q[:] = self.model.full_state(theta).q
+            self._started = True
+        if call() != 0:
+            self._q[:] = self.model.full_state(theta).q
+            if call() != 0:
+                raise NonFiniteError("reduced dynamics", f"no closed assembly at theta={theta}")
 
     def __call__(self, theta: np.ndarray, theta_dot: np.ndarray
                  ) -> tuple[np.ndarray, np.ndarray]:
@@ -50,14 +72,7 @@ class ReducedTerms:
             UnreachableError, AssemblyError: from the model, when theta has no assembly.
 
         """
-        self._theta[:], self._w[:] = theta, theta_dot
-        if not self._started:  # the first call assembles in Python, with its checks
-            self._q[:] = self.model.full_state(theta).q
-            self._started = True
-        if self._call() != 0:  # far from the last configuration: assemble afresh
-            self._q[:] = self.model.full_state(theta).q
-            if self._call() != 0:
-                raise NonFiniteError("reduced dynamics", f"no closed assembly at theta={theta}")
+        self._served(self._call, theta, theta_dot)
         return self._mass.copy(), self._h.copy()
 
     def dynamics(self, theta: np.ndarray, theta_dot: np.ndarray
@@ -66,17 +81,9 @@ class ReducedTerms:
 
         One assembly: G from the node at the same configuration with no velocity.
         """
-        self._theta[:], self._w[:] = theta, theta_dot
-        if not self._started:
-            self._q[:] = self.model.full_state(theta).q
-            self._started = True
-        call = self._kernel.lib.dp_plant_reduced_dynamics
-        args = (self._kernel.handle, self._ptrs[0], self._ptrs[1], self._ptrs[2],
-                self._ptrs[3], self._c_ptr, self._g_ptr, self._ptrs[5])
-        if call(*args) != 0:
-            self._q[:] = self.model.full_state(theta).q
-            if call(*args) != 0:
-                raise NonFiniteError("reduced dynamics", f"no closed assembly at theta={theta}")
+        self._served(functools.partial(self._kernel.lib.dp_plant_reduced_dynamics,
+                                       self._kernel.handle, *self._ptrs[:4], self._c_ptr,
+                                       self._g_ptr, self._ptrs[5]), theta, theta_dot)
         return self._mass.copy(), self._c.copy(), self._g.copy()
 
     def mass_matrix(self, theta: np.ndarray) -> np.ndarray:
@@ -92,17 +99,9 @@ class ReducedTerms:
 
         One kernel call: one assembly, then the same polarisation over six rates.
         """
-        self._theta[:], self._w[:] = theta, theta_dot
-        if not self._started:
-            self._q[:] = self.model.full_state(theta).q
-            self._started = True
-        call = self._kernel.lib.dp_plant_coriolis_matrix
-        args = (self._kernel.handle, self._ptrs[0], self._ptrs[1], self._ptrs[2],
-                self._ptrs[3], self._coriolis_ptr, self._ptrs[5])
-        if call(*args) != 0:
-            self._q[:] = self.model.full_state(theta).q
-            if call(*args) != 0:
-                raise NonFiniteError("reduced dynamics", f"no closed assembly at theta={theta}")
+        self._served(functools.partial(self._kernel.lib.dp_plant_coriolis_matrix,
+                                       self._kernel.handle, *self._ptrs[:4],
+                                       self._coriolis_ptr, self._ptrs[5]), theta, theta_dot)
         return self._coriolis.copy()
 
 

@@ -239,6 +239,13 @@ class FrictionParameters:
         g1, g2, g3 = arrays[:3]  # the Stribeck term is identically zero when False
         object.__setattr__(self, "_stribeck", bool(np.any((g1 != 0) & (g2 != g3))))
 
+    def without_viscous(self) -> FrictionParameters:
+        """The same law with g6 = 0.
+
+        What is left where an engine takes the viscous term as its own joint damping.
+        """
+        return dataclasses.replace(self, gamma6=(0.0,) * len(self.gamma6))
+
     @classmethod
     def none(cls, n_joints: int = 3) -> FrictionParameters:
         """Frictionless joints."""
