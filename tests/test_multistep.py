@@ -155,3 +155,34 @@ def test_the_passive_guess_is_third_order_in_the_interval(distributed, state):
         worst[period] = max(gaps[2:])
     assert worst[1e-3] < PASSIVE_GUESS_RAD
     assert worst[5e-4] < worst[1e-3] / 6
+
+
+def test_the_multistep_cap_of_the_refinement_is_matched_to_its_own_error(distributed):
+    """Under the paper's noise the band refinement's cap decides a sample's cost (module
+    doc of the multistep's refinement cap in docs/explanation/simulator.md). Against the
+    three-node scheme at 8 intervals, over 1 s of the noisy paper scenario: halving the
+    cap from 16 to 8 multiplies the three-node scheme's error (2.4e-7 rad) by about 8, and
+    leaves the multistep's (9.8e-6 rad, its extrapolation's) within 0.2%. So the multistep
+    declares the cap its error allows; a change that made its extrapolation as accurate as
+    the three-node scheme would fail here, and the cap would have to be measured again."""
+    from delta_pin.controllers import VirtualSensorController
+    from delta_pin.simulation.settings import SCHEME_TABLE
+    from delta_pin.trajectories import Circle, joint_reference
+
+    settings = SimulationSettings(duration=1.0)
+    ref = joint_reference(Circle(), distributed.geometry, settings.times())
+
+    def error(**changes):
+        run = simulate(distributed, VirtualSensorController(distributed.known_inertia), ref,
+                       dataclasses.replace(settings, **changes))
+        return float(np.max(np.abs(run.theta - truth.theta)))
+
+    truth = simulate(distributed, VirtualSensorController(distributed.known_inertia), ref,
+                     dataclasses.replace(settings, substeps=8))
+    cap = SCHEME_TABLE["multistep"].friction_refine
+    assert cap < SCHEME_TABLE["multirate"].friction_refine
+    three_node = error(friction_refine=16), error(friction_refine=cap)
+    multistep = error(scheme="multistep", friction_refine=16), error(scheme="multistep")
+    assert three_node[1] > 3 * three_node[0], three_node
+    assert abs(multistep[1] / multistep[0] - 1) < 0.1, multistep
+    assert multistep[0] > 10 * three_node[0], (multistep, three_node)

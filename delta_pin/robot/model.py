@@ -538,12 +538,17 @@ def tree_is_regular(model: DeltaModel) -> bool:
 
     ``constraintDynamics`` factorises it, so a tree with massless links (the paper's lumped
     model: point masses at the elbows, massless rods) cannot be integrated or evaluated by
-    it, although its reduced M(theta) is fine.
+    it, although its reduced M(theta) is fine. The answer is kept on the model (its tree
+    does not change after it is built): every plant asks, once a run.
     """
+    known = model.__dict__.get("_tree_regular")
+    if known is not None:
+        return known
     q = model.full_state(np.zeros(3)).q
     mass = pin.crba(model.model, model.data, q)
     eig = np.linalg.eigvalsh(0.5 * (mass + mass.T))
-    return bool(eig[0] > 1e-12 * max(eig[-1], 1e-300))
+    model._tree_regular = bool(eig[0] > 1e-12 * max(eig[-1], 1e-300))
+    return model._tree_regular
 
 
 def require_regular_tree(model: DeltaModel) -> None:

@@ -76,6 +76,11 @@ FRICTION_STEPS = 4  # fine RK4 steps an interval
 FRICTION_REFINE = 16  # at most this many steps for one that touches the band
 FRICTION_BAND = 3.0  # the band is |w| < FRICTION_BAND / g5 (tanh is 0.995 at its edge)
 FRICTION_RESOLUTION = 0.5  # a refined step moves g5 w by about this at most
+# The multistep variant's cap: its error is its extrapolation's (1e-5 rad on the noisy paper
+# run against 2.6e-7 for the three-node scheme), and capping the refinement at 8 instead of
+# 16 changes it by under 10% in every case measured, where it multiplies the three-node
+# scheme's by 9 (docs/explanation/simulator.md, "The multistep's refinement cap").
+MULTISTEP_REFINE = 8
 
 
 @dataclass(frozen=True)

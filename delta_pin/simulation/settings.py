@@ -21,7 +21,13 @@ from .chain import (
     TORQUE_LIMIT_RANGE,
     check_chain,
 )
-from .multirate import FRICTION_BAND, FRICTION_REFINE, FRICTION_RESOLUTION, FRICTION_STEPS
+from .multirate import (
+    FRICTION_BAND,
+    FRICTION_REFINE,
+    FRICTION_RESOLUTION,
+    FRICTION_STEPS,
+    MULTISTEP_REFINE,
+)
 
 BACKENDS = ("auto", "native", "python")
 #: Where the sampled loop runs (see SimulationSettings.loop).
@@ -54,7 +60,7 @@ class Scheme:
 SCHEME_TABLE = {s.name: s for s in (
     Scheme("multirate", "advance_multirate", 1e-3, FRICTION_REFINE, False,
            "the slow terms exact at three nodes an interval; the default, and the reference"),
-    Scheme("multistep", "advance_multirate", 1e-3, FRICTION_REFINE, True,
+    Scheme("multistep", "advance_multirate", 1e-3, MULTISTEP_REFINE, True,
            "the slow terms extrapolated from the exact nodes of the last three interval "
            "starts, one node an interval: about half the cost, for smooth torques"),
     Scheme("rk4", "advance", 2.5e-4, 4, False,
@@ -98,7 +104,8 @@ class SimulationSettings:
         friction_refine: rk4: a step whose rates touch the friction's sharp band is redone
             as this many steps (None: 4, 62.5 us); multirate: as up to this many, enough
             that each moves g5 w by about ``friction_resolution`` (None: 16, down to
-            15.6 us). 1 turns the refinement off.
+            15.6 us; multistep: 8, matched to its extrapolation's error). 1 turns the
+            refinement off.
         friction_band: the band is |w| < friction_band / g5 (3: where tanh is 0.995).
         friction_resolution: multirate: a refined step moves g5 w by about this at most
             (0.5), within the cap ``friction_refine``.
