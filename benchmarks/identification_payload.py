@@ -10,7 +10,13 @@ and friction levels' errors (median and worst over seeds), the fit's own standar
 deviation beside the seed-to-seed spread, and how often the 95% intervals cover the truth.
 
     python benchmarks/identification_payload.py [--seeds 40] [--kinds excitation,pick_and_place]
-        [--noise 0,1e-8,1e-6] [--durations 20] [--methods wls,iv] [--json out.json]
+        [--noise 0,1e-8,1e-6] [--durations 20] [--methods wls,iv] [--angle-factors 4]
+        [--json out.json]
+
+``--angles true`` logs the plant's own angles while the controller still sees the noisy
+ones (what the noise does in the loop, without what it does in the log).
+``--angle-factors 2,4,6,8`` fits every log with the angles' filter at each of these
+multiples of the parallel cut-off (the rule's ANGLE_FACTOR is 4): the sweep that chose it.
     python benchmarks/identification_payload.py --table out.json [more.json ...]
 """
 
@@ -23,7 +29,16 @@ import time
 import numpy as np
 
 from delta_pin import DeltaModel, DeltaParameters, FrictionParameters
-from delta_pin.identification.payload import identify_payload, identify_payload_iv
+from delta_pin.identification.filtering import (
+    ANGLE_FACTOR,
+    MAX_CUTOFF_FRACTION,
+    ParallelFilter,
+)
+from delta_pin.identification.payload import (
+    PayloadSettings,
+    identify_payload,
+    identify_payload_iv,
+)
 from delta_pin.identification.production import simulate_production
 from delta_pin.io.logs import JointLog
 
@@ -38,16 +53,23 @@ def _excitation_logger(truth):
     _, _, design = designed_excitation(DeltaModel.from_parameters(), FrictionParameters(),
                                        ExcitationSettings())
 
-    def log(duration: float, noise: float, seed: int, robot=truth, friction=FRICTION
-            ) -> JointLog:
+    def log(duration: float, noise: float, seed: int, robot=truth, friction=FRICTION,
+            true_angles: bool = False) -> JointLog:
         run = simulate_excitation(design.trajectory, robot, friction, duration, noise, seed)
-        return JointLog(run.t, run.theta_measured, run.tau)
+        return JointLog(run.t, run.theta if true_angles else run.theta_measured, run.tau)
 
     return log
 
 
 def _robot(payload: float) -> DeltaModel:
     return DeltaModel.from_parameters(DeltaParameters().replace(payload_mass=max(payload, 0)))
+
+
+def _settings(log: JointLog, factor: float) -> PayloadSettings:
+    """The default fit with the angles' cut-off at ``factor`` x the log's parallel one."""
+    plan = ParallelFilter().plan(log.theta, log.dt)
+    angle = min(factor * plan.cutoff_hz, MAX_CUTOFF_FRACTION * plan.fs * (1 - 1e-12))
+    return PayloadSettings(filtering=ParallelFilter(angle_cutoff_hz=angle))
 
 
 def _cell(fits: list) -> dict:
@@ -74,14 +96,16 @@ def _cell(fits: list) -> dict:
 
 def markdown(rows: list[dict]) -> str:
     """The cells as the docs' table."""
-    lines = ["| log | method | noise [rad²] | seeds | payload error, median (worst) | "
-             "Coulomb, viscous worst | payload σ: fit, white, seed spread [g] | "
-             "95% coverage (white) |", "|---|---|---|---|---|---|---|---|"]
+    lines = ["| log | method | angles' cut-off | noise [rad²] | seeds | payload error, median "
+             "(worst) | Coulomb, viscous worst | payload σ: fit, white, seed spread [g] | "
+             "95% coverage (white) |", "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         spread = "-" if r["payload_spread_kg"] is None else f"{1e3 * r['payload_spread_kg']:.2g}"
         lines.append(
-            f"| {r['kind'].replace('_', ' ')} {r['duration_s']:g} s | {r.get('method', 'wls')} | "
-            f"{r['noise_rad2']:g} | {r['seeds']} | {r['payload_error_pct_median']:+.2f}% "
+            f"| {r['kind'].replace('_', ' ')} {r['duration_s']:g} s"
+            f"{', true angles' if r.get('angles') == 'true' else ''} | {r.get('method', 'wls')} | "
+            f"{r.get('angle_factor', 2.0):g} × | {r['noise_rad2']:g} | {r['seeds']} | "
+            f"{r['payload_error_pct_median']:+.2f}% "
             f"({r['payload_error_pct_worst']:+.2f}%) | {r['coulomb_error_pct_worst']:.2g}%, "
             f"{r['viscous_error_pct_worst']:.2g}% | {1e3 * r['payload_std_fit_kg_median']:.2g}, "
             f"{1e3 * r['payload_std_white_kg_median']:.2g}, {spread} | "
@@ -96,6 +120,11 @@ def main() -> None:
     parser.add_argument("--noise", default="0,1e-8,1e-6")
     parser.add_argument("--durations", default="20")
     parser.add_argument("--methods", default="wls,iv")
+    parser.add_argument("--angle-factors", default=str(ANGLE_FACTOR),
+                        help="the angles' cut-off over the parallel one, one fit each")
+    parser.add_argument("--angles", choices=("measured", "true"), default="measured",
+                        help="log the measured angles (a robot's log) or the plant's own "
+                        "(a diagnostic: the controller still sees the noise)")
     parser.add_argument("--json", default=None)
     parser.add_argument("--table", nargs="+", default=None,
                         help="print the Markdown table of these JSON files and stop")
@@ -106,13 +135,15 @@ def main() -> None:
         return
     truth = DeltaModel.from_parameters(DeltaParameters().replace(payload_mass=PAYLOAD))
     nominal = DeltaModel.from_parameters()
-    def production(duration, noise, seed, robot=truth, friction=FRICTION):
-        return simulate_production(robot, friction, duration, noise, seed)
+    def production(duration, noise, seed, robot=truth, friction=FRICTION, true_angles=False):
+        return simulate_production(robot, friction, duration, noise, seed,
+                                   true_angles=true_angles)
 
     loggers = {"pick_and_place": production}
     kinds = args.kinds.split(",")
     if "excitation" in kinds:
         loggers["excitation"] = _excitation_logger(truth)
+    factors = [float(x) for x in args.angle_factors.split(",")]
     rows = []
     for kind in kinds:
         for duration in (float(x) for x in args.durations.split(",")):
@@ -123,18 +154,24 @@ def main() -> None:
                     return logger(duration, 0.0, 0, _robot(payload), friction)
 
                 fitters = {
-                    "wls": lambda log: identify_payload(log, nominal, FrictionParameters()),
-                    "iv": lambda log, loop=loop: identify_payload_iv(
-                        log, nominal, FrictionParameters(), loop)}
+                    "wls": lambda log, s: identify_payload(log, nominal, FrictionParameters(),
+                                                           settings=s),
+                    "iv": lambda log, s, loop=loop: identify_payload_iv(
+                        log, nominal, FrictionParameters(), loop, settings=s)}
+                start = time.perf_counter()
+                logs = [logger(duration, noise, seed, true_angles=args.angles == "true")
+                        for seed in range(args.seeds)]
+                logged = time.perf_counter() - start
                 for method in args.methods.split(","):
-                    start = time.perf_counter()
-                    fits = [fitters[method](logger(duration, noise, seed))
-                            for seed in range(args.seeds)]
-                    cell = {"kind": kind, "method": method, "duration_s": duration,
-                            "noise_rad2": noise, **_cell(fits),
-                            "seconds": time.perf_counter() - start}
-                    rows.append(cell)
-                    print(json.dumps(cell), flush=True)
+                    for factor in factors:
+                        start = time.perf_counter()
+                        fits = [fitters[method](log, _settings(log, factor)) for log in logs]
+                        cell = {"kind": kind, "method": method, "duration_s": duration,
+                                "noise_rad2": noise, "angle_factor": factor,
+                                "angles": args.angles, **_cell(fits),
+                                "seconds": time.perf_counter() - start + logged}
+                        rows.append(cell)
+                        print(json.dumps(cell), flush=True)
     if args.json:
         with open(args.json, "w") as f:
             json.dump(rows, f, indent=2)

@@ -47,6 +47,27 @@ def test_the_motion_bandwidth_of_a_sinusoid_is_its_frequency():
         motion_bandwidth(np.zeros((100, 3)), 1e-3)
 
 
+def test_the_angles_filter_leaves_the_accelerations_in_the_parallel_band_untouched():
+    """The columns carry accelerations; the torques see only the parallel filter. So the
+    angles' filter must not change anything inside the parallel band: a sine at the
+    parallel cut-off, differentiated twice by the plan, keeps its amplitude to 1e-4. A
+    fourth-order Butterworth run both ways keeps 1 / (1 + (f / f_a)^8) of the amplitude:
+    1 - 1.5e-5 at f_a = 4 f_c, 1 - 3.9e-3 at the former 2 f_c. The expected acceleration
+    is the sine's under two central differences (np.gradient twice: a step of two
+    samples), -(sin(omega dt) / dt)^2 theta, so what is left is the filter's."""
+    dt, n = 1e-3, 20000
+    t = np.arange(n) * dt
+    slow = 0.3 * np.sin(2 * np.pi * 0.5 * t)  # sets the motion's bandwidth, and the plan
+    plan = ParallelFilter().plan(np.stack([slow] * 3, axis=1), dt)
+    omega = 2 * np.pi * plan.cutoff_hz
+    fast = np.sin(omega * t)  # the filters are linear: the sine alone, at the cut-off
+    _, _, acc = plan.states(np.stack([fast] * 3, axis=1))
+    expected = -(np.sin(omega * dt) / dt) ** 2 * fast
+    inner = slice(plan.edge * 4, n - plan.edge * 4)
+    miss = np.max(np.abs(acc[inner, 0] - expected[inner])) / omega ** 2
+    assert miss < 1e-4, miss
+
+
 def test_a_cutoff_the_log_cannot_take_is_refused_with_the_largest_allowed():
     t = np.arange(4000) * 1e-3
     theta = np.stack([0.2 * np.sin(2 * np.pi * 3.0 * t)] * 3, axis=1)

@@ -29,8 +29,9 @@ difference at a sample averages the acceleration over the period before and afte
 With ``zero_order_hold`` the torques are moved half a period (the mean of a sample and
 the one before), which removes a half-sample lag that alone biased the payload by about
 2% on a 20 s excitation. The factors were chosen on two kinds of log (a designed excitation
-and a pick-and-place cycle) at three noise levels; the report refits at other cut-offs to
-show how much the result depends on them.
+and a pick-and-place cycle) at three noise levels (the angles' factor by a sweep over 2,
+4, 6 and 8: ``benchmarks/identification_payload.py --angle-factors``); the report refits
+at other cut-offs to show how much the result depends on them.
 """
 
 from __future__ import annotations
@@ -48,8 +49,12 @@ from ..exceptions import IdentificationError, ParameterError
 MOTION_SHARE = 0.999
 #: The parallel (torque and regressor) filter's cut-off over the motion's bandwidth.
 PARALLEL_FACTOR = 5.0
-#: The angles' filter's cut-off over the parallel filter's.
-ANGLE_FACTOR = 2.0
+#: The angles' filter's cut-off over the parallel filter's. The columns carry accelerations,
+#: whose band reaches well past the angles' (their power is the angles' times omega^4), so
+#: the angles' filter must leave the parallel band untouched: at 2 it took up to 0.4% off
+#: at the parallel cut-off and left the excitation's payload +0.03% high from the true
+#: angles themselves, at 4 that floor is +0.008% (docs/explanation/identification.md).
+ANGLE_FACTOR = 4.0
 #: No cut-off above this fraction of the sampling rate (0.5 is Nyquist).
 MAX_CUTOFF_FRACTION = 0.4
 #: The decimated Nyquist frequency over the parallel filter's cut-off.

@@ -22,11 +22,14 @@ from ..trajectories import PickAndPlace, joint_reference
 def simulate_production(plant: DeltaModel, friction: FrictionParameters, duration: float,
                         noise_variance: float = 0.0, seed: int = 0,
                         trajectory: PickAndPlace | None = None,
-                        sample_period: float = 1e-3) -> JointLog:
+                        sample_period: float = 1e-3, true_angles: bool = False) -> JointLog:
     """The log (t, measured angles, commanded torques) of ``plant`` cycling under PD.
 
     The paper's PD gains along :class:`PickAndPlace` (the Adept cycle by default), with
     encoder noise of ``noise_variance`` [rad^2]; the plant carries ``friction``.
+    ``true_angles`` logs the plant's own angles instead (the controller still saw the
+    noisy ones): a diagnostic that separates what the noise does in the loop from what it
+    does in the log.
     """
     settings = SimulationSettings(duration=duration, sample_period=sample_period,
                                   noise_variance=noise_variance, seed=seed)
@@ -37,5 +40,6 @@ def simulate_production(plant: DeltaModel, friction: FrictionParameters, duratio
                                   initial_theta=tuple(float(x) for x in reference.theta[0]))
     run = simulate(plant, PDController(), reference, settings, friction,
                    label="pick and place")
-    return JointLog(run.t, np.asarray(run.theta_measured), np.asarray(run.tau),
+    theta = run.theta if true_angles else run.theta_measured
+    return JointLog(run.t, np.asarray(theta), np.asarray(run.tau),
                     source="a simulated pick-and-place cycle under PD")
