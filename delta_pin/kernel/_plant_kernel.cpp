@@ -355,24 +355,51 @@ void eval_node_cd(Plant& P, const Eigen::VectorXd& q, const Eigen::VectorXd& v, 
 // node_kinematics (above, shared with the projections) does what depends on q alone, so the
 // node at an assembled state only adds node_dynamics; eval_node does both.
 
-// The node at the q of the last node_kinematics call and the rates v.
-void node_dynamics(Plant& P, const Eigen::VectorXd& v, Node& n) {
+// The velocity pass at the tree rates v, from the last node_kinematics call: the bodies'
+// velocities v_j, their accelerations c_j at zero joint acceleration and their forces
+// f_j = I_j (c_j - g) + v_j x* I_j v_j (without the - g when `gravity` is false).
+void velocity_pass(Plant& P, const Eigen::VectorXd& v, bool gravity) {
   NodeWork& N = P.nw;
   const pin::Model& m = P.model;
-  const pin::Data& d = N.data;
-  const int nv = m.nv, nj = m.njoints, np = static_cast<int>(P.pas.size());
-  const int nc = static_cast<int>(P.closures.size());
-  for (int j = 1; j < nj; ++j) {
+  for (int j = 1; j < m.njoints; ++j) {
     const int p = m.parents[j];
     const pin::Motion sw = N.S[j] * v[m.idx_vs[j]];
     N.vel[j] = N.vel[p] + sw;
     N.acc[j] = N.acc[p] + N.vel[p].cross(sw);
-    if (N.massive[j])
-      N.F[j] = N.Io[j] * (N.acc[j] - m.gravity) + N.vel[j].cross(N.Io[j] * N.vel[j]);
-    else
+    if (N.massive[j]) {
+      const pin::Motion a = gravity ? N.acc[j] - m.gravity : N.acc[j];
+      N.F[j] = N.Io[j] * a + N.vel[j].cross(N.Io[j] * N.vel[j]);
+    } else {
       N.F[j].setZero();
-    N.Ic[j] = N.Io[j];
+    }
   }
+}
+
+// Closure c's gap acceleration at zero joint acceleration (world frame), from the last
+// velocity_pass: x1'' - x2'' of its two points with the joints' accelerations zero.
+Eigen::Vector3d closure_drift(const Plant& P, int c) {
+  const NodeWork& N = P.nw;
+  const Closure& cl = P.closures[c];
+  Eigen::Vector3d g = Eigen::Vector3d::Zero();
+  for (int side = 0; side < 2; ++side) {
+    const int j = side == 0 ? cl.j1 : cl.j2;
+    const Eigen::Vector3d x = N.data.oMi[j].act(side == 0 ? cl.p1 : cl.p2);
+    const Eigen::Vector3d w = N.vel[j].angular();
+    const Eigen::Vector3d xd = N.vel[j].linear() + w.cross(x);
+    const Eigen::Vector3d acc = N.acc[j].linear() + N.acc[j].angular().cross(x) + w.cross(xd);
+    if (side == 0) g = acc; else g -= acc;
+  }
+  return g;
+}
+
+// The node at the q of the last node_kinematics call and the rates v.
+void node_dynamics(Plant& P, const Eigen::VectorXd& v, Node& n) {
+  NodeWork& N = P.nw;
+  const pin::Model& m = P.model;
+  const int nv = m.nv, nj = m.njoints, np = static_cast<int>(P.pas.size());
+  const int nc = static_cast<int>(P.closures.size());
+  velocity_pass(P, v, true);
+  for (int j = 1; j < nj; ++j) N.Ic[j] = N.Io[j];
   for (int j = nj - 1; j >= 1; --j) {  // children come after their parents
     const int jv = m.idx_vs[j], p = m.parents[j];
     N.bias[jv] = N.S[j].dot(N.F[j]);
@@ -390,19 +417,8 @@ void node_dynamics(Plant& P, const Eigen::VectorXd& v, Node& n) {
   }
   N.rhs.resize(3 * nc, 4);
   for (int k = 0; k < 3; ++k) N.rhs.col(k) = N.J.col(P.act[k]);
-  for (int c = 0; c < nc; ++c) {  // gamma: the gaps' acceleration at zero joint acceleration
-    const Closure& cl = P.closures[c];
-    Eigen::Vector3d g = Eigen::Vector3d::Zero();
-    for (int side = 0; side < 2; ++side) {
-      const int j = side == 0 ? cl.j1 : cl.j2;
-      const Eigen::Vector3d x = d.oMi[j].act(side == 0 ? cl.p1 : cl.p2);
-      const Eigen::Vector3d w = N.vel[j].angular();
-      const Eigen::Vector3d xd = N.vel[j].linear() + w.cross(x);
-      const Eigen::Vector3d acc = N.acc[j].linear() + N.acc[j].angular().cross(x) + w.cross(xd);
-      if (side == 0) g = acc; else g -= acc;
-    }
-    N.rhs.block<3, 1>(3 * c, 3) = g;
-  }
+  for (int c = 0; c < nc; ++c)  // gamma: the gaps' acceleration at zero joint acceleration
+    N.rhs.block<3, 1>(3 * c, 3) = closure_drift(P, c);
   N.X.noalias() = N.lu.solve(N.rhs);
   N.S_.setZero(nv, 3);
   N.a0.setZero(nv);
@@ -1022,35 +1038,15 @@ int dp_plant_reduced_dynamics(void* handle, double* q, const double* theta, cons
 Eigen::Vector3d reduced_coriolis(Plant& P, const Eigen::VectorXd& v) {
   NodeWork& N = P.nw;
   const pin::Model& m = P.model;
-  const pin::Data& d = N.data;
   const int nv = m.nv, nj = m.njoints, np = static_cast<int>(P.pas.size());
   const int nc = static_cast<int>(P.closures.size());
-  for (int j = 1; j < nj; ++j) {
-    const int p = m.parents[j];
-    const pin::Motion sw = N.S[j] * v[m.idx_vs[j]];
-    N.vel[j] = N.vel[p] + sw;
-    N.acc[j] = N.acc[p] + N.vel[p].cross(sw);
-    if (N.massive[j])
-      N.F[j] = N.Io[j] * N.acc[j] + N.vel[j].cross(N.Io[j] * N.vel[j]);
-    else
-      N.F[j].setZero();
-  }
+  velocity_pass(P, v, false);
   for (int j = nj - 1; j >= 1; --j) {
     N.bias[m.idx_vs[j]] = N.S[j].dot(N.F[j]);
     if (m.parents[j] > 0) N.F[m.parents[j]] += N.F[j];
   }
   Eigen::VectorXd gamma(3 * nc);
-  for (int c = 0; c < nc; ++c) {  // the gaps' acceleration at zero joint acceleration
-    const Closure& cl = P.closures[c];
-    for (int side = 0; side < 2; ++side) {
-      const int j = side == 0 ? cl.j1 : cl.j2;
-      const Eigen::Vector3d x = d.oMi[j].act(side == 0 ? cl.p1 : cl.p2);
-      const Eigen::Vector3d w = N.vel[j].angular();
-      const Eigen::Vector3d xd = N.vel[j].linear() + w.cross(x);
-      const Eigen::Vector3d acc = N.acc[j].linear() + N.acc[j].angular().cross(x) + w.cross(xd);
-      if (side == 0) gamma.segment<3>(3 * c) = acc; else gamma.segment<3>(3 * c) -= acc;
-    }
-  }
+  for (int c = 0; c < nc; ++c) gamma.segment<3>(3 * c) = closure_drift(P, c);
   const Eigen::VectorXd x = N.lu.solve(gamma);
   N.a0.setZero(nv);
   for (int k = 0; k < np; ++k) N.a0[P.pas[k]] = -x[k];
