@@ -58,13 +58,27 @@ def _flags(rev: str, level: str | None) -> list[str]:
 def kernel(spec: str) -> ctypes.CDLL:
     """Build (or find in the cache) and load the kernel ``REV[:FLAG]``."""
     rev, _, level = spec.partition(":")
-    source = _show(rev, "delta_pin/kernel/_plant_kernel.cpp")
+    # The kernel's source and the files it includes (the compiled loop, the C
+    # controllers), as the revision has them, in a folder of their own so that its
+    # relative includes resolve there.
+    names = [build.SOURCE, *build.INCLUDED]
+    relative = [str(p.relative_to(ROOT)) for p in names]
+    sources = {}
+    for path in relative:
+        try:
+            sources[path] = _show(rev, path)
+        except subprocess.CalledProcessError:  # an older revision without that file
+            continue
     flags = _flags(rev, level or None)
-    key = hashlib.sha256((source + " ".join(flags)).encode()).hexdigest()[:16]
+    key = hashlib.sha256(("".join(sources.values()) + " ".join(flags)).encode()
+                         ).hexdigest()[:16]
     folder = build.cache_dir() / "ab"
-    folder.mkdir(parents=True, exist_ok=True)
-    cpp = folder / f"{key}.cpp"
-    cpp.write_text(source)
+    tree = folder / key
+    for path, text in sources.items():
+        target = tree / Path(path).relative_to("delta_pin/kernel")
+        target.parent.mkdir(parents=True, exist_ok=True)
+        target.write_text(text)
+    cpp = tree / build.SOURCE.name
 
     def command(target: Path) -> list[str]:
         cmd = build._command(target)
