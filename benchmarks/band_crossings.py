@@ -6,10 +6,10 @@ Part 1 replays the paper scenario (virtual sensor, Circle, the paper's noise, 1 
 Python reference of the multistep scheme and, for every corrector step that touches the
 friction's sharp band, integrates the same step again in 200 RK4 substeps. It prints how
 far sharp_i * w_i really travels in that step (its "turn", which sets the refinement),
-the fraction of the fine path that lies inside the band, and how often the step starts in
-the band. A turn far above the refinement's resolution along a path that spends most of
-its time outside the band means fast crossings: the band must be resolved in time, and a
-step that is only stable at larger sizes (an implicit one) cannot take it in one.
+the fraction of the fine path on which some joint is inside its band, and how often the
+step starts in the band. A turn far above the refinement's resolution means fast
+crossings: the band must be resolved in time, and a step that is only stable at larger
+sizes (an implicit one) cannot take it in one.
 
 Part 2 runs 5 s in the compiled loop, for the virtual sensor and PD at three noise
 levels, on both multirate schemes with the refinement capped at 16, 8 and 4 steps, and
@@ -158,8 +158,8 @@ ROS3_M = (1.0, 6.1697947043828245592553615689730, -0.427722565432185733262383738
 
 class Ros3BandPlant(ClosedChainPlant):
     """The reference plant with each band step taken by ROS3, linearly implicit in the
-    friction, as ``substeps`` equal steps (at least one; more when ``resolution`` is set,
-    enough that each moves sharp_i w_i by about that much)."""
+    friction: one step, or, with ``resolution`` set, as many equal steps (up to the
+    refinement's cap) as move sharp_i w_i by about that much each."""
 
     def __init__(self, model, friction, resolution=None):
         super().__init__(model, friction)
@@ -296,4 +296,4 @@ if __name__ == "__main__":
         caps()
         implicit(2.0)
     else:
-        print("Part 2 needs the kernel: delta-pin kernel")
+        print("Parts 2 to 4 need the kernel: delta-pin kernel")

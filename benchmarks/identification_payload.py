@@ -29,11 +29,7 @@ import time
 import numpy as np
 
 from delta_pin import DeltaModel, DeltaParameters, FrictionParameters
-from delta_pin.identification.filtering import (
-    ANGLE_FACTOR,
-    MAX_CUTOFF_FRACTION,
-    ParallelFilter,
-)
+from delta_pin.identification.filtering import ANGLE_FACTOR, ParallelFilter
 from delta_pin.identification.payload import (
     PayloadSettings,
     identify_payload,
@@ -63,13 +59,6 @@ def _excitation_logger(truth):
 
 def _robot(payload: float) -> DeltaModel:
     return DeltaModel.from_parameters(DeltaParameters().replace(payload_mass=max(payload, 0)))
-
-
-def _settings(log: JointLog, factor: float) -> PayloadSettings:
-    """The default fit with the angles' cut-off at ``factor`` x the log's parallel one."""
-    plan = ParallelFilter().plan(log.theta, log.dt)
-    angle = min(factor * plan.cutoff_hz, MAX_CUTOFF_FRACTION * plan.fs * (1 - 1e-12))
-    return PayloadSettings(filtering=ParallelFilter(angle_cutoff_hz=angle))
 
 
 def _cell(fits: list) -> dict:
@@ -165,7 +154,9 @@ def main() -> None:
                 for method in args.methods.split(","):
                     for factor in factors:
                         start = time.perf_counter()
-                        fits = [fitters[method](log, _settings(log, factor)) for log in logs]
+                        settings = PayloadSettings(filtering=ParallelFilter(
+                            angle_factor=factor))
+                        fits = [fitters[method](log, settings) for log in logs]
                         cell = {"kind": kind, "method": method, "duration_s": duration,
                                 "noise_rad2": noise, "angle_factor": factor,
                                 "angles": args.angles, **_cell(fits),

@@ -78,6 +78,14 @@ def test_a_cutoff_the_log_cannot_take_is_refused_with_the_largest_allowed():
     plan = ParallelFilter().plan(theta, 1e-3)
     assert plan.cutoff_hz == pytest.approx(5 * 3.0, rel=0.1)  # the rule: 5 x the band
     assert 1e3 / (2 * plan.decimation) >= 2.5 * plan.cutoff_hz  # decimated Nyquist
+    # The angles' factor: the rule's 4 unless set, never below the parallel cut-off, and
+    # clipped at 0.4 of the sampling rate like a fixed cut-off.
+    assert plan.angle_cutoff_hz == pytest.approx(4 * plan.cutoff_hz)
+    assert ParallelFilter(angle_factor=2).plan(theta, 1e-3).angle_cutoff_hz == pytest.approx(
+        2 * plan.cutoff_hz)
+    assert ParallelFilter(angle_factor=100).plan(theta, 1e-3).angle_cutoff_hz == 400.0
+    with pytest.raises(ParameterError, match=r"angle_factor.*0\.5.*>= 1"):
+        ParallelFilter(angle_factor=0.5)
 
 
 def test_the_sandwich_covariance_sees_an_autocorrelated_residual():

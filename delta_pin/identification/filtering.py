@@ -101,8 +101,9 @@ class ParallelFilter:
     Attributes:
         cutoff_hz: the parallel filter's cut-off [Hz]; None: PARALLEL_FACTOR x the motion's
             bandwidth.
-        angle_cutoff_hz: the angles' filter's cut-off [Hz]; None: ANGLE_FACTOR x the
-            parallel one.
+        angle_cutoff_hz: the angles' filter's cut-off [Hz]; None: ``angle_factor`` x
+            the parallel one (at most MAX_CUTOFF_FRACTION of the sampling rate).
+        angle_factor: the rule's angles' cut-off over the parallel one (ANGLE_FACTOR).
         order: the Butterworth filters' order (doubled by running forward and backward).
         zero_order_hold: the torques were held over the period after their sample (a
             sampled controller's commands); False for torques sampled as measured.
@@ -111,6 +112,7 @@ class ParallelFilter:
 
     cutoff_hz: float | None = None
     angle_cutoff_hz: float | None = None
+    angle_factor: float = ANGLE_FACTOR
     order: int = 4
     zero_order_hold: bool = True
 
@@ -121,6 +123,10 @@ class ParallelFilter:
                                           and math.isfinite(value) and value > 0):
                 raise ParameterError(name, value, "a cut-off frequency > 0 [Hz], or None "
                                                   "for the rule")
+        if not (isinstance(self.angle_factor, int | float) and math.isfinite(self.angle_factor)
+                and self.angle_factor >= 1):
+            raise ParameterError("angle_factor", self.angle_factor,
+                                 "a factor >= 1 (the angles' cut-off over the parallel one)")
         if not (isinstance(self.order, int) and 1 <= self.order <= 8):
             raise ParameterError("order", self.order, "a Butterworth order from 1 to 8")
 
@@ -138,7 +144,7 @@ class ParallelFilter:
         cutoff = self.cutoff_hz if self.cutoff_hz is not None else min(
             PARALLEL_FACTOR * max(band, 1.0 / (len(theta) * dt)), highest)
         angle = self.angle_cutoff_hz if self.angle_cutoff_hz is not None else min(
-            ANGLE_FACTOR * cutoff, highest)
+            self.angle_factor * cutoff, highest)
         for name, value in (("cutoff_hz", cutoff), ("angle_cutoff_hz", angle)):
             if value > highest:
                 raise ParameterError(name, value, f"a cut-off below {highest:g} Hz "

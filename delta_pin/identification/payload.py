@@ -389,7 +389,7 @@ SENSITIVITY_FACTORS = (0.5, 0.7, 1.4)
 
 @dataclass(frozen=True)
 class CutoffPoint:
-    """The fit at one parallel cut-off (the angles' at ANGLE_FACTOR x it)."""
+    """The fit at one parallel cut-off (the angles' at the filter's angle_factor x it)."""
 
     cutoff_hz: float
     payload_mass: float

@@ -12,6 +12,7 @@ drift (J_dot v). Projecting the tree's equations onto S gives
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -439,6 +440,20 @@ class DeltaModel:
         """I of Eq. (3), the diagonal inertia the virtual sensor knows, (3, 3) [kg m^2]."""
         return self._known_inertia.copy()
 
+    @functools.cached_property
+    def tree_regular(self) -> bool:
+        """True when the tree's mass matrix is positive definite (at the home assembly).
+
+        ``constraintDynamics`` factorises it, so a tree with massless links (the paper's
+        lumped model: point masses at the elbows, massless rods) cannot be integrated or
+        evaluated by it, although its reduced M(theta) is fine. Computed once: the tree does
+        not change after the model is built, and every plant asks, once a run.
+        """
+        q = self.full_state(np.zeros(3)).q
+        mass = pin.crba(self.model, self.data, q)
+        eig = np.linalg.eigvalsh(0.5 * (mass + mass.T))
+        return bool(eig[0] > 1e-12 * max(eig[-1], 1e-300))
+
     # -- dynamics -----------------------------------------------------------------------------
     def dynamics(self, theta: np.ndarray, theta_dot: np.ndarray
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -534,21 +549,8 @@ class DeltaModel:
 
 
 def tree_is_regular(model: DeltaModel) -> bool:
-    """True when the tree's mass matrix is positive definite (at the home assembly).
-
-    ``constraintDynamics`` factorises it, so a tree with massless links (the paper's lumped
-    model: point masses at the elbows, massless rods) cannot be integrated or evaluated by
-    it, although its reduced M(theta) is fine. The answer is kept on the model (its tree
-    does not change after it is built): every plant asks, once a run.
-    """
-    known = model.__dict__.get("_tree_regular")
-    if known is not None:
-        return known
-    q = model.full_state(np.zeros(3)).q
-    mass = pin.crba(model.model, model.data, q)
-    eig = np.linalg.eigvalsh(0.5 * (mass + mass.T))
-    model._tree_regular = bool(eig[0] > 1e-12 * max(eig[-1], 1e-300))
-    return model._tree_regular
+    """Whether ``model``'s tree mass matrix is positive definite (``DeltaModel.tree_regular``)."""
+    return model.tree_regular
 
 
 def require_regular_tree(model: DeltaModel) -> None:

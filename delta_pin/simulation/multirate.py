@@ -78,8 +78,9 @@ FRICTION_BAND = 3.0  # the band is |w| < FRICTION_BAND / g5 (tanh is 0.995 at it
 FRICTION_RESOLUTION = 0.5  # a refined step moves g5 w by about this at most
 # The multistep variant's cap: its error is its extrapolation's (1e-5 rad on the noisy paper
 # run against 2.6e-7 for the three-node scheme), and capping the refinement at 8 instead of
-# 16 changes it by under 10% in every case measured, where it multiplies the three-node
-# scheme's by 9 (docs/explanation/simulator.md, "The multistep's refinement cap").
+# 16 changes it by under 10% in every case measured, where under the paper's noise it
+# multiplies the three-node scheme's by 9 to 13 (docs/explanation/simulator.md, "The
+# multistep's refinement cap").
 MULTISTEP_REFINE = 8
 
 
