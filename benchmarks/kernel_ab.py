@@ -88,8 +88,14 @@ def kernel(spec: str) -> ctypes.CDLL:
 
     lib = ctypes.CDLL(str(build.build_library(folder / f"{key}.so", command,
                                               f"the kernel of {spec}", build.BUILD_ESTIMATE)))
+    if not hasattr(lib, "dp_plant_set_rcond_floor"):  # older than 2026-12-25
+        lib.dp_plant_set_rcond_floor = _always_exact
     build._declare(lib)
     return lib
+
+
+def _always_exact(*_args: object) -> None:
+    """An older kernel's stand-in for the floor's setter: it reports the exact rcond always."""
 
 
 def plant(lib: ctypes.CDLL, model: DeltaModel, friction: FrictionParameters) -> NativePlant:
@@ -106,10 +112,13 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("kernels", nargs="+", help="REV or REV:FLAG, the first the baseline")
     parser.add_argument("--rounds", type=int, default=8)
+    parser.add_argument("--scheme", default=None,
+                        help="the plant's scheme (default the settings' own, multirate)")
     args = parser.parse_args(argv)
     libs = {spec: kernel(spec) for spec in args.kernels}
-    model, friction, settings = DeltaModel.from_parameters(), FrictionParameters(), \
-        SimulationSettings()
+    settings = SimulationSettings() if args.scheme is None else SimulationSettings(
+        scheme=args.scheme)
+    model, friction = DeltaModel.from_parameters(), FrictionParameters()
     ref = joint_reference(Circle(), model.geometry, settings.times())
     n = settings.samples
     whole: dict[str, list[float]] = {s: [] for s in libs}

@@ -172,6 +172,43 @@ def test_kernel_rcond_is_the_passive_blocks_exact_one_norm_condition(distributed
     assert out.rcond == pytest.approx(expected, rel=RCOND_AGREES)
 
 
+def _rcond_along_a_path(model, floor=None, periods=120):
+    """The kernel's rcond and numpy's exact 1 / cond_1 of the passive block, period by period,
+    on a swing from (0.1, 0.2, -0.1) under alternating torques."""
+    plant_c, plant_py = _kernel_plant(model), ClosedChainPlant(model)
+    if floor is not None:
+        plant_c._lib.dp_plant_set_rcond_floor(plant_c._handle, floor)
+    state = model.full_state(np.array([0.1, 0.2, -0.1]), np.array([2.0, -1.5, 1.0]))
+    q, v, reported, exact = state.q, state.v, [], []
+    for k in range(periods):
+        tau = np.array([4.0, -3.0, 2.0]) * (1 if (k // 40) % 2 == 0 else -1)
+        out = plant_c.advance_multirate(q, v, tau, 1e-3)
+        _, jac = plant_py.closure_terms(out.q)
+        reported.append(out.rcond)
+        exact.append(1.0 / np.linalg.cond(jac[:, model.idx_pas], 1))
+        q, v = out.q, out.v
+    return np.array(reported), np.array(exact)
+
+
+def test_the_kernels_rcond_is_a_certified_lower_bound_above_the_guards_floor(distributed):
+    """Above the guard's floor the kernel may report (1 - delta) / (|A| |X0|), X0 the inverse
+    of an earlier block and delta = |X0| |A - A0| <= 1/2: never above the exact number and
+    within a factor (1 - 1/2) / (1 + 1/2) of it. Most periods report the bound (the inverse
+    is formed again only when the block has moved), so the branch is exercised."""
+    reported, exact = _rcond_along_a_path(distributed)
+    assert np.all(reported <= exact * (1 + RCOND_AGREES))
+    assert np.all(reported >= exact / 3.0)
+    bounded = np.abs(reported / exact - 1) > RCOND_AGREES
+    assert 0.5 < bounded.mean() < 1.0  # the bound, yet the inverse formed again at times
+
+
+def test_the_kernels_rcond_is_exact_wherever_it_falls_below_the_floor(distributed):
+    """With the floor above every block's number (1), each period reports numpy's exact
+    1 / cond_1, so a guard at the floor decides on the exact number."""
+    reported, exact = _rcond_along_a_path(distributed, floor=1.0, periods=40)
+    np.testing.assert_allclose(reported, exact, rtol=RCOND_AGREES)
+
+
 def test_the_logged_acceleration_is_exact_at_the_logged_state(distributed):
     """theta_ddot of every sample (the true zeta) comes from a node at the assembled state."""
     r = simulate(distributed, PDController(), settings=SimulationSettings(duration=0.2))

@@ -20,6 +20,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <vector>
 
 namespace pin = pinocchio;
@@ -60,6 +61,10 @@ struct NodeWork {
   Eigen::MatrixXd J;        // closure Jacobian d(x1 - x2)/dv (3 nc x nv)
   Eigen::MatrixXd Jp, rhs, X;  // its passive block; [J_a | gamma]; J_p^-1 of that
   Eigen::MatrixXd inverse, eye;  // J_p^-1 (velocity_map's condition number) and I
+  // The last passive block whose inverse was formed, and that inverse's 1-norm: the
+  // reference of velocity_map's perturbation bound (valid when inverse_norm > 0).
+  Eigen::MatrixXd block0;
+  double inverse_norm = 0.0;
   Eigen::MatrixXd Ja;       // its actuated block, and the passive rates it maps to
   Eigen::VectorXd vp;
   Eigen::MatrixXd S_, MS;   // dv/dtheta_dot on the closures (nv x 3) and M S
@@ -91,6 +96,9 @@ struct Plant {
   long evaluations = 0;
   long fine_steps = 0;  // RK4 steps on the reduced state (multirate)
   double kernel_seconds = 0.0;  // time spent inside the advance calls
+  // The reciprocal condition number below which velocity_map reports the exact number
+  // rather than its certified lower bound (dp_plant_set_rcond_floor); +inf: always exact.
+  double rcond_floor = std::numeric_limits<double>::infinity();
   // The multirate scheme's last end node, kept for the next period when it starts there.
   Eigen::VectorXd node_q, node_v;
   Node node;
@@ -261,19 +269,48 @@ void node_kinematics(Plant& P, const Eigen::VectorXd& q) {
   N.lu_valid = N.Jp.allFinite();
 }
 
-// The passive rates that keep the closures at the actuated rates of v, from the Jacobian of
-// the last node_kinematics call (v = S(q) theta_dot exactly); rcond receives the passive
-// block's reciprocal condition number (1-norm).
-void velocity_map(Plant& P, Eigen::VectorXd& v, double* rcond) {
+// How far a passive block may move from the last one inverted (delta below) before its
+// inverse is formed again; at 1/2 the bound is within a factor of three of the exact number.
+constexpr double kPerturbationLimit = 0.5;
+// The bound's margin for the rounding of its own few operations.
+constexpr double kBoundMargin = 1.0 - 1e-12;
+
+// The passive block's reciprocal condition number in the 1-norm, rcond = 1 / (|A| |A^-1|),
+// exactly where it matters: when the certified lower bound below reaches the plant's floor
+// (the guard's), the bound; else the exact number from the block's inverse. Either way the
+// comparison with the floor is the exact number's. The bound: with X0 the inverse of an
+// earlier block A0 and A = A0 + E, A^-1 = (I + X0 E)^-1 X0, so for delta = |X0| |E| < 1,
+// |A^-1| <= |X0| / (1 - delta) and rcond >= (1 - delta) / (|A| |X0|). It costs two norms;
+// the inverse (two thirds of Eigen's estimate lu.rcond(), which can read high) is formed
+// only when the block has moved by delta > 1/2 or the bound falls below the floor. A
+// singular block (an inverse that is not finite) has 0.
+double passive_rcond(Plant& P) {
   NodeWork& N = P.nw;
-  // The passive block's reciprocal condition number in the 1-norm, exactly: its inverse from
-  // the factorisation costs two thirds of Eigen's estimate of the same number (lu.rcond()).
-  // A singular block (an inverse that is not finite) has 0.
+  const double norm = N.Jp.cwiseAbs().colwise().sum().maxCoeff();
+  if (N.inverse_norm > 0.0 && N.block0.rows() == N.Jp.rows() &&
+      N.block0.cols() == N.Jp.cols()) {
+    const double delta =
+        N.inverse_norm * (N.Jp - N.block0).cwiseAbs().colwise().sum().maxCoeff();
+    if (delta <= kPerturbationLimit) {
+      const double lower = (1.0 - delta) / (norm * N.inverse_norm) * kBoundMargin;
+      if (std::isfinite(lower) && lower >= P.rcond_floor) return lower;
+    }
+  }
   if (N.eye.rows() != N.Jp.cols()) N.eye.setIdentity(N.Jp.cols(), N.Jp.cols());
   N.inverse.noalias() = N.lu.solve(N.eye);
   const double norm_inverse = N.inverse.cwiseAbs().colwise().sum().maxCoeff();
-  const double norm = N.Jp.cwiseAbs().colwise().sum().maxCoeff();
-  *rcond = std::isfinite(norm_inverse) && norm_inverse > 0 ? 1.0 / (norm * norm_inverse) : 0.0;
+  const bool regular = std::isfinite(norm_inverse) && norm_inverse > 0 && std::isfinite(norm);
+  N.block0 = N.Jp;
+  N.inverse_norm = regular ? norm_inverse : 0.0;
+  return regular ? 1.0 / (norm * norm_inverse) : 0.0;
+}
+
+// The passive rates that keep the closures at the actuated rates of v, from the Jacobian of
+// the last node_kinematics call (v = S(q) theta_dot exactly); rcond receives the passive
+// block's reciprocal condition number (1-norm; passive_rcond).
+void velocity_map(Plant& P, Eigen::VectorXd& v, double* rcond) {
+  NodeWork& N = P.nw;
+  *rcond = passive_rcond(P);
   N.Ja.resize(N.J.rows(), 3);
   Eigen::Vector3d wa;
   for (int k = 0; k < 3; ++k) {
@@ -730,6 +767,12 @@ void* dp_plant_create(int njoints, const int* parents, const int* types, const d
 
 void dp_plant_destroy(void* handle) { delete static_cast<Plant*>(handle); }
 
+// The reciprocal condition number below which the plant reports the passive block's exact
+// number (the guard's bound); above it a certified lower bound may stand in (passive_rcond).
+void dp_plant_set_rcond_floor(void* handle, double floor) {
+  static_cast<Plant*>(handle)->rcond_floor = floor;
+}
+
 int dp_plant_nv(void* handle) { return static_cast<Plant*>(handle)->model.nv; }
 
 long dp_plant_evaluations(void* handle) { return static_cast<Plant*>(handle)->evaluations; }
@@ -756,7 +799,7 @@ void dp_plant_acceleration(void* handle, const double* q, const double* v, const
 // each followed by the projection onto the closures. q and v are updated in place; a1 (nv)
 // receives the acceleration at the start (the true theta_ddot of the sample); info[0] the
 // largest closure residual found before a projection [m], info[1] the reciprocal condition
-// number (1-norm) of the passive block, info[2] the number of refined steps, info[3..5] the
+// number (1-norm) of the passive block (passive_rcond), info[2] the number of refined steps, info[3..5] the
 // platform point at the projected configuration [m]. Returns 0, or 1 when the state is not
 // finite.
 int dp_plant_advance(void* handle, double* q, double* v, const double* tau, double period,

@@ -272,6 +272,7 @@ def _declare(lib: ctypes.CDLL) -> None:
     lib.dp_plant_create.argtypes = [i, ip, ip, dp, dp, dp, dp, i, ip, dp, ip, dp, ip, dp,
                                     i, dp]
     lib.dp_plant_destroy.argtypes = [p]
+    lib.dp_plant_set_rcond_floor.argtypes = [p, d]
     lib.dp_plant_nv.argtypes = [p]
     lib.dp_plant_evaluations.argtypes = [p]
     lib.dp_plant_evaluations.restype = lg

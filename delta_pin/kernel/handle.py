@@ -13,6 +13,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..exceptions import KernelUnavailable
+from ..robot.kinematics import SINGULARITY_CONDITION_BOUND
 from ..robot.model import DeltaModel, require_regular_tree
 from ..robot.parameters import FrictionParameters
 from .build import kernel_error, load_kernel
@@ -104,6 +105,9 @@ class KernelModel:
         if not handle:
             raise KernelUnavailable("the kernel refused the model")
         self.lib, self.handle = lib, handle
+        # The guard's bound: below it the kernel reports the passive block's exact rcond,
+        # above it a certified lower bound may stand in (the same guard decisions).
+        lib.dp_plant_set_rcond_floor(handle, 1.0 / SINGULARITY_CONDITION_BOUND)
         self.nv = m.nv
 
     def __del__(self) -> None:

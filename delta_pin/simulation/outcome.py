@@ -20,7 +20,10 @@ class PeriodOutcome(NamedTuple):
             the largest found before a projection (the integrator's drift); for the
             multirate scheme that of the assembled end state; for MuJoCo its violation.
         rcond: reciprocal 1-norm condition number of the passive block (NaN where not
-            computed).
+            computed). The kernel's plant reports the exact number wherever it lies below
+            the guard's bound ``1 / SINGULARITY_CONDITION_BOUND``; above it, a certified
+            lower bound (within a factor of three of the number) may stand in, so the
+            guard decides as on the exact number.
         platform: platform point at the end of the period [m].
 
     """
