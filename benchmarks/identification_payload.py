@@ -17,6 +17,8 @@ deviation beside the seed-to-seed spread, and how often the 95% intervals cover 
 ones (what the noise does in the loop, without what it does in the log).
 ``--angle-factors 2,4,6,8`` fits every log with the angles' filter at each of these
 multiples of the parallel cut-off (the rule's ANGLE_FACTOR is 4): the sweep that chose it.
+``--rate-factors 2,none`` fits every log with the rates differenced from angles filtered
+at each multiple (``ParallelFilter.rate_factor``; none: the angles' own filter).
     python benchmarks/identification_payload.py --table out.json [more.json ...]
 """
 
@@ -79,8 +81,18 @@ def _cell(fits: list) -> dict:
             "payload_std_fit_kg_median": float(np.median([f.std[0] for f in fits])),
             "payload_std_white_kg_median": float(np.median([f.std_iid[0] for f in fits])),
             "payload_spread_kg": float(np.std(payload, ddof=1)) if len(fits) > 1 else None,
+            "rate_factor_used": float(np.median([f.plan.rate_cutoff_hz / f.plan.cutoff_hz
+                                                 for f in fits])),
             "coverage_95": float(np.mean(covered)),
             "coverage_95_white": float(np.mean(covered_iid))}
+
+
+def _rates(row: dict) -> str:
+    """The rates' own cut-off, where they had one (set, or the rule's on a noisy log)."""
+    used = row.get("rate_factor_used", row.get("rate_factor"))
+    if used is None or used == row.get("angle_factor", 2.0):
+        return ""
+    return f" (rates {used:g} ×{', the rule' if row.get('rate_factor') is None else ''})"
 
 
 def markdown(rows: list[dict]) -> str:
@@ -93,7 +105,7 @@ def markdown(rows: list[dict]) -> str:
         lines.append(
             f"| {r['kind'].replace('_', ' ')} {r['duration_s']:g} s"
             f"{', true angles' if r.get('angles') == 'true' else ''} | {r.get('method', 'wls')} | "
-            f"{r.get('angle_factor', 2.0):g} × | {r['noise_rad2']:g} | {r['seeds']} | "
+            f"{r.get('angle_factor', 2.0):g} ×{_rates(r)} | {r['noise_rad2']:g} | {r['seeds']} | "
             f"{r['payload_error_pct_median']:+.2f}% "
             f"({r['payload_error_pct_worst']:+.2f}%) | {r['coulomb_error_pct_worst']:.2g}%, "
             f"{r['viscous_error_pct_worst']:.2g}% | {1e3 * r['payload_std_fit_kg_median']:.2g}, "
@@ -111,6 +123,9 @@ def main() -> None:
     parser.add_argument("--methods", default="wls,iv")
     parser.add_argument("--angle-factors", default=str(ANGLE_FACTOR),
                         help="the angles' cut-off over the parallel one, one fit each")
+    parser.add_argument("--rate-factors", default="none",
+                        help="the rates' own cut-off over the parallel one (none: the "
+                        "angles' filter), one fit each")
     parser.add_argument("--angles", choices=("measured", "true"), default="measured",
                         help="log the measured angles (a robot's log) or the plant's own "
                         "(a diagnostic: the controller still sees the noise)")
@@ -133,6 +148,7 @@ def main() -> None:
     if "excitation" in kinds:
         loggers["excitation"] = _excitation_logger(truth)
     factors = [float(x) for x in args.angle_factors.split(",")]
+    rate_factors = [None if x == "none" else float(x) for x in args.rate_factors.split(",")]
     rows = []
     for kind in kinds:
         for duration in (float(x) for x in args.durations.split(",")):
@@ -152,14 +168,14 @@ def main() -> None:
                         for seed in range(args.seeds)]
                 logged = time.perf_counter() - start
                 for method in args.methods.split(","):
-                    for factor in factors:
+                    for factor, rate in ((f, r) for f in factors for r in rate_factors):
                         start = time.perf_counter()
                         settings = PayloadSettings(filtering=ParallelFilter(
-                            angle_factor=factor))
+                            angle_factor=factor, rate_factor=rate))
                         fits = [fitters[method](log, settings) for log in logs]
                         cell = {"kind": kind, "method": method, "duration_s": duration,
                                 "noise_rad2": noise, "angle_factor": factor,
-                                "angles": args.angles, **_cell(fits),
+                                "rate_factor": rate, "angles": args.angles, **_cell(fits),
                                 "seconds": time.perf_counter() - start + logged}
                         rows.append(cell)
                         print(json.dumps(cell), flush=True)

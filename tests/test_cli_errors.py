@@ -108,6 +108,11 @@ def _cases(d: Path) -> list[tuple[list[str], str]]:
         (["animate", str(d / "nothing"), "--fps", "0"], "'0'"),
         (["compare", "--config", str(d / "mine.toml"), "--out", str(d / "mine"),
           "--animate", "nosuch"], "nosuch"),
+        (["identify", good, "--out", str(d / "id"), "--parameters", "payload,friction",
+          "--rate-factor", "0.5"], "'0.5'"),
+        (["identify", good, "--out", str(d / "id"), "--rate-factor", "2"],
+         "--filter butterworth"),
+        (["identify", good, "--out", str(d / "id"), "--cutoff", "20"], "--filter butterworth"),
     ]
 
 

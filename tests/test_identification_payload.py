@@ -14,7 +14,12 @@ from delta_pin.cli import main
 from delta_pin.exceptions import IdentificationError, ParameterError
 from delta_pin.identification import ClosedChainRegressor, FrictionShape
 from delta_pin.identification.covariance import hac_covariance
-from delta_pin.identification.filtering import ParallelFilter, motion_bandwidth
+from delta_pin.identification.filtering import (
+    NOISY_ENCODER_VARIANCE,
+    ParallelFilter,
+    encoder_noise_variance,
+    motion_bandwidth,
+)
 from delta_pin.identification.payload import identify_payload, payload_column
 from delta_pin.identification.production import simulate_production
 from delta_pin.io.logs import JointLog
@@ -48,9 +53,9 @@ def test_the_motion_bandwidth_of_a_sinusoid_is_its_frequency():
 
 
 def test_the_angles_filter_leaves_the_accelerations_in_the_parallel_band_untouched():
-    """The columns carry accelerations; the torques see only the parallel filter. So the
-    angles' filter must not change anything inside the parallel band: a sine at the
-    parallel cut-off, differentiated twice by the plan, keeps its amplitude to 1e-4. A
+    """The torques see only the parallel filter, so the angles' filter should change
+    nothing inside the parallel band: a sine at the parallel cut-off, differentiated twice
+    by the plan, keeps its amplitude to 1e-4. A
     fourth-order Butterworth run both ways keeps 1 / (1 + (f / f_a)^8) of the amplitude:
     1 - 1.5e-5 at f_a = 4 f_c, 1 - 3.9e-3 at the former 2 f_c. The expected acceleration
     is the sine's under two central differences (np.gradient twice: a step of two
@@ -66,6 +71,54 @@ def test_the_angles_filter_leaves_the_accelerations_in_the_parallel_band_untouch
     inner = slice(plan.edge * 4, n - plan.edge * 4)
     miss = np.max(np.abs(acc[inner, 0] - expected[inner])) / omega ** 2
     assert miss < 1e-4, miss
+
+
+def test_rates_of_their_own_follow_their_filter_and_leave_the_rest_alone():
+    """With ``rate_factor`` the rates come from angles through a filter of their own: a sine
+    at the parallel cut-off f_c keeps 1 / (1 + (f_c / f_r)^8) of its rate's amplitude (a
+    fourth-order Butterworth run both ways), 256 / 257 at f_r = 2 f_c, under one central
+    difference (sin(omega dt) / dt); its angles and accelerations stay the angles' filter's,
+    to the bit. Without it the rates are the angles' filter's, to the bit."""
+    dt, n = 1e-3, 20000
+    t = np.arange(n) * dt
+    slow = np.stack([0.3 * np.sin(2 * np.pi * 0.5 * t)] * 3, axis=1)
+    plain = ParallelFilter().plan(slow, dt)
+    own = ParallelFilter(rate_factor=2).plan(slow, dt)
+    assert own.rate_cutoff_hz == pytest.approx(2 * own.cutoff_hz) and own.separate_rates
+    assert plain.rate_cutoff_hz == plain.angle_cutoff_hz and not plain.separate_rates
+    omega = 2 * np.pi * own.cutoff_hz
+    fast = np.stack([np.sin(omega * t)] * 3, axis=1)
+    theta_a, rate_a, acc_a = plain.states(fast)
+    theta_b, rate_b, acc_b = own.states(fast)
+    assert np.array_equal(theta_a, theta_b) and np.array_equal(acc_a, acc_b)
+    inner = slice(own.edge * 4, n - own.edge * 4)
+    expected = np.sin(omega * dt) / dt * np.cos(omega * t) * (1 / (1 + 0.5 ** 8))
+    miss = np.max(np.abs(rate_b[inner, 0] - expected[inner])) / omega
+    assert miss < 1e-5, miss
+    assert np.max(np.abs(rate_a[inner, 0] - expected[inner])) / omega > 3e-3  # 4x: 1.5e-5 off
+    with pytest.raises(ParameterError, match=r"rate_factor.*0\.9.*>= 1"):
+        ParallelFilter(rate_factor=0.9)
+
+
+@pytest.mark.parametrize("variance", [1e-8, 1e-6])
+def test_the_encoder_noise_is_read_from_the_angles_spectrum_and_sets_the_rates_filter(variance):
+    """White noise of a known variance on a smooth motion reads back within 5% (about 9000
+    periodogram bins: a 1% standard error); the motion alone reads below 1e-12. The rule
+    gives the rates a filter of their own at 2 x the parallel cut-off above 1e-7 rad^2 only,
+    and an explicit factor overrides it."""
+    dt, n = 1e-3, 20000
+    t = np.arange(n) * dt
+    motion = np.stack([0.3 * np.sin(2 * np.pi * f * t + f) for f in (0.5, 0.8, 1.3)], axis=1)
+    noisy = motion + np.random.default_rng(7).normal(0.0, np.sqrt(variance), motion.shape)
+    assert encoder_noise_variance(noisy, dt) == pytest.approx(variance, rel=0.05)
+    assert encoder_noise_variance(motion, dt) < 1e-12
+    plan = ParallelFilter().plan(noisy, dt)
+    assert plan.noise_variance == pytest.approx(variance, rel=0.05)
+    if variance > NOISY_ENCODER_VARIANCE:
+        assert plan.separate_rates and plan.rate_cutoff_hz == pytest.approx(2 * plan.cutoff_hz)
+    else:
+        assert not plan.separate_rates and plan.rate_cutoff_hz == plan.angle_cutoff_hz
+    assert not ParallelFilter(rate_factor=4).plan(noisy, dt).separate_rates
 
 
 def test_a_cutoff_the_log_cannot_take_is_refused_with_the_largest_allowed():
@@ -266,7 +319,8 @@ def test_instrumental_variables_refuse_a_loop_that_does_not_match_the_log(tmp_pa
              "--controller='linear_eso' is invalid: expected one of the study's controllers "
              "['pd_only']"),
             (["identify", str(path), "--out", str(tmp_path / "b"), "--method", "iv"],
-             "expected one of ('wls', 'consistent') with --parameters base")):
+             "expected one of ('wls', 'consistent') with --parameters base (iv fits "
+             "--parameters payload,friction")):
         assert main(argv) == 2
         err = capsys.readouterr().err
         assert said in err and err.count("\n") == 1, err

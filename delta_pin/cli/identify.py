@@ -5,10 +5,11 @@ from __future__ import annotations
 import argparse
 
 from ..exceptions import ParameterError
+from ..identification.filtering import ANGLE_FACTOR, NOISY_ENCODER_VARIANCE, RATE_FACTOR_NOISY
 from ..identification.fit import METHODS
 from ..identification.payload import PAYLOAD_METHODS
 from .command import Command
-from .options import POSITIVE, POSITIVE_INT, command_line, folder, number
+from .options import AT_LEAST_ONE, POSITIVE, POSITIVE_INT, command_line, folder, number
 
 #: The friction shape's exponents a user may fix, and how many values each takes.
 SHAPE_NAMES = ("gamma2", "gamma3", "gamma5")
@@ -75,6 +76,12 @@ def _arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--cutoff", type=POSITIVE, default=None,
                    help="butterworth: the parallel filter's cut-off [Hz] (default: 5x the "
                         "motion's bandwidth, reported)")
+    p.add_argument("--rate-factor", type=AT_LEAST_ONE, default=None,
+                   help="butterworth: difference the rates from angles filtered at this "
+                        "multiple of the parallel cut-off (default: the rule, the angles' "
+                        f"own filter at {ANGLE_FACTOR:g}x, or {RATE_FACTOR_NOISY:g}x where "
+                        f"the log's encoder noise reads above {NOISY_ENCODER_VARIANCE:g} "
+                        "rad^2)")
     p.add_argument("--torques-sampled", action="store_true",
                    help="butterworth: the torques were sampled as measured, not commands "
                         "held over the next period")
@@ -116,7 +123,10 @@ def _run(args: argparse.Namespace) -> int:
         return _run_payload(args, out, model, friction, shape)
     if args.method not in METHODS:
         raise ParameterError("--method", args.method,
-                             f"one of {tuple(METHODS)} with --parameters base")
+                             f"one of {tuple(METHODS)} with --parameters base ("
+                             f"{', '.join(sorted(set(PAYLOAD_METHODS) - set(METHODS)))} "
+                             "fits --parameters payload,friction: its instruments simulate "
+                             "a whole robot, which base parameters alone do not define)")
     settings = IdentificationSettings(decimate=args.decimate, holdout=args.holdout,
                                       max_relative_std=args.max_rel_std,
                                       keep_nominal=args.keep_nominal, bounded=args.bounded,
@@ -137,14 +147,19 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _filtering(args: argparse.Namespace):
-    """The --filter, --cutoff and --torques-sampled options as a ParallelFilter (or None)."""
+    """The filtering options (--filter, --cutoff, --rate-factor, ...) as a ParallelFilter."""
     from ..identification.filtering import ParallelFilter
 
     chosen = args.filter or ("butterworth" if args.parameters == "payload,friction"
                              else "savitzky-golay")
     if chosen != "butterworth":
+        for option, value in (("--cutoff", args.cutoff), ("--rate-factor", args.rate_factor)):
+            if value is not None:
+                raise ParameterError(option, value, "--filter butterworth with it (the "
+                                                    f"{chosen} differentiator has no cut-off)")
         return None
-    return ParallelFilter(cutoff_hz=args.cutoff, zero_order_hold=not args.torques_sampled)
+    return ParallelFilter(cutoff_hz=args.cutoff, rate_factor=args.rate_factor,
+                          zero_order_hold=not args.torques_sampled)
 
 
 def _run_payload(args: argparse.Namespace, out, model, friction, shape) -> int:

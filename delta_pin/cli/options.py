@@ -29,6 +29,7 @@ POSITIVE_INT = number(int, lambda v: v >= 1, "an integer >= 1")
 NATURAL_INT = number(int, lambda v: v >= 0, "an integer >= 0")
 POSITIVE = number(float, lambda v: v > 0, "a number > 0")
 NON_NEGATIVE = number(float, lambda v: v >= 0, "a number >= 0")
+AT_LEAST_ONE = number(float, lambda v: v >= 1, "a number >= 1")
 
 
 def folder(option: str, path: str) -> Path:

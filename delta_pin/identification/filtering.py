@@ -49,12 +49,25 @@ from ..exceptions import IdentificationError, ParameterError
 MOTION_SHARE = 0.999
 #: The parallel (torque and regressor) filter's cut-off over the motion's bandwidth.
 PARALLEL_FACTOR = 5.0
-#: The angles' filter's cut-off over the parallel filter's. The columns carry accelerations,
-#: whose band reaches well past the angles' (their power is the angles' times omega^4), so
-#: the angles' filter must leave the parallel band untouched: at 2 it took up to 0.4% off
-#: at the parallel cut-off and left the excitation's payload +0.03% high from the true
-#: angles themselves, at 4 that floor is +0.008% (docs/explanation/identification.md).
+#: The angles' filter's cut-off over the parallel filter's. At 2 the excitation's payload
+#: came out +0.03% high from the true angles themselves, at 4 that floor is +0.008%; the
+#: split of the filter shows the rates carry it, not the accelerations (see
+#: NOISY_ENCODER_VARIANCE and docs/explanation/identification.md).
 ANGLE_FACTOR = 4.0
+#: The rates' cut-off over the parallel one on a noisy encoder (see NOISY_ENCODER_VARIANCE).
+RATE_FACTOR_NOISY = 2.0
+#: Encoder noise variance [rad^2] above which the rates get a filter of their own at
+#: RATE_FACTOR_NOISY. The rates feed the friction and Coriolis columns, which are not
+#: linear in them: their content above the parallel band reaches the band there, so
+#: cutting it (2 x instead of 4 x) biases the payload (+0.03% noise-free, +0.08% at 1e-8
+#: rad^2), while noise passed through them spreads it (at 1e-6 rad^2 the 40 seeds' spread
+#: is 2.5 g at 4 x, 1.5 g at 2 x). The measured mean squared errors cross between 1e-8
+#: and 1e-6 rad^2 (about 2e-7 by log-log interpolation): the rule switches at their
+#: geometric middle (docs/explanation/identification.md).
+NOISY_ENCODER_VARIANCE = 1e-7
+#: The band, from this fraction of the sampling rate to Nyquist, where a log's angles are
+#: taken to hold encoder noise alone (a robot's motion has no power there).
+NOISE_BAND_FRACTION = 0.35
 #: No cut-off above this fraction of the sampling rate (0.5 is Nyquist).
 MAX_CUTOFF_FRACTION = 0.4
 #: The decimated Nyquist frequency over the parallel filter's cut-off.
@@ -94,6 +107,23 @@ def motion_bandwidth(theta: np.ndarray, dt: float, share: float = MOTION_SHARE) 
     return float(freqs[min(np.searchsorted(cumulative, share), len(freqs) - 1)])
 
 
+def encoder_noise_variance(theta: np.ndarray, dt: float) -> float:
+    """The white noise variance on a log's angles [rad^2], mean over the joints.
+
+    Read from the angles' periodogram (Hann window) above NOISE_BAND_FRACTION of the
+    sampling rate, where a robot's motion has no power: white noise of variance s^2 has a
+    flat one-sided density 2 s^2 / fs. On the project's logs it reads 1e-8 and 1e-6 rad^2
+    within 2%, and below 1e-12 rad^2 on noise-free ones.
+    """
+    x = np.asarray(theta, dtype=float)
+    x = x - x.mean(axis=0)
+    n, fs = len(x), 1.0 / dt
+    window = np.hanning(n)[:, None]
+    density = 2.0 * np.abs(np.fft.rfft(x * window, axis=0)) ** 2 / (fs * np.sum(window ** 2))
+    band = np.fft.rfftfreq(n, dt) >= NOISE_BAND_FRACTION * fs
+    return float(np.mean(density[band]) * fs / 2.0)
+
+
 @dataclass(frozen=True)
 class ParallelFilter:
     """How the log is filtered, by the rule in the module's text unless fixed here.
@@ -104,6 +134,11 @@ class ParallelFilter:
         angle_cutoff_hz: the angles' filter's cut-off [Hz]; None: ``angle_factor`` x
             the parallel one (at most MAX_CUTOFF_FRACTION of the sampling rate).
         angle_factor: the rule's angles' cut-off over the parallel one (ANGLE_FACTOR).
+        rate_factor: the rates' own cut-off over the parallel one, for rates taken from the
+            angles through a filter of their own (at most MAX_CUTOFF_FRACTION of the
+            sampling rate; the angles' factor gives the angles' filter). None: the rule,
+            the angles' filter unless the log's encoder noise (encoder_noise_variance)
+            exceeds NOISY_ENCODER_VARIANCE, then RATE_FACTOR_NOISY.
         order: the Butterworth filters' order (doubled by running forward and backward).
         zero_order_hold: the torques were held over the period after their sample (a
             sampled controller's commands); False for torques sampled as measured.
@@ -113,6 +148,7 @@ class ParallelFilter:
     cutoff_hz: float | None = None
     angle_cutoff_hz: float | None = None
     angle_factor: float = ANGLE_FACTOR
+    rate_factor: float | None = None
     order: int = 4
     zero_order_hold: bool = True
 
@@ -123,10 +159,13 @@ class ParallelFilter:
                                           and math.isfinite(value) and value > 0):
                 raise ParameterError(name, value, "a cut-off frequency > 0 [Hz], or None "
                                                   "for the rule")
-        if not (isinstance(self.angle_factor, int | float) and math.isfinite(self.angle_factor)
-                and self.angle_factor >= 1):
-            raise ParameterError("angle_factor", self.angle_factor,
-                                 "a factor >= 1 (the angles' cut-off over the parallel one)")
+        for name, what in (("angle_factor", "the angles'"), ("rate_factor", "the rates'")):
+            value = getattr(self, name)
+            if name == "rate_factor" and value is None:
+                continue
+            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 1):
+                raise ParameterError(name, value,
+                                     f"a factor >= 1 ({what} cut-off over the parallel one)")
         if not (isinstance(self.order, int) and 1 <= self.order <= 8):
             raise ParameterError("order", self.order, "a Butterworth order from 1 to 8")
 
@@ -145,6 +184,11 @@ class ParallelFilter:
             PARALLEL_FACTOR * max(band, 1.0 / (len(theta) * dt)), highest)
         angle = self.angle_cutoff_hz if self.angle_cutoff_hz is not None else min(
             self.angle_factor * cutoff, highest)
+        noise = encoder_noise_variance(theta, dt)
+        factor = self.rate_factor
+        if factor is None and noise > NOISY_ENCODER_VARIANCE:
+            factor = RATE_FACTOR_NOISY
+        rate = angle if factor is None else min(factor * cutoff, highest)
         for name, value in (("cutoff_hz", cutoff), ("angle_cutoff_hz", angle)):
             if value > highest:
                 raise ParameterError(name, value, f"a cut-off below {highest:g} Hz "
@@ -158,7 +202,7 @@ class ParallelFilter:
                 f"{edge} at each end of each of its two stages, leaving none (a longer log, "
                 "or a higher --cutoff)")
         return FilterPlan(fs, band, cutoff, angle, decimation, edge, self.order,
-                          self.zero_order_hold)
+                          self.zero_order_hold, rate, noise)
 
 
 @dataclass(frozen=True)
@@ -174,6 +218,11 @@ class FilterPlan:
         edge: samples dropped at each end of each filtering stage.
         order: Butterworth order.
         zero_order_hold: torques moved half a period (see the module's text).
+        rate_cutoff_hz: the cut-off of the angles the rates are differenced from [Hz] (the
+            angles' own unless the rule or ParallelFilter.rate_factor sets another);
+            None: the angles'.
+        noise_variance: the log's encoder noise the rule read (encoder_noise_variance)
+            [rad^2]; None where not read.
 
     """
 
@@ -185,16 +234,31 @@ class FilterPlan:
     edge: int
     order: int
     zero_order_hold: bool
+    rate_cutoff_hz: float | None = None
+    noise_variance: float | None = None
+
+    @property
+    def separate_rates(self) -> bool:
+        """Whether the rates come through a filter of their own."""
+        return self.rate_cutoff_hz is not None and self.rate_cutoff_hz != self.angle_cutoff_hz
 
     def _sos(self, cutoff: float) -> np.ndarray:
         return scipy.signal.butter(self.order, cutoff, fs=self.fs, output="sos")
 
     def states(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Filtered angles, their rates and accelerations by central differences."""
+        """Filtered angles, their rates and accelerations by central differences.
+
+        With rates of their own (``separate_rates``) the rates are differenced from the
+        angles through the rates' filter, the accelerations still from the angles' filter.
+        """
         dt = 1.0 / self.fs
         theta_f = scipy.signal.sosfiltfilt(self._sos(self.angle_cutoff_hz), theta, axis=0)
         theta_dot = np.gradient(theta_f, dt, axis=0)
-        return theta_f, theta_dot, np.gradient(theta_dot, dt, axis=0)
+        theta_ddot = np.gradient(theta_dot, dt, axis=0)
+        if self.separate_rates:
+            theta_dot = np.gradient(scipy.signal.sosfiltfilt(
+                self._sos(self.rate_cutoff_hz), theta, axis=0), dt, axis=0)
+        return theta_f, theta_dot, theta_ddot
 
     def aligned_torques(self, tau: np.ndarray) -> np.ndarray:
         """Torques at the samples' instants (half a period back when held; see the text)."""
@@ -225,8 +289,13 @@ class FilterPlan:
         """One line for the report."""
         hold = ("torques moved half a period (held by the controller)"
                 if self.zero_order_hold else "torques as sampled")
+        rates = (f" (the rates from angles at {self.rate_cutoff_hz:.3g} Hz)"
+                 if self.separate_rates else "")
+        noise = ("" if self.noise_variance is None
+                 else f"; the log's encoder noise read as {self.noise_variance:.2g} rad^2")
         return (f"zero-phase Butterworth (order {self.order}, forward and backward): angles "
-                f"at {self.angle_cutoff_hz:.3g} Hz, then central differences; torques and "
+                f"at {self.angle_cutoff_hz:.3g} Hz, then central differences{rates}; torques and "
                 f"every regressor column at {self.cutoff_hz:.3g} Hz (the motion's bandwidth "
                 f"{self.motion_hz:.3g} Hz x {PARALLEL_FACTOR:g} unless fixed); one sample in "
-                f"{self.decimation} kept; {2 * self.edge} samples dropped at each end; {hold}")
+                f"{self.decimation} kept; {2 * self.edge} samples dropped at each end; {hold}"
+                f"{noise}")
