@@ -1,12 +1,14 @@
 """The plant kernel of two or more revisions side by side, on the 5 s paper scenario.
 
-    python benchmarks/kernel_ab.py REV[:FLAG] REV[:FLAG] ... [--rounds 8]
+    python benchmarks/kernel_ab.py REV[:FLAG] REV[:FLAG] ... [--rounds 8] [--scheme multistep]
 
 Each argument is a git revision whose ``_plant_kernel.cpp`` is built with that revision's
 own compiler flags (its ``build.py``), or with its optimisation level replaced by FLAG
 (``af5b334:-O3``). Builds are cached under the kernel cache (``ab/``), keyed by source and
 flags. The revisions' kernels must export today's C functions (``dp_plant_bind`` and the
-rest, as every revision since 2026-12-18 does).
+rest, as every revision since 2026-12-18 does), except the rcond floor's setter: a kernel
+older than 2026-12-25 lacks it and reports the exact rcond every period. ``--scheme``
+runs another plant scheme (``multistep``).
 
 In interleaved rounds, one process, each kernel runs the virtual sensor on the paper's
 circle (default settings): microseconds a sample of the whole loop and inside the kernel

@@ -112,6 +112,7 @@ def test_the_encoder_noise_is_read_from_the_angles_spectrum_and_sets_the_rates_f
     noisy = motion + np.random.default_rng(7).normal(0.0, np.sqrt(variance), motion.shape)
     assert encoder_noise_variance(noisy, dt) == pytest.approx(variance, rel=0.05)
     assert encoder_noise_variance(motion, dt) < 1e-12
+    assert np.isnan(encoder_noise_variance(noisy[:4], dt))  # too short to show the band
     plan = ParallelFilter().plan(noisy, dt)
     assert plan.noise_variance == pytest.approx(variance, rel=0.05)
     if variance > NOISY_ENCODER_VARIANCE:

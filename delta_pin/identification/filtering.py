@@ -17,7 +17,11 @@ field's practice (Gautier, "Dynamic identification of robots with power model", 
 The cut-offs follow a stated rule from the log's own bandwidth: the motion's bandwidth
 ``f_m`` is the frequency below which :data:`MOTION_SHARE` of the (mean-removed) angles'
 power lies; the parallel filter cuts at :data:`PARALLEL_FACTOR` x f_m and the angles'
-filter at :data:`ANGLE_FACTOR` x that (both below 0.4 of the sampling rate). A
+filter at :data:`ANGLE_FACTOR` x that (both below 0.4 of the sampling rate). The rates
+come from those angles too, unless the log's encoder noise (:func:`encoder_noise_variance`,
+read from its own spectrum) exceeds :data:`NOISY_ENCODER_VARIANCE`: then from angles
+filtered at :data:`RATE_FACTOR_NOISY` x the parallel cut-off, the accelerations still
+from the angles' filter. A
 Savitzky-Golay differentiator of the same noise rejection attenuates accelerations inside
 the motion's band, and its smoothing of the torques cannot match that exactly: an
 independent check found the payload biased by its window (-5.6%, -3.8%, -0.4% at 15, 31,
@@ -30,7 +34,8 @@ With ``zero_order_hold`` the torques are moved half a period (the mean of a samp
 the one before), which removes a half-sample lag that alone biased the payload by about
 2% on a 20 s excitation. The factors were chosen on two kinds of log (a designed excitation
 and a pick-and-place cycle) at three noise levels (the angles' factor by a sweep over 2,
-4, 6 and 8: ``benchmarks/identification_payload.py --angle-factors``); the report refits
+4, 6 and 8: ``benchmarks/identification_payload.py --angle-factors``; the rates' by
+``--rate-factors``); the report refits
 at other cut-offs to show how much the result depends on them.
 """
 
@@ -113,14 +118,17 @@ def encoder_noise_variance(theta: np.ndarray, dt: float) -> float:
     Read from the angles' periodogram (Hann window) above NOISE_BAND_FRACTION of the
     sampling rate, where a robot's motion has no power: white noise of variance s^2 has a
     flat one-sided density 2 s^2 / fs. On the project's logs it reads 1e-8 and 1e-6 rad^2
-    within 2%, and below 1e-12 rad^2 on noise-free ones.
+    within 2%, and below 1e-12 rad^2 on noise-free ones; NaN for a log too short to have
+    that band (the rule then reads no noise).
     """
     x = np.asarray(theta, dtype=float)
     x = x - x.mean(axis=0)
     n, fs = len(x), 1.0 / dt
+    band = np.fft.rfftfreq(n, dt) >= NOISE_BAND_FRACTION * fs
+    if n < 8 or not band.any():  # too short a log to show the band
+        return math.nan
     window = np.hanning(n)[:, None]
     density = 2.0 * np.abs(np.fft.rfft(x * window, axis=0)) ** 2 / (fs * np.sum(window ** 2))
-    band = np.fft.rfftfreq(n, dt) >= NOISE_BAND_FRACTION * fs
     return float(np.mean(density[band]) * fs / 2.0)
 
 
