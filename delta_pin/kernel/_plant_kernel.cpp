@@ -799,9 +799,9 @@ void dp_plant_acceleration(void* handle, const double* q, const double* v, const
 // each followed by the projection onto the closures. q and v are updated in place; a1 (nv)
 // receives the acceleration at the start (the true theta_ddot of the sample); info[0] the
 // largest closure residual found before a projection [m], info[1] the reciprocal condition
-// number (1-norm) of the passive block (passive_rcond), info[2] the number of refined steps, info[3..5] the
-// platform point at the projected configuration [m]. Returns 0, or 1 when the state is not
-// finite.
+// number (1-norm) of the passive block (passive_rcond), info[2] the number of refined
+// steps, info[3..5] the platform point at the projected configuration [m]. Returns 0, or 1
+// when the state is not finite.
 int dp_plant_advance(void* handle, double* q, double* v, const double* tau, double period,
                      int substeps, int refine, double band, double* a1, double* info) {
   Plant& P = *static_cast<Plant*>(handle);
